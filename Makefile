@@ -1,0 +1,26 @@
+# cospeech_ros: every target bootstraps through `setup` (idempotent, seconds when ready).
+SHELL := /bin/bash
+RUN := scripts/env.sh
+
+.PHONY: setup test lint demo clean help
+help:
+	@echo "make setup   install everything (venv, ROS wheels or your ROS install, apt packages) and colcon build"
+	@echo "make test    all tests, lint included (what CI runs)"
+	@echo "make demo    the main job on the bundled default"
+	@echo "make lint    ruff + xmllint only"
+
+setup:
+	@scripts/setup.sh
+
+lint: setup
+	@$(RUN) scripts/lint.sh
+
+test: setup
+	@$(RUN) scripts/lint.sh
+	@$(RUN) python -m pytest cospeech_ros/test bench/test
+
+demo: setup
+	@$(RUN) scripts/demo.sh
+
+clean:
+	rm -rf build install log out

@@ -1,0 +1,1 @@
+"""cospeech_ros: co-speech gestures for social robots (Wu et al., Electronics 2021)."""

@@ -1,0 +1,1 @@
+"""Prosodic features: audio I/O, the authors' offline extractor and the streaming extractor."""

@@ -1,0 +1,117 @@
+"""Streaming prosody: audio chunks of any size in, each 20 fps frame out once it is final.
+
+Praat's pitch and intensity are analyses of a whole sound (centred frame grid, Viterbi path,
+global peak). Here they run on a window around each block of `hop_frames` frames: `context`
+seconds of past audio and `lookahead` seconds beyond the block's end. A block is analysed as
+soon as its lookahead has arrived, and the window boundaries depend only on the frame index,
+never on how the audio was chunked, so any chunking gives identical frames. Memory is bounded
+by the window (the audio before the next window's start is dropped).
+
+Latency: frame k (covering [50k, 50k + 50) ms of the stream) is emitted once the audio up to
+the end of its block plus `lookahead` has arrived, i.e. at most
+(hop_frames - 1) * 50 ms + lookahead after the end of the frame itself.
+At the end of the stream, `flush()` emits the remaining frames exactly as many as the offline
+extractor gives for the same audio.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from cospeech_ros.features.prosody import (
+    SAMPLES_PER_FRAME,
+    STEP,
+    FeatureAccumulator,
+    ProsodyFrames,
+    make_sound,
+    praat_samples,
+    sample_times,
+)
+
+FRAME_SAMPLES_S = SAMPLES_PER_FRAME * STEP   # 50 ms
+
+
+class StreamingProsodyExtractor:
+    """Incremental twin of `extract_prosody` for one audio stream at a fixed sample rate."""
+
+    def __init__(self, sample_rate: int, lookahead: float = 0.1, context: float = 0.4,
+                 hop_frames: int = 1) -> None:
+        if sample_rate <= 0:
+            raise ValueError(f'sample_rate must be > 0, got {sample_rate}')
+        if not 0.04 <= lookahead <= 5.0:
+            raise ValueError(f'lookahead must be in [0.04, 5] s (Praat needs half its 64 ms '
+                             f'intensity window beyond a sample), got {lookahead}')
+        if not 0.0 <= context <= 10.0:
+            raise ValueError(f'context must be in [0, 10] s, got {context}')
+        if hop_frames < 1:
+            raise ValueError(f'hop_frames must be >= 1, got {hop_frames}')
+        self.sample_rate = int(sample_rate)
+        self.lookahead = float(lookahead)
+        self.context = float(context)
+        self.hop_frames = int(hop_frames)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the stream: the next sample pushed is t = 0 of a new one."""
+        self._buffer = np.zeros(0)
+        self._buffer_start = 0        # stream index of _buffer[0]
+        self._received = 0            # samples received so far
+        self._next_frame = 0          # index of the next frame to emit
+        self._accumulator = FeatureAccumulator()
+
+    @property
+    def frames_emitted(self) -> int:
+        return self._next_frame
+
+    @property
+    def received_seconds(self) -> float:
+        return self._received / self.sample_rate
+
+    @property
+    def max_latency(self) -> float:
+        """Seconds of audio beyond a frame's end needed before it is emitted."""
+        return (self.hop_frames - 1) * FRAME_SAMPLES_S + self.lookahead
+
+    def push(self, samples: np.ndarray) -> ProsodyFrames:
+        """Append mono float samples; return the frames that became final."""
+        samples = np.asarray(samples, dtype=np.float64).reshape(-1)
+        if len(samples):
+            self._buffer = np.concatenate([self._buffer, samples])
+            self._received += len(samples)
+        out = []
+        while True:
+            block_end = self._next_frame + self.hop_frames
+            if block_end * FRAME_SAMPLES_S + self.lookahead > self.received_seconds + 1e-9:
+                break
+            out.append(self._analyse(self._next_frame, block_end,
+                                     block_end * FRAME_SAMPLES_S + self.lookahead))
+        return ProsodyFrames.concatenate(out)
+
+    def flush(self) -> ProsodyFrames:
+        """End of stream: the frames left, then reset for a new stream."""
+        total = len(sample_times(self.received_seconds)) // SAMPLES_PER_FRAME
+        frames = ProsodyFrames.empty()
+        if total > self._next_frame:
+            frames = self._analyse(self._next_frame, total, self.received_seconds)
+        self.reset()
+        return frames
+
+    def _analyse(self, first: int, stop: int, end_time: float) -> ProsodyFrames:
+        rate = self.sample_rate
+        start = max(0, math.floor((first * FRAME_SAMPLES_S - self.context) * rate))
+        end = min(self._received, math.ceil(end_time * rate))
+        window = self._buffer[start - self._buffer_start:end - self._buffer_start]
+        times = np.arange(first * SAMPLES_PER_FRAME, stop * SAMPLES_PER_FRAME) * STEP
+        if len(window) >= 2:
+            f0, intensity = praat_samples(make_sound(window, rate, start / rate), times)
+        else:
+            f0, intensity = np.zeros(len(times)), np.full(len(times), np.finfo(float).eps)
+        frames = self._accumulator.push(f0, intensity)
+        self._next_frame = stop
+        keep_from = max(0, math.floor((stop * FRAME_SAMPLES_S - self.context) * rate))
+        if keep_from > self._buffer_start:
+            self._buffer = self._buffer[keep_from - self._buffer_start:]
+            self._buffer_start = keep_from
+        return frames

@@ -1,0 +1,42 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>cospeech_ros</name>
+  <version>0.1.0</version>
+  <description>Co-speech gestures for social robots: streaming prosody (f0, intensity) from the robot's speech, a conditional GAN (Wu et al., Electronics 2021) that turns it into upper-body motion, and retargeting to robot joint trajectories.</description>
+  <maintainer email="cospeech-ros@users.noreply.github.com">cospeech_ros maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>trajectory_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
+  <exec_depend>cospeech_ros_msgs</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-sklearn</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-torch</exec_depend>
+  <!-- pip-only: not packaged by Debian/Ubuntu -->
+  <exec_depend>python3-praat-parselmouth-pip</exec_depend>
+  <exec_depend>python3-safetensors-pip</exec_depend>
+  <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>espeak-ng</exec_depend>
+  <exec_depend>ffmpeg</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
+  <test_depend>ruff</test_depend>
+  <test_depend>libxml2-utils</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

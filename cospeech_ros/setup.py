@@ -1,0 +1,32 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'cospeech_ros'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    package_data={'cospeech_ros': ['models/*.safetensors', 'skeleton/maps/*.yaml']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/launch', glob('launch/*.py')),
+        ('share/' + package_name + '/config', glob('config/*')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=False,
+    maintainer='cospeech_ros maintainers',
+    maintainer_email='cospeech-ros@users.noreply.github.com',
+    description='Co-speech gestures for social robots from speech prosody with a conditional GAN.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'cospeech-features = cospeech_ros.cli.features:main',
+            'cospeech-prepare = cospeech_ros.cli.prepare:main',
+            'cospeech-train = cospeech_ros.cli.train:main',
+            'cospeech-generate = cospeech_ros.cli.generate:main',
+        ],
+    },
+)

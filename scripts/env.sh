@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# Run a command in the built workspace: the .venv, plus install/setup.bash (ROS packages, the
+# generated messages and the libraries colcon installed). Usage: scripts/env.sh COMMAND [ARGS...]
+ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+if [[ ! -f "$ROOT/install/setup.bash" || ! -x "$ROOT/.venv/bin/python" ]]; then
+  echo "[env] the workspace is not built: run 'make setup' first" >&2
+  exit 1
+fi
+# colcon's setup scripts are not `set -u` safe.
+set +u
+# shellcheck disable=SC1091
+source "$ROOT/.venv/bin/activate"
+# shellcheck disable=SC1091
+source "$ROOT/install/setup.bash"
+if [[ -z "${ROS_DISTRO:-}" ]]; then
+  # Wheels: ament looks for packages in the venv too.
+  export AMENT_PREFIX_PATH="${AMENT_PREFIX_PATH:+$AMENT_PREFIX_PATH:}$VIRTUAL_ENV"
+fi
+exec "$@"
