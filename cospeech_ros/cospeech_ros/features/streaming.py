@@ -31,13 +31,18 @@ from cospeech_ros.features.prosody import (
 )
 
 FRAME_SAMPLES_S = SAMPLES_PER_FRAME * STEP   # 50 ms
+# Defaults: 0.15 s worst-case latency beyond a frame's end, ~5x the audio analysed (see
+# docs/pipeline.md for the agreement with the offline extractor at these settings).
+DEFAULT_LOOKAHEAD = 0.1
+DEFAULT_CONTEXT = 0.3
+DEFAULT_HOP_FRAMES = 2
 
 
 class StreamingProsodyExtractor:
     """Incremental twin of `extract_prosody` for one audio stream at a fixed sample rate."""
 
-    def __init__(self, sample_rate: int, lookahead: float = 0.1, context: float = 0.4,
-                 hop_frames: int = 1) -> None:
+    def __init__(self, sample_rate: int, lookahead: float = DEFAULT_LOOKAHEAD,
+                 context: float = DEFAULT_CONTEXT, hop_frames: int = DEFAULT_HOP_FRAMES) -> None:
         if sample_rate <= 0:
             raise ValueError(f'sample_rate must be > 0, got {sample_rate}')
         if not 0.04 <= lookahead <= 5.0:

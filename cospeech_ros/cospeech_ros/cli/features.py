@@ -1,0 +1,65 @@
+"""cospeech-features: the six prosodic features of a WAV, offline or through the streamer."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cospeech_ros.cli.common import fail, parser, save_table
+from cospeech_ros.features.audio import AudioFormatError, read_wav
+from cospeech_ros.features.prosody import FEATURE_NAMES, ProsodyFrames, extract_prosody
+from cospeech_ros.features.streaming import (
+    DEFAULT_CONTEXT,
+    DEFAULT_HOP_FRAMES,
+    DEFAULT_LOOKAHEAD,
+    StreamingProsodyExtractor,
+)
+
+EXAMPLES = """\
+  cospeech-features speech.wav -o features.npy
+  cospeech-features speech.wav -o features.csv --raw          # + f0_hz, intensity_db, voiced
+  cospeech-features speech.wav -o stream.csv --streaming --chunk-ms 20 --lookahead 0.1
+"""
+
+
+def stream(audio, chunk_ms: float, lookahead: float, context: float, hop: int) -> ProsodyFrames:
+    extractor = StreamingProsodyExtractor(audio.sample_rate, lookahead, context, hop)
+    step = max(1, round(chunk_ms / 1000 * audio.sample_rate))
+    parts = [extractor.push(audio.samples[i:i + step]) for i in range(0, len(audio.samples), step)]
+    return ProsodyFrames.concatenate([*parts, extractor.flush()])
+
+
+def main(argv=None) -> None:
+    p = parser('cospeech-features', 'Prosodic features (20 fps) of a WAV file: energy, '
+               'd_energy, dd_energy, pitch, d_pitch, dd_pitch (the authors\' definition).',
+               EXAMPLES)
+    p.add_argument('wav', help='input WAV (any rate, channels, 16/32-bit int or float)')
+    p.add_argument('-o', '--output', required=True, help='output .npy or .csv')
+    p.add_argument('--raw', action='store_true',
+                   help='append raw f0 (Hz), intensity (dB) and voiced columns')
+    p.add_argument('--streaming', action='store_true', help='use the streaming extractor')
+    p.add_argument('--chunk-ms', type=float, default=20.0, help='streaming chunk size (ms)')
+    p.add_argument('--lookahead', type=float, default=DEFAULT_LOOKAHEAD,
+                   help='streaming lookahead beyond a frame (s)')
+    p.add_argument('--context', type=float, default=DEFAULT_CONTEXT,
+                   help='streaming past context (s)')
+    p.add_argument('--hop-frames', type=int, default=DEFAULT_HOP_FRAMES,
+                   help='streaming frames per analysis')
+    args = p.parse_args(argv)
+    try:
+        audio = read_wav(args.wav)
+        frames = (stream(audio, args.chunk_ms, args.lookahead, args.context, args.hop_frames)
+                  if args.streaming else extract_prosody(audio))
+    except (AudioFormatError, ValueError) as err:
+        fail(str(err))
+    table, header = frames.features, list(FEATURE_NAMES)
+    if args.raw:
+        table = np.column_stack([table, frames.f0, frames.intensity, frames.voiced])
+        header += ['f0_hz', 'intensity_db', 'voiced']
+    save_table(args.output, table, header)
+    print(f'{args.output}: {len(frames)} frames ({len(frames) / 20:.2f} s at 20 fps) from '
+          f'{audio.duration:.2f} s of audio, '
+          f'{"streaming" if args.streaming else "offline"}')
+
+
+if __name__ == '__main__':
+    main()

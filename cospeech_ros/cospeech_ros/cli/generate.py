@@ -1,0 +1,68 @@
+"""cospeech-generate: WAV -> 20 fps upper-body positions (cm), optionally a preview video."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from cospeech_ros.cli.common import fail, parser, save_table
+from cospeech_ros.features.audio import AudioFormatError, read_wav
+from cospeech_ros.model.bundle import BundleError
+from cospeech_ros.model.generate import generate_from_audio, load_model
+from cospeech_ros.motion.preview import render_preview
+from cospeech_ros.motion.skeleton import JOINT_NAMES
+
+EXAMPLES = """\
+  cospeech-generate speech.wav -o poses.npy --model runs/unrolled/model.safetensors
+  cospeech-generate speech.wav -o poses.csv --seed 3 --chunk-frames 40
+  cospeech-generate speech.wav -o poses.npy --samples 5 --preview preview.mp4
+  cospeech-generate speech.wav -o poses.npy --replicated        # one noise vector (F = inf)
+"""
+
+
+def main(argv=None) -> None:
+    p = parser('cospeech-generate', 'Generate co-speech gestures for a WAV: positions of the '
+               "11 upper-body joints in cm (the authors' frame: y up, hips at (0, 60, 0)), "
+               '20 fps. .npy holds (T, 33), or (N, T, 33) with --samples N; .csv one file '
+               'per sample.', EXAMPLES)
+    p.add_argument('wav')
+    p.add_argument('-o', '--output', required=True, help='.npy or .csv')
+    p.add_argument('--model', help='model bundle (.safetensors); default: the shipped model')
+    p.add_argument('--seed', type=int, default=0, help='noise seed (sample k uses seed + k)')
+    p.add_argument('--chunk-frames', type=int, default=40,
+                   help='noise chunk length F of Algorithm 1 (frames)')
+    p.add_argument('--replicated', action='store_true',
+                   help='one noise vector for the whole utterance (F = infinity)')
+    p.add_argument('--samples', type=int, default=1, help='how many motions to draw')
+    p.add_argument('--preview', help='also write a stick-figure MP4 with the audio (sample 0)')
+    args = p.parse_args(argv)
+    if args.samples < 1 or args.chunk_frames < 1:
+        fail('--samples and --chunk-frames must be >= 1')
+    try:
+        bundle = load_model(args.model)
+        audio = read_wav(args.wav)
+        poses = generate_from_audio(bundle, audio, args.seed,
+                                    None if args.replicated else args.chunk_frames, args.samples)
+    except (BundleError, AudioFormatError, ValueError) as err:
+        fail(str(err))
+    header = [f'{j}_{a}' for j in JOINT_NAMES for a in 'xyz']
+    if args.output.endswith('.csv'):
+        outputs = [args.output] if args.samples == 1 else [
+            str(Path(args.output).with_suffix(f'.{k}.csv')) for k in range(args.samples)]
+        for path, sample in zip(outputs, poses):
+            save_table(path, sample, header)
+    else:
+        save_table(args.output, poses[0] if args.samples == 1 else poses, header)
+        outputs = [args.output]
+    print(f'{", ".join(outputs)}: {args.samples} x {poses.shape[1]} frames '
+          f'({poses.shape[1] / 20:.2f} s) from {bundle.path}')
+    if args.preview:
+        render_preview(poses[0], args.preview, wav=args.wav, title=Path(args.wav).stem)
+        print(f'{args.preview}: preview video')
+    if not np.all(np.isfinite(poses)):
+        fail('the model produced non-finite positions; the bundle is probably broken')
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,50 @@
+"""cospeech-prepare: a corpus folder or manifest -> one dataset file."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from cospeech_ros.cli.common import fail, parser
+from cospeech_ros.data.prepare import find_corpus_takes, prepare_dataset, read_manifest
+
+EXAMPLES = """\
+  cospeech-prepare corpus/ -o data.npz                     # corpus/speech/*.wav + corpus/motion/*.bvh
+  cospeech-prepare beat.csv -o beat.npz --joint-map beat   # manifest: wav,bvh[,fps][,name]
+  cospeech-prepare corpus/ -o data.npz --fps 15            # the motion's true frame rate
+"""
+
+
+def main(argv=None) -> None:
+    p = parser('cospeech-prepare', 'Extract features and 11-joint poses of every take, align '
+               'them, split by take into train/dev/test and fit min-max scalers on train.',
+               EXAMPLES)
+    p.add_argument('source', help="corpus folder (speech/, motion/) or manifest (.csv/.yaml)")
+    p.add_argument('-o', '--output', required=True, help='dataset file (.npz)')
+    p.add_argument('--joint-map', help='built-in map (takeuchi, beat, zeroeggs) or a YAML '
+                   'file; default: the first built-in map that fits each file')
+    p.add_argument('--fps', type=float, help='true motion frame rate for every take (overrides '
+                   'BVH headers; a manifest fps column wins)')
+    p.add_argument('--dev-fraction', type=float, default=0.05)
+    p.add_argument('--test-fraction', type=float, default=0.1)
+    p.add_argument('--no-progress', action='store_true')
+    args = p.parse_args(argv)
+    source = Path(args.source)
+    try:
+        takes = find_corpus_takes(source) if source.is_dir() else read_manifest(source)
+        if not takes:
+            fail(f'{source}: no takes found')
+        dataset, skipped = prepare_dataset(takes, args.joint_map, args.fps, args.dev_fraction,
+                                           args.test_fraction, progress=not args.no_progress)
+    except (ValueError, OSError) as err:
+        fail(str(err))
+    dataset.save(args.output)
+    counts = {s: len(dataset.indices(s)) for s in ('train', 'dev', 'test')}
+    frames = sum(len(f) for f in dataset.features)
+    print(f'{args.output}: {len(dataset.names)} takes ({frames / 20 / 60:.1f} min at 20 fps), '
+          f'split {counts}, {len(skipped)} skipped')
+    for s in skipped:
+        print(f'  skipped {s.name}: {s.reason}')
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,57 @@
+"""cospeech-train: Algorithm 2 (default), plain CGAN or the deterministic baseline."""
+
+from __future__ import annotations
+
+from cospeech_ros.cli.common import fail, parser
+from cospeech_ros.data.dataset import Dataset
+from cospeech_ros.model.train import VARIANTS, TrainConfig, Trainer
+
+EXAMPLES = """\
+  cospeech-train data.npz -o runs/unrolled                       # Table 1 settings
+  cospeech-train data.npz -o runs/cgan --variant cgan
+  cospeech-train data.npz -o runs/baseline --variant deterministic
+  cospeech-train data.npz -o runs/unrolled --resume --iterations 3000   # continue a run
+"""
+
+
+def main(argv=None) -> None:
+    defaults = TrainConfig()
+    p = parser('cospeech-train', 'Train the co-speech gesture model on a prepared dataset; '
+               'writes checkpoint.pt (every --checkpoint-every iterations), losses.csv, '
+               'losses.png and the model bundle model.safetensors into the output folder.',
+               EXAMPLES)
+    p.add_argument('dataset', help='dataset file from cospeech-prepare')
+    p.add_argument('-o', '--output', required=True, help='output folder')
+    p.add_argument('--variant', choices=VARIANTS, default=defaults.variant)
+    p.add_argument('--iterations', type=int, default=defaults.iterations)
+    p.add_argument('--batch-size', type=int, default=defaults.batch_size)
+    p.add_argument('--lr-g', type=float, default=defaults.lr_g)
+    p.add_argument('--lr-d', type=float, default=defaults.lr_d)
+    p.add_argument('--unroll-steps', type=int, default=defaults.unroll_steps)
+    p.add_argument('--no-restore', action='store_true',
+                   help="don't restore D after unrolling (what the authors' train.py does)")
+    p.add_argument('--seed', type=int, default=defaults.seed)
+    p.add_argument('--device', default=defaults.device, help='auto, cpu, cuda, cuda:1, ...')
+    p.add_argument('--bf16', action='store_true', help='bfloat16 autocast')
+    p.add_argument('--checkpoint-every', type=int, default=defaults.checkpoint_every)
+    p.add_argument('--resume', action='store_true', help='continue from output/checkpoint.pt')
+    p.add_argument('--no-progress', action='store_true')
+    args = p.parse_args(argv)
+    try:
+        config = TrainConfig(variant=args.variant, iterations=args.iterations,
+                             batch_size=args.batch_size, lr_g=args.lr_g, lr_d=args.lr_d,
+                             unroll_steps=args.unroll_steps,
+                             restore_discriminator=not args.no_restore, seed=args.seed,
+                             device=args.device, bf16=args.bf16,
+                             checkpoint_every=args.checkpoint_every)
+        trainer = Trainer(Dataset.load(args.dataset), config, args.output,
+                          progress=not args.no_progress)
+        bundle = trainer.run(resume=args.resume)
+    except ValueError as err:
+        fail(str(err))
+    print(f'{bundle}: {config.variant} model after {trainer.iteration} iterations '
+          f'(losses in {trainer.out_dir / "losses.csv"})')
+
+
+if __name__ == '__main__':
+    main()

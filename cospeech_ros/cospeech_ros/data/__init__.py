@@ -1,0 +1,1 @@
+"""Datasets: corpus discovery, feature/pose extraction, split and scalers."""

@@ -1,0 +1,172 @@
+"""Model bundle: one safetensors file with the generator, both scalers and a JSON header.
+
+The JSON (in the safetensors metadata) holds the model sizes, feature definition, skeleton,
+generation defaults, training settings and provenance. Loading checks all of it and fails with
+a `BundleError` that says what is wrong; it never executes code from the file (safetensors
+holds only tensors and strings).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import safetensors
+import safetensors.torch
+import torch
+
+from cospeech_ros.features.prosody import FEATURE_COUNT, FEATURE_NAMES, FRAME_RATE
+from cospeech_ros.model.networks import Generator
+from cospeech_ros.model.scaler import MinMaxScaler
+from cospeech_ros.motion.skeleton import BONES, HIPS_POSITION_CM, JOINT_NAMES, POSE_SIZE
+
+FORMAT = 'cospeech_ros.bundle'
+VERSION = 1
+KINDS = ('cgan', 'deterministic')
+_SCALER_KEYS = ('scaler.speech.min', 'scaler.speech.max', 'scaler.pose.min', 'scaler.pose.max')
+
+
+class BundleError(ValueError):
+    """A model bundle that cannot be used; the message says why and what to do."""
+
+
+@dataclass
+class ModelBundle:
+    generator: Generator
+    speech_scaler: MinMaxScaler
+    pose_scaler: MinMaxScaler
+    meta: dict
+    path: str = ''
+
+    @property
+    def kind(self) -> str:
+        return self.meta['model']['kind']
+
+    @property
+    def noise_size(self) -> int:
+        return self.generator.noise_size
+
+    @property
+    def default_chunk_frames(self) -> int | None:
+        return self.meta.get('generation', {}).get('chunk_frames', 40)
+
+    @torch.no_grad()
+    def generate(self, features: np.ndarray, noise: np.ndarray | None) -> np.ndarray:
+        """Unscaled features (T, 6) and per-frame noise (T, noise_size) -> poses (T, 33) cm."""
+        features = np.asarray(features)
+        if features.ndim != 2 or features.shape[1] != FEATURE_COUNT:
+            raise ValueError(f'features must be (T, {FEATURE_COUNT}), got {features.shape}')
+        if not len(features):
+            return np.zeros((0, POSE_SIZE))
+        speech = torch.from_numpy(self.speech_scaler.transform(features).astype(np.float32))
+        z = None
+        if self.noise_size:
+            if noise is None or np.shape(noise) != (len(features), self.noise_size):
+                raise ValueError(f'noise must be ({len(features)}, {self.noise_size}), got '
+                                 f'{None if noise is None else np.shape(noise)}')
+            z = torch.from_numpy(np.asarray(noise, dtype=np.float32)).unsqueeze(1)
+        out = self.generator(speech.unsqueeze(1), z)[:, 0].numpy()
+        return self.pose_scaler.inverse_transform(out)
+
+
+def build_meta(kind: str, generator: Generator, training: dict, provenance: dict,
+               chunk_frames: int | None = 40) -> dict:
+    return {
+        'format': FORMAT,
+        'version': VERSION,
+        'model': {'kind': kind, 'speech_size': generator.speech_size,
+                  'noise_size': generator.noise_size, 'pose_size': generator.pose_size,
+                  'hidden_size': generator.hidden_size},
+        'features': {'definition': 'wu2021-prosody', 'names': list(FEATURE_NAMES),
+                     'frame_rate': FRAME_RATE},
+        'skeleton': {'joints': list(JOINT_NAMES), 'bones': [list(b) for b in BONES],
+                     'units': 'cm', 'hips': HIPS_POSITION_CM.tolist(),
+                     'frame': 'y up, facing -z, left -x'},
+        'generation': {'chunk_frames': chunk_frames},
+        'training': training,
+        'provenance': provenance,
+    }
+
+
+def save_bundle(path: str | Path, generator: Generator, speech_scaler: MinMaxScaler,
+                pose_scaler: MinMaxScaler, meta: dict) -> None:
+    tensors = {f'generator.{k}': v.detach().cpu().contiguous().float()
+               for k, v in generator.state_dict().items()}
+    for key, values in zip(_SCALER_KEYS, (speech_scaler.data_min, speech_scaler.data_max,
+                                          pose_scaler.data_min, pose_scaler.data_max)):
+        tensors[key] = torch.from_numpy(np.asarray(values, dtype=np.float64))
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    safetensors.torch.save_file(tensors, str(path), metadata={'cospeech_bundle': json.dumps(meta)})
+
+
+def load_bundle(path: str | Path) -> ModelBundle:
+    path = Path(path)
+    if not path.is_file():
+        raise BundleError(f'model bundle {path} not found: give an existing .safetensors bundle '
+                          f'(cospeech-train writes one) or leave the parameter empty for the '
+                          f'shipped default')
+    try:
+        with safetensors.safe_open(str(path), framework='pt') as f:
+            header = f.metadata() or {}
+            tensors = {k: f.get_tensor(k) for k in f.keys()}
+    except Exception as err:  # safetensors raises several error types for corrupt files
+        raise BundleError(f'{path} is not a readable safetensors model bundle ({err}); '
+                          f'regenerate it with cospeech-train or restore the file') from err
+    if 'cospeech_bundle' not in header:
+        raise BundleError(f'{path} is a safetensors file but not a cospeech_ros bundle '
+                          f'(no cospeech_bundle metadata)')
+    try:
+        meta = json.loads(header['cospeech_bundle'])
+    except json.JSONDecodeError as err:
+        raise BundleError(f'{path}: corrupt bundle metadata ({err})') from err
+    _check_meta(path, meta)
+    m = meta['model']
+    generator = Generator(m['speech_size'], m['noise_size'], m['pose_size'], m['hidden_size'])
+    expected = generator.state_dict()
+    weights = {k[len('generator.'):]: v for k, v in tensors.items() if k.startswith('generator.')}
+    missing = sorted(set(expected) - set(weights))
+    extra = sorted(set(weights) - set(expected))
+    wrong = sorted(k for k in set(expected) & set(weights) if weights[k].shape != expected[k].shape)
+    if missing or extra or wrong:
+        raise BundleError(f'{path}: generator weights do not fit the declared model '
+                          f'(missing {missing}, unexpected {extra}, wrong shape {wrong})')
+    if not all(torch.isfinite(v).all() for v in weights.values()):
+        raise BundleError(f'{path}: generator weights contain NaN or Inf')
+    generator.load_state_dict(weights)
+    generator.eval()
+    scalers = []
+    for key, size in zip(_SCALER_KEYS, (m['speech_size'],) * 2 + (m['pose_size'],) * 2):
+        if key not in tensors or tuple(tensors[key].shape) != (size,):
+            raise BundleError(f'{path}: scaler {key} missing or not of size {size}')
+        values = tensors[key].double().numpy()
+        if not np.all(np.isfinite(values)):
+            raise BundleError(f'{path}: scaler {key} contains NaN or Inf')
+        scalers.append(values)
+    return ModelBundle(generator, MinMaxScaler(scalers[0], scalers[1]),
+                       MinMaxScaler(scalers[2], scalers[3]), meta, str(path))
+
+
+def _check_meta(path: Path, meta: dict) -> None:
+    if meta.get('format') != FORMAT:
+        raise BundleError(f'{path}: not a {FORMAT} file (format {meta.get("format")!r})')
+    if meta.get('version') != VERSION:
+        raise BundleError(f'{path}: bundle version {meta.get("version")} but this cospeech_ros '
+                          f'reads version {VERSION}; re-export it with this version')
+    m = meta.get('model', {})
+    if m.get('kind') not in KINDS:
+        raise BundleError(f'{path}: unknown model kind {m.get("kind")!r} (expected {KINDS})')
+    if m.get('speech_size') != FEATURE_COUNT or m.get('pose_size') != POSE_SIZE:
+        raise BundleError(f'{path}: model takes {m.get("speech_size")} features and makes '
+                          f'{m.get("pose_size")} pose values; this package needs '
+                          f'{FEATURE_COUNT} and {POSE_SIZE}')
+    if meta.get('features', {}).get('names') != list(FEATURE_NAMES):
+        raise BundleError(f'{path}: feature definition {meta.get("features")} differs from '
+                          f'{list(FEATURE_NAMES)}')
+    if meta.get('skeleton', {}).get('joints') != list(JOINT_NAMES):
+        raise BundleError(f'{path}: skeleton {meta.get("skeleton", {}).get("joints")} differs '
+                          f'from the 11-joint layout {list(JOINT_NAMES)}')
+    if not isinstance(m.get('noise_size'), int) or not isinstance(m.get('hidden_size'), int):
+        raise BundleError(f'{path}: model sizes missing from the bundle metadata')

@@ -1,0 +1,47 @@
+"""Generation: speech -> features -> noise schedule (Algorithm 1) -> generator -> poses (cm)."""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from cospeech_ros.features.audio import Audio
+from cospeech_ros.features.prosody import extract_prosody
+from cospeech_ros.model.bundle import BundleError, ModelBundle, load_bundle
+from cospeech_ros.model.noise import noise_sequence
+
+DEFAULT_BUNDLE_NAME = 'default.safetensors'
+
+
+def default_bundle_path() -> Path:
+    return Path(str(resources.files('cospeech_ros') / 'models' / DEFAULT_BUNDLE_NAME))
+
+
+def load_model(path: str | Path | None = None) -> ModelBundle:
+    """The bundle at `path`, or the default model shipped in the package."""
+    if path:
+        return load_bundle(path)
+    default = default_bundle_path()
+    if not default.is_file():
+        raise BundleError(f'no default model is shipped in this build ({default} is missing); '
+                          f'train one with cospeech-train and pass it with --model')
+    return load_bundle(default)
+
+
+def generate_poses(bundle: ModelBundle, features: np.ndarray, seed: int | None = None,
+                   chunk_frames: int | None = 40) -> np.ndarray:
+    """(T, 6) unscaled features -> (T, 33) poses in cm; chunk_frames None = replicated noise."""
+    noise = None
+    if bundle.noise_size:
+        noise = noise_sequence(len(features), bundle.noise_size, chunk_frames, seed)
+    return bundle.generate(features, noise)
+
+
+def generate_from_audio(bundle: ModelBundle, audio: Audio, seed: int | None = None,
+                        chunk_frames: int | None = 40, samples: int = 1) -> np.ndarray:
+    """(samples, T, 33) poses for one utterance; sample k uses seed + k (when seed is given)."""
+    features = extract_prosody(audio).features
+    seeds = [None if seed is None else seed + k for k in range(samples)]
+    return np.stack([generate_poses(bundle, features, s, chunk_frames) for s in seeds])

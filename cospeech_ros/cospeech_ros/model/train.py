@@ -1,0 +1,305 @@
+"""Training: Algorithm 2 (simplified unrolled GAN), plain CGAN, and the deterministic baseline.
+
+Whole sequences, batched: a batch is padded to its longest take, every loss is a per-frame loss
+masked to the real frames (mean over each take's frames, then over the batch, as the authors'
+per-sequence BCELoss), and real and fake poses go through D in one call. Padding never changes
+a take's outputs (see networks.bilstm).
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import dataclasses
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from tqdm import tqdm
+
+from cospeech_ros.data.dataset import Dataset
+from cospeech_ros.model.bundle import build_meta, save_bundle
+from cospeech_ros.model.networks import Discriminator, Generator
+
+VARIANTS = ('unrolled', 'cgan', 'deterministic')
+
+
+@dataclass
+class TrainConfig:
+    """Table 1 of the paper unless noted."""
+
+    variant: str = 'unrolled'          # unrolled = Algorithm 2; cgan = no unrolling; deterministic
+    iterations: int = 2000
+    batch_size: int = 32
+    lr_g: float = 1e-4
+    lr_d: float = 1e-4
+    beta1: float = 0.9
+    beta2: float = 0.999
+    unroll_steps: int = 10
+    # Algorithm 2 restores D after the unrolled steps. The authors' train.py keeps a
+    # `D.state_dict()` that aliases the live tensors, so its "restore" is a no-op and D simply
+    # takes 1 + unroll_steps steps per G step; False reproduces that.
+    restore_discriminator: bool = True
+    noise_size: int = 10
+    hidden_size: int = 128
+    seed: int = 0
+    device: str = 'auto'               # auto = cuda when available, else cpu
+    bf16: bool = False                 # bfloat16 autocast for the forward passes
+    checkpoint_every: int = 10
+
+    def __post_init__(self) -> None:
+        if self.variant not in VARIANTS:
+            raise ValueError(f'variant must be one of {VARIANTS}, got {self.variant!r}')
+        for name in ('iterations', 'batch_size', 'checkpoint_every', 'hidden_size'):
+            if getattr(self, name) < 1:
+                raise ValueError(f'{name} must be >= 1, got {getattr(self, name)}')
+        if self.unroll_steps < 0:
+            raise ValueError(f'unroll_steps must be >= 0, got {self.unroll_steps}')
+
+
+def resolve_device(name: str) -> torch.device:
+    if name == 'auto':
+        return torch.device('cuda' if torch.cuda.is_available() else 'cpu')
+    device = torch.device(name)
+    if device.type == 'cuda' and not torch.cuda.is_available():
+        raise ValueError('--device cuda but no CUDA device is available; use --device cpu')
+    return device
+
+
+class SequenceBatcher:
+    """Scaled takes on the device; samples padded, time-major batches with lengths."""
+
+    def __init__(self, speech: list[np.ndarray], poses: list[np.ndarray], device: torch.device,
+                 rng: np.random.Generator) -> None:
+        self.speech = [torch.as_tensor(s, dtype=torch.float32, device=device) for s in speech]
+        self.poses = [torch.as_tensor(p, dtype=torch.float32, device=device) for p in poses]
+        self.lengths = np.array([len(s) for s in speech])
+        self.device = device
+        self.rng = rng
+
+    def sample(self, batch_size: int, with_poses: bool = True):
+        idx = self.rng.integers(0, len(self.speech), size=batch_size)
+        lengths = torch.as_tensor(self.lengths[idx], device=self.device)
+        speech = torch.nn.utils.rnn.pad_sequence([self.speech[i] for i in idx])
+        poses = torch.nn.utils.rnn.pad_sequence([self.poses[i] for i in idx]) if with_poses else None
+        return speech, poses, lengths
+
+    def replicated_noise(self, steps: int, batch_size: int, noise_size: int) -> torch.Tensor:
+        z = torch.as_tensor(self.rng.standard_normal((batch_size, noise_size)),
+                            dtype=torch.float32, device=self.device)
+        return z.unsqueeze(0).expand(steps, batch_size, noise_size)
+
+
+def masked_mean(per_frame: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
+    """(T, B[, D]) per-frame losses -> mean over each take's real frames, then over the batch."""
+    if per_frame.dim() == 3:
+        per_frame = per_frame.mean(-1)
+    steps = torch.arange(per_frame.shape[0], device=per_frame.device).unsqueeze(1)
+    mask = (steps < lengths.unsqueeze(0)).to(per_frame.dtype)
+    return ((per_frame * mask).sum(0) / lengths.to(per_frame.dtype)).mean()
+
+
+def masked_bce(logits: torch.Tensor, target: float, lengths: torch.Tensor) -> torch.Tensor:
+    per_frame = F.binary_cross_entropy_with_logits(
+        logits.float(), torch.full_like(logits, target, dtype=torch.float32), reduction='none')
+    return masked_mean(per_frame, lengths)
+
+
+class Trainer:
+    """One training run; `run()` resumes from `out_dir/checkpoint.pt` when asked to."""
+
+    def __init__(self, dataset: Dataset, config: TrainConfig, out_dir: str | Path,
+                 progress: bool = True) -> None:
+        self.config = config
+        self.out_dir = Path(out_dir)
+        self.progress = progress
+        self.device = resolve_device(config.device)
+        self.dataset = dataset
+        self.speech_scaler, self.pose_scaler = dataset.fit_scalers()
+        train = dataset.indices('train')
+        torch.manual_seed(config.seed)
+        self.rng = np.random.default_rng(config.seed)
+        self.batcher = SequenceBatcher(
+            [self.speech_scaler.transform(dataset.features[i]) for i in train],
+            [self.pose_scaler.transform(dataset.poses[i]) for i in train], self.device, self.rng)
+        noise = 0 if config.variant == 'deterministic' else config.noise_size
+        self.G = Generator(noise_size=noise, hidden_size=config.hidden_size).to(self.device)
+        betas = (config.beta1, config.beta2)
+        self.opt_g = torch.optim.Adam(self.G.parameters(), lr=config.lr_g, betas=betas)
+        self.D = self.opt_d = None
+        if config.variant != 'deterministic':
+            self.D = Discriminator(hidden_size=config.hidden_size).to(self.device)
+            self.opt_d = torch.optim.Adam(self.D.parameters(), lr=config.lr_d, betas=betas)
+        self.iteration = 0
+        self.history: list[dict] = []
+
+    # -- one iteration -------------------------------------------------------------------------
+    def _autocast(self):
+        return torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.config.bf16)
+
+    def _d_step(self) -> tuple[float, float]:
+        cfg = self.config
+        speech, real, lengths = self.batcher.sample(cfg.batch_size)
+        noise = self.batcher.replicated_noise(speech.shape[0], cfg.batch_size, cfg.noise_size)
+        with torch.no_grad(), self._autocast():
+            fake = self.G(speech, noise, lengths)
+        with self._autocast():
+            logits = self.D.logits(torch.cat([real, fake.to(real.dtype)], 1),
+                                   torch.cat([speech, speech], 1), torch.cat([lengths, lengths]))
+        b = cfg.batch_size
+        loss_real = masked_bce(logits[:, :b], 1.0, lengths)
+        loss_fake = masked_bce(logits[:, b:], 0.0, lengths)
+        self.opt_d.zero_grad(set_to_none=True)
+        (loss_real + loss_fake).backward()
+        self.opt_d.step()
+        return loss_real.item(), loss_fake.item()
+
+    def _g_step(self) -> float:
+        cfg = self.config
+        speech, real, lengths = self.batcher.sample(cfg.batch_size,
+                                                    with_poses=cfg.variant == 'deterministic')
+        self.opt_g.zero_grad(set_to_none=True)
+        with self._autocast():
+            if cfg.variant == 'deterministic':
+                loss = masked_mean((self.G(speech, None, lengths).float() - real).abs(), lengths)
+            else:
+                noise = self.batcher.replicated_noise(speech.shape[0], cfg.batch_size,
+                                                      cfg.noise_size)
+                self.D.requires_grad_(False)
+                logits = self.D.logits(self.G(speech, noise, lengths), speech, lengths)
+                self.D.requires_grad_(True)
+        if cfg.variant != 'deterministic':
+            loss = masked_bce(logits, 1.0, lengths)
+        loss.backward()
+        self.opt_g.step()
+        return loss.item()
+
+    def step(self) -> dict:
+        cfg = self.config
+        start = time.perf_counter()
+        row = {'iteration': self.iteration + 1}
+        if cfg.variant == 'deterministic':
+            row['g_loss'] = self._g_step()
+        else:
+            row['d_real'], row['d_fake'] = self._d_step()
+            unroll = cfg.unroll_steps if cfg.variant == 'unrolled' else 0
+            backup = None
+            if unroll and cfg.restore_discriminator:
+                backup = (copy.deepcopy(self.D.state_dict()), copy.deepcopy(self.opt_d.state_dict()))
+            for _ in range(unroll):
+                self._d_step()
+            row['g_loss'] = self._g_step()
+            if backup is not None:
+                self.D.load_state_dict(backup[0])
+                self.opt_d.load_state_dict(backup[1])
+        self.iteration += 1
+        row['seconds'] = time.perf_counter() - start
+        self.history.append(row)
+        return row
+
+    # -- persistence ---------------------------------------------------------------------------
+    def save_checkpoint(self) -> Path:
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        state = {
+            'config': dataclasses.asdict(self.config),
+            'iteration': self.iteration,
+            'G': self.G.state_dict(), 'opt_g': self.opt_g.state_dict(),
+            'D': self.D.state_dict() if self.D else {},
+            'opt_d': self.opt_d.state_dict() if self.opt_d else {},
+            'torch_rng': torch.get_rng_state(),
+            'numpy_rng': self.rng.bit_generator.state,
+            'history': self.history,
+        }
+        path = self.out_dir / 'checkpoint.pt'
+        tmp = path.with_suffix('.tmp')
+        torch.save(state, tmp)
+        tmp.replace(path)   # never leave a half-written checkpoint
+        self.write_losses()
+        return path
+
+    def load_checkpoint(self) -> bool:
+        path = self.out_dir / 'checkpoint.pt'
+        if not path.is_file():
+            return False
+        state = torch.load(path, map_location=self.device, weights_only=True)
+        saved = {k: v for k, v in state['config'].items() if k not in ('iterations', 'device')}
+        current = {k: v for k, v in dataclasses.asdict(self.config).items()
+                   if k not in ('iterations', 'device')}
+        if saved != current:
+            diff = {k: (saved.get(k), current.get(k)) for k in current if saved.get(k) != current[k]}
+            raise ValueError(f'{path} was trained with other settings {diff} (saved, now); '
+                             f'use another output folder or the same settings')
+        self.G.load_state_dict(state['G'])
+        self.opt_g.load_state_dict(state['opt_g'])
+        if self.D is not None:
+            self.D.load_state_dict(state['D'])
+            self.opt_d.load_state_dict(state['opt_d'])
+        torch.set_rng_state(state['torch_rng'])
+        self.rng.bit_generator.state = state['numpy_rng']
+        self.iteration = state['iteration']
+        self.history = list(state['history'])
+        return True
+
+    def write_losses(self) -> None:
+        if not self.history:
+            return
+        keys = list(dict.fromkeys(k for row in self.history for k in row))
+        with (self.out_dir / 'losses.csv').open('w', newline='') as f:
+            writer = csv.DictWriter(f, keys)
+            writer.writeheader()
+            writer.writerows(self.history)
+
+    def plot_losses(self) -> Path:
+        import matplotlib
+        matplotlib.use('Agg')
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(8, 4), dpi=100)
+        its = [r['iteration'] for r in self.history]
+        for key in ('d_real', 'd_fake', 'g_loss'):
+            if key in self.history[0]:
+                ax.plot(its, [r[key] for r in self.history], label=key, lw=1)
+        ax.set_xlabel('iteration')
+        ax.set_ylabel('L1 loss' if self.config.variant == 'deterministic' else 'BCE')
+        ax.set_title(f'{self.config.variant} training')
+        ax.legend()
+        ax.grid(alpha=0.3)
+        path = self.out_dir / 'losses.png'
+        fig.tight_layout()
+        fig.savefig(path)
+        plt.close(fig)
+        return path
+
+    def export_bundle(self, path: str | Path | None = None) -> Path:
+        path = Path(path) if path else self.out_dir / 'model.safetensors'
+        kind = 'deterministic' if self.config.variant == 'deterministic' else 'cgan'
+        training = dataclasses.asdict(self.config) | {'iterations_done': self.iteration}
+        provenance = {'dataset': self.dataset.provenance.get('settings', {}),
+                      'train_takes': len(self.dataset.indices('train')),
+                      'train_frames': int(self.batcher.lengths.sum()),
+                      'dataset_takes': [t.get('name') for t in
+                                        self.dataset.provenance.get('takes', [])][:2000]}
+        save_bundle(path, self.G.cpu(), self.speech_scaler, self.pose_scaler,
+                    build_meta(kind, self.G, training, provenance))
+        self.G.to(self.device)
+        return path
+
+    def run(self, resume: bool = False) -> Path:
+        if resume and self.load_checkpoint():
+            print(f'resumed {self.config.variant} from iteration {self.iteration}')
+        bar = tqdm(total=self.config.iterations, initial=self.iteration, desc=self.config.variant,
+                   unit='it', disable=not self.progress)
+        while self.iteration < self.config.iterations:
+            row = self.step()
+            bar.update(1)
+            bar.set_postfix({k: f'{v:.3f}' for k, v in row.items() if k.endswith(('loss', 'real',
+                                                                                   'fake'))})
+            if self.iteration % self.config.checkpoint_every == 0:
+                self.save_checkpoint()
+        bar.close()
+        self.save_checkpoint()
+        self.plot_losses()
+        return self.export_bundle()
