@@ -21,8 +21,10 @@ from cospeech_ros.features.prosody import extract_prosody
 from cospeech_ros.motion.bvh import BvhError, read_bvh
 from cospeech_ros.motion.joint_maps import bvh_to_poses, resolve_map
 
-# Speech and motion lengths may differ by this much (the shorter one is kept, as the authors).
-MAX_LENGTH_MISMATCH_S = 2.0
+# Speech and motion lengths may differ by 1 s + 5 % of the longer (the shorter one is kept, as
+# the authors do); more means another take or a wrong motion frame rate.
+MAX_LENGTH_MISMATCH_S = 1.0
+MAX_LENGTH_MISMATCH_FRACTION = 0.05
 _PREFIX = re.compile(r'^(audio|gesture|speech|motion)[_-]?', re.IGNORECASE)
 
 
@@ -119,7 +121,7 @@ def prepare_take(take: Take, joint_map: str | None = None, fps: float | None = N
     features = extract_prosody(audio).features
     poses = bvh_to_poses(bvh, jm)
     diff = abs(len(features) - len(poses)) / 20.0
-    if diff > MAX_LENGTH_MISMATCH_S:
+    if diff > MAX_LENGTH_MISMATCH_S + MAX_LENGTH_MISMATCH_FRACTION * max(len(features), len(poses)) / 20:
         raise ValueError(f'speech gives {len(features) / 20:.1f} s but motion '
                          f'{len(poses) / 20:.1f} s at {bvh.fps:g} fps: not the same take, or '
                          f'the motion frame rate is wrong (give fps)')

@@ -2,7 +2,12 @@
 
 Praat's pitch and intensity are analyses of a whole sound (centred frame grid, Viterbi path,
 global peak). Here they run on a window around each block of `hop_frames` frames: `context`
-seconds of past audio and `lookahead` seconds beyond the block's end. A block is analysed as
+seconds of past audio and `lookahead` seconds beyond the block's end. Praat's voicing decision
+compares each frame's peak with the peak of the whole sound; a window's own peak would make
+quiet stretches look loud, so each window starts with one extra sample at the stream's running
+peak (it sits `context` before the frames that are read, outside their analysis windows). This
+lifts voicing agreement with the offline extractor on the real BEAT take from 95.6 % to 99 %.
+A block is analysed as
 soon as its lookahead has arrived, and the window boundaries depend only on the frame index,
 never on how the audio was chunked, so any chunking gives identical frames. Memory is bounded
 by the window (the audio before the next window's start is dropped).
@@ -64,6 +69,7 @@ class StreamingProsodyExtractor:
         self._buffer_start = 0        # stream index of _buffer[0]
         self._received = 0            # samples received so far
         self._next_frame = 0          # index of the next frame to emit
+        self._peak = 0.0              # running absolute peak of the analysed audio
         self._accumulator = FeatureAccumulator()
 
     @property
@@ -88,10 +94,10 @@ class StreamingProsodyExtractor:
         out = []
         while True:
             block_end = self._next_frame + self.hop_frames
-            if block_end * FRAME_SAMPLES_S + self.lookahead > self.received_seconds + 1e-9:
+            end = self._sample_at(block_end * FRAME_SAMPLES_S + self.lookahead)
+            if end > self._received:
                 break
-            out.append(self._analyse(self._next_frame, block_end,
-                                     block_end * FRAME_SAMPLES_S + self.lookahead))
+            out.append(self._analyse(self._next_frame, block_end, end))
         return ProsodyFrames.concatenate(out)
 
     def flush(self) -> ProsodyFrames:
@@ -99,23 +105,29 @@ class StreamingProsodyExtractor:
         total = len(sample_times(self.received_seconds)) // SAMPLES_PER_FRAME
         frames = ProsodyFrames.empty()
         if total > self._next_frame:
-            frames = self._analyse(self._next_frame, total, self.received_seconds)
+            frames = self._analyse(self._next_frame, total, self._received)
         self.reset()
         return frames
 
-    def _analyse(self, first: int, stop: int, end_time: float) -> ProsodyFrames:
+    def _sample_at(self, seconds: float) -> int:
+        """First sample index at or after `seconds` (robust to float noise in the product)."""
+        return max(0, math.ceil(seconds * self.sample_rate - 1e-6))
+
+    def _analyse(self, first: int, stop: int, end: int) -> ProsodyFrames:
+        """Frames [first, stop) from the audio window ending before sample `end`."""
         rate = self.sample_rate
-        start = max(0, math.floor((first * FRAME_SAMPLES_S - self.context) * rate))
-        end = min(self._received, math.ceil(end_time * rate))
+        start = self._sample_at(first * FRAME_SAMPLES_S - self.context)
         window = self._buffer[start - self._buffer_start:end - self._buffer_start]
         times = np.arange(first * SAMPLES_PER_FRAME, stop * SAMPLES_PER_FRAME) * STEP
         if len(window) >= 2:
-            f0, intensity = praat_samples(make_sound(window, rate, start / rate), times)
+            self._peak = max(self._peak, float(np.abs(window).max()))
+            sound = make_sound(np.concatenate([[self._peak], window]), rate, (start - 1) / rate)
+            f0, intensity = praat_samples(sound, times)
         else:
             f0, intensity = np.zeros(len(times)), np.full(len(times), np.finfo(float).eps)
         frames = self._accumulator.push(f0, intensity)
         self._next_frame = stop
-        keep_from = max(0, math.floor((stop * FRAME_SAMPLES_S - self.context) * rate))
+        keep_from = self._sample_at(stop * FRAME_SAMPLES_S - self.context)
         if keep_from > self._buffer_start:
             self._buffer = self._buffer[keep_from - self._buffer_start:]
             self._buffer_start = keep_from

@@ -156,10 +156,11 @@ def _parse(tokens: list[str], path: str) -> Bvh:
     return Bvh(joints, motion, frame_time, frame_time, header_frames, path)
 
 
-def local_rotations(bvh: Bvh) -> np.ndarray:
-    """(frames, joints, 3, 3) rotation of each joint in its parent's frame, in channel order."""
+def local_quaternions(bvh: Bvh) -> np.ndarray:
+    """(frames, joints, 4) rotation of each joint in its parent's frame (x, y, z, w)."""
     n = len(bvh.motion)
-    out = np.broadcast_to(np.eye(3), (n, len(bvh.joints), 3, 3)).copy()
+    out = np.zeros((n, len(bvh.joints), 4))
+    out[..., 3] = 1.0
     for j, joint in enumerate(bvh.joints):
         cols = [i for i, c in enumerate(joint.channels) if c in _ROTATION_CHANNELS]
         if not cols:
@@ -167,19 +168,36 @@ def local_rotations(bvh: Bvh) -> np.ndarray:
         axes = ''.join(_ROTATION_CHANNELS[joint.channels[i]] for i in cols)
         angles = bvh.motion[:, [joint.channel_start + i for i in cols]]
         # Upper-case axes = intrinsic rotations: R = R_first * R_second * R_third, the BVH rule.
-        out[:, j] = Rotation.from_euler(axes, angles, degrees=True).as_matrix()
+        out[:, j] = Rotation.from_euler(axes, angles, degrees=True).as_quat()
     return out
 
 
-def forward_kinematics(bvh: Bvh, root_position=(0.0, 60.0, 0.0)) -> np.ndarray:
+def resample_quaternions(quats: np.ndarray, fps: float, target_fps: float = TARGET_FPS) -> np.ndarray:
+    """Anti-aliased resampling of (frames, joints, 4) rotations along time.
+
+    Rotations, not positions, are resampled so that bone lengths stay exact: each joint's
+    quaternion track is made sign-continuous, low-pass resampled, and renormalised.
+    """
+    q = quats.copy()
+    flips = np.sign(np.sum(q[1:] * q[:-1], axis=-1))
+    flips[flips == 0] = 1
+    q[1:] *= np.cumprod(flips, axis=0)[..., None]
+    q = resample(q, fps, target_fps)
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def forward_kinematics(bvh: Bvh, root_position=(0.0, 60.0, 0.0),
+                       quaternions: np.ndarray | None = None) -> np.ndarray:
     """(frames, joints, 3) global joint positions, rotation only.
 
     As the authors' FK: position channels are discarded (bone vectors are the OFFSETs), the root
     is held at `root_position` and its rotation is applied to everything below it.
+    `quaternions` (frames, joints, 4) replaces the file's rotations (e.g. resampled ones).
     """
-    rotations = local_rotations(bvh)
-    n = len(bvh.motion)
-    positions = np.zeros((n, len(bvh.joints), 3))
+    quats = local_quaternions(bvh) if quaternions is None else quaternions
+    n, count = quats.shape[:2]
+    rotations = Rotation.from_quat(quats.reshape(-1, 4)).as_matrix().reshape(n, count, 3, 3)
+    positions = np.zeros((n, count, 3))
     global_rot = np.zeros_like(rotations)
     for j, joint in enumerate(bvh.joints):
         if joint.parent < 0:

@@ -18,7 +18,8 @@ from cospeech_ros.motion.bvh import (
     BvhError,
     authors_frame_rule,
     forward_kinematics,
-    resample,
+    local_quaternions,
+    resample_quaternions,
 )
 from cospeech_ros.motion.skeleton import HIPS_POSITION_CM, JOINT_NAMES
 
@@ -94,12 +95,12 @@ def bvh_to_poses(bvh: Bvh, joint_map: JointMap | None = None,
                  target_fps: float = TARGET_FPS) -> np.ndarray:
     """(T, 33) canonical poses in cm at target_fps: FK, joint selection, units, axes, rate."""
     jm = joint_map or resolve_map(bvh)
-    positions = forward_kinematics(bvh, root_position=(0.0, 0.0, 0.0))
     idx = [bvh.index(jm.joints[j]) for j in JOINT_NAMES]
+    authors_rule = jm.frame_rate_rule == 'authors' and bvh.frame_time == bvh.header_frame_time
+    if authors_rule and authors_frame_rule(bvh.motion[:1], bvh.header_frame_time) is not None:
+        positions = authors_frame_rule(forward_kinematics(bvh, (0.0, 0.0, 0.0)), bvh.header_frame_time)
+    else:
+        quats = resample_quaternions(local_quaternions(bvh), bvh.fps, target_fps)
+        positions = forward_kinematics(bvh, (0.0, 0.0, 0.0), quats)
     joints = positions[:, idx] * jm.units_to_cm @ jm.axes.T + HIPS_POSITION_CM
-    poses = joints.reshape(len(joints), -1)
-    if jm.frame_rate_rule == 'authors' and bvh.frame_time == bvh.header_frame_time:
-        ruled = authors_frame_rule(poses, bvh.header_frame_time)
-        if ruled is not None:
-            return ruled
-    return resample(poses, bvh.fps, target_fps)
+    return joints.reshape(len(joints), -1)

@@ -1,0 +1,210 @@
+"""End to end on a tiny corpus: prepare -> train (every variant) -> resume -> generate, CLIs."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+from conftest import espeak, shared_path, smooth_motion, upper_body_joints
+from cospeech_ros.data.dataset import Dataset
+from cospeech_ros.data.prepare import (
+    Take,
+    find_corpus_takes,
+    prepare_dataset,
+    read_manifest,
+    split_of,
+)
+from cospeech_ros.features.audio import read_wav
+from cospeech_ros.features.prosody import extract_prosody
+from cospeech_ros.model.bundle import load_bundle
+from cospeech_ros.model.generate import generate_from_audio
+from cospeech_ros.model.train import TrainConfig, Trainer
+from cospeech_ros.motion.bvh import read_bvh, write_bvh
+from cospeech_ros.motion.joint_maps import bvh_to_poses
+from cospeech_ros.motion.skeleton import bone_lengths
+
+ALL_TRAIN = {'dev_fraction': 0.0, 'test_fraction': 0.0}
+
+
+@pytest.fixture(scope='module')
+def dataset(tiny_corpus, tmp_path_factory):
+    takes = find_corpus_takes(tiny_corpus)
+    ds, skipped = prepare_dataset(takes, progress=False, **ALL_TRAIN)
+    assert not skipped
+    path = tmp_path_factory.mktemp('ds') / 'data.npz'
+    ds.save(path)
+    return path
+
+
+def test_prepare_aligns_features_and_poses(tiny_corpus, dataset):
+    ds = Dataset.load(dataset)
+    assert ds.names == [str(i) for i in range(20, 26)]
+    for name, feats, poses in zip(ds.names, ds.features, ds.poses):
+        audio = read_wav(tiny_corpus / 'speech' / f'audio{name}.wav')
+        expected = extract_prosody(audio).features
+        bvh_poses = bvh_to_poses(read_bvh(tiny_corpus / 'motion' / f'gesture{name}.bvh'))
+        n = min(len(expected), len(bvh_poses))
+        assert len(feats) == len(poses) == n
+        np.testing.assert_allclose(feats, expected[:n])
+        np.testing.assert_allclose(poses, bvh_poses[:n])
+    _, pose = ds.fit_scalers()
+    np.testing.assert_allclose(pose.data_min, np.concatenate(ds.poses).min(0))
+    prov = ds.provenance
+    assert len(prov['takes']) == 6 and len(prov['takes'][0]['wav_sha256']) == 64
+
+
+def test_split_is_deterministic_by_take_and_scalers_use_train_only(tiny_corpus):
+    names = [f'take{i}' for i in range(2000)]
+    splits = [split_of(n, 0.05, 0.1) for n in names]
+    assert splits == [split_of(n, 0.05, 0.1) for n in names]
+    share = {s: splits.count(s) / len(names) for s in ('train', 'dev', 'test')}
+    assert abs(share['test'] - 0.1) < 0.02 and abs(share['dev'] - 0.05) < 0.02
+    takes = find_corpus_takes(tiny_corpus)
+    rule = {t.name: ('test' if t.name == '20' else 'train') for t in takes}
+    ds, _ = prepare_dataset(takes, split_rule=rule.get, progress=False)
+    speech, _ = ds.fit_scalers()
+    train = np.concatenate([ds.features[i] for i in ds.indices('train')])
+    np.testing.assert_allclose(speech.data_max, train.max(0))
+    assert ds.indices('test') == [0]
+
+
+def test_bad_pairs_are_skipped_and_reported(tiny_corpus, tmp_path):
+    takes = find_corpus_takes(tiny_corpus)
+    (tmp_path / 'broken.bvh').write_text('HIERARCHY\nnonsense')
+    short = tmp_path / 'short.bvh'
+    write_bvh(short, upper_body_joints(), smooth_motion(upper_body_joints(), 10, 24), 1 / 24)
+    wav = takes[0].wav
+    bad = [Take('no-motion', wav, None), Take('broken', wav, tmp_path / 'broken.bvh'),
+           Take('short', wav, short), Take('no-speech', tmp_path / 'none.wav', short)]
+    ds, skipped = prepare_dataset(takes + bad, progress=False, **ALL_TRAIN)
+    assert len(ds.names) == 6
+    reasons = {s.name: s.reason for s in skipped}
+    assert set(reasons) == {'no-motion', 'broken', 'short', 'no-speech'}
+    assert 'no motion file' in reasons['no-motion'] and 'unexpected token' in reasons['broken']
+    assert 'not the same take' in reasons['short'] and 'no speech file' in reasons['no-speech']
+    assert ds.provenance['skipped'][0]['name'] == 'no-motion'
+
+
+def test_manifest_with_true_fps_for_the_beat_take(tmp_path):
+    wav = shared_path('data', 'beat_2_scott_0_1_1', '2_scott_0_1_1.wav')
+    bvh = wav.with_suffix('.bvh')
+    manifest = tmp_path / 'beat.csv'
+    manifest.write_text(f'wav,bvh,fps\n{wav},{bvh},15\n')
+    ds, skipped = prepare_dataset(read_manifest(manifest), progress=False, **ALL_TRAIN)
+    assert not skipped and len(ds.features[0]) == 1276
+    manifest.write_text(f'wav,bvh\n{wav},{bvh}\n')
+    with pytest.raises(ValueError, match='about 15 fps'):
+        prepare_dataset(read_manifest(manifest), progress=False, **ALL_TRAIN)
+
+
+@pytest.mark.parametrize('variant', ['unrolled', 'cgan', 'deterministic'])
+def test_training_runs_resumes_and_exports(dataset, tmp_path, variant):
+    config = TrainConfig(variant=variant, iterations=4, batch_size=4, unroll_steps=2,
+                         checkpoint_every=2, seed=0)
+    trainer = Trainer(Dataset.load(dataset), config, tmp_path, progress=False)
+    bundle_path = trainer.run()
+    assert (tmp_path / 'losses.png').stat().st_size > 1000
+    rows = list(csv.DictReader((tmp_path / 'losses.csv').open()))
+    assert len(rows) == 4 and all(np.isfinite(float(r['g_loss'])) for r in rows)
+    bundle = load_bundle(bundle_path)
+    assert bundle.kind == ('deterministic' if variant == 'deterministic' else 'cgan')
+    # resume: the same 6 iterations in two runs give the same weights as in one run
+    Trainer(Dataset.load(dataset), TrainConfig(**{**config.__dict__, 'iterations': 6}),
+            tmp_path, progress=False).run(resume=True)
+    one_run = tmp_path / 'straight'
+    Trainer(Dataset.load(dataset), TrainConfig(**{**config.__dict__, 'iterations': 6}),
+            one_run, progress=False).run()
+    a = torch.load(tmp_path / 'checkpoint.pt', weights_only=True)
+    b = torch.load(one_run / 'checkpoint.pt', weights_only=True)
+    assert a['iteration'] == b['iteration'] == 6
+    for key in a['G']:
+        torch.testing.assert_close(a['G'][key], b['G'][key], rtol=0, atol=1e-6)
+
+
+def test_unrolling_restores_the_discriminator(dataset, tmp_path):
+    """After an Algorithm 2 iteration D is D after its single step: the unrolled steps are undone."""
+    def trainer(name, unroll, restore=True):
+        return Trainer(Dataset.load(dataset), TrainConfig(iterations=1, batch_size=4,
+                                                          unroll_steps=unroll,
+                                                          restore_discriminator=restore),
+                       tmp_path / name, progress=False)
+
+    plain, unrolled, authors = trainer('plain', 0), trainer('unrolled', 3), trainer('authors', 3, False)
+    initial = {k: v.clone() for k, v in unrolled.D.state_dict().items()}
+    for t in (plain, unrolled, authors):
+        t.step()
+    for key, value in unrolled.D.state_dict().items():
+        torch.testing.assert_close(value, plain.D.state_dict()[key], rtol=0, atol=1e-6)
+        assert not torch.equal(value, initial[key]) or 'bias' in key
+    # without the restore (the authors' code), D keeps all 1 + 3 steps
+    assert any(not torch.allclose(v, plain.D.state_dict()[k])
+               for k, v in authors.D.state_dict().items())
+
+
+def test_generation_is_seeded_and_finite(dataset, tmp_path, speech_wav):
+    bundle_path = Trainer(Dataset.load(dataset), TrainConfig(iterations=2, batch_size=4,
+                                                             unroll_steps=1), tmp_path,
+                          progress=False).run()
+    bundle = load_bundle(bundle_path)
+    audio = read_wav(speech_wav)
+    a = generate_from_audio(bundle, audio, seed=5, samples=3)
+    b = generate_from_audio(bundle, audio, seed=5, samples=3)
+    assert a.shape[0] == 3 and a.shape[2] == 33 and np.all(np.isfinite(a))
+    np.testing.assert_array_equal(a, b)
+    assert not np.allclose(a[0], a[1])
+    assert np.all(bone_lengths(a[0]) < 200)
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, '-m', *args], capture_output=True, text=True,
+                          timeout=600)
+
+
+@pytest.mark.parametrize('tool', ['features', 'prepare', 'train', 'generate'])
+def test_cli_help_has_examples(tool):
+    result = run_cli(f'cospeech_ros.cli.{tool}', '--help')
+    assert result.returncode == 0 and 'examples:' in result.stdout
+
+
+def test_clis_end_to_end(tiny_corpus, tmp_path, speech_wav):
+    data = tmp_path / 'data.npz'
+    r = run_cli('cospeech_ros.cli.prepare', str(tiny_corpus), '-o', str(data), '--no-progress',
+                '--test-fraction', '0')
+    assert r.returncode == 0, r.stderr
+    assert '6 takes' in r.stdout
+    r = run_cli('cospeech_ros.cli.train', str(data), '-o', str(tmp_path / 'run'), '--iterations',
+                '2', '--batch-size', '2', '--unroll-steps', '1', '--no-progress')
+    assert r.returncode == 0, r.stderr
+    model = tmp_path / 'run' / 'model.safetensors'
+    out = tmp_path / 'poses.npy'
+    r = run_cli('cospeech_ros.cli.generate', str(speech_wav), '-o', str(out), '--model', str(model),
+                '--samples', '2', '--preview', str(tmp_path / 'preview.mp4'))
+    assert r.returncode == 0, r.stderr
+    poses = np.load(out)
+    assert poses.shape[0] == 2 and poses.shape[2] == 33
+    probe = subprocess.run(['ffprobe', '-v', 'error', '-show_entries', 'stream=codec_type',
+                            '-of', 'csv=p=0', str(tmp_path / 'preview.mp4')],
+                           capture_output=True, text=True)
+    assert probe.stdout.split() == ['video', 'audio']
+    csv_out = tmp_path / 'f.csv'
+    r = run_cli('cospeech_ros.cli.features', str(speech_wav), '-o', str(csv_out), '--raw',
+                '--streaming', '--chunk-ms', '7')
+    assert r.returncode == 0, r.stderr
+    header = csv_out.read_text().splitlines()[0].split(',')
+    assert header[-3:] == ['f0_hz', 'intensity_db', 'voiced'] and len(header) == 9
+    r = run_cli('cospeech_ros.cli.generate', str(speech_wav), '-o', str(out), '--model',
+                str(tmp_path / 'missing.safetensors'))
+    assert r.returncode == 2 and 'not found' in r.stderr and 'Traceback' not in r.stderr
+    bad_wav = tmp_path / 'bad.wav'
+    bad_wav.write_bytes(b'nope')
+    r = run_cli('cospeech_ros.cli.features', str(bad_wav), '-o', str(csv_out))
+    assert r.returncode == 2 and 'not a readable WAV' in r.stderr
+
+
+def test_espeak_helper_makes_japanese_too(tmp_path):
+    audio = read_wav(espeak(tmp_path / 'ja.wav', 'こんにちは、元気ですか', voice='ja'))
+    assert audio.duration > 0.5
