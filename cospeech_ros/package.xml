@@ -32,6 +32,7 @@
   <exec_depend>ffmpeg</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-catkin-pkg</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>ruff</test_depend>
   <test_depend>libxml2-utils</test_depend>

@@ -16,4 +16,6 @@ if [[ -z "${ROS_DISTRO:-}" ]]; then
   # Wheels: ament looks for packages in the venv too.
   export AMENT_PREFIX_PATH="${AMENT_PREFIX_PATH:+$AMENT_PREFIX_PATH:}$VIRTUAL_ENV"
 fi
+# The package's console scripts (ros2 run cospeech_ros <tool> on a ROS install).
+export PATH="$ROOT/install/cospeech_ros/lib/cospeech_ros:$PATH"
 exec "$@"

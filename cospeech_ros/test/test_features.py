@@ -13,6 +13,7 @@ from cospeech_ros.features.audio import (
     encode_pcm,
     read_wav,
 )
+from cospeech_ros.features.compare import agreement
 from cospeech_ros.features.prosody import FEATURE_COUNT, ProsodyFrames, extract_prosody
 from cospeech_ros.features.streaming import StreamingProsodyExtractor
 
@@ -118,16 +119,6 @@ def _stream(audio: Audio, chunk: int, **kwargs) -> ProsodyFrames:
     extractor = StreamingProsodyExtractor(audio.sample_rate, **kwargs)
     parts = [extractor.push(audio.samples[i:i + chunk]) for i in range(0, len(audio.samples), chunk)]
     return ProsodyFrames.concatenate([*parts, extractor.flush()])
-
-
-def agreement(stream: ProsodyFrames, offline: ProsodyFrames) -> dict:
-    both = (stream.f0 > 0) & (offline.f0 > 0)
-    semitones = np.abs(12 * np.log2(stream.f0[both] / offline.f0[both]))
-    return {'voicing': float(np.mean(stream.voiced == offline.voiced)),
-            'f0_within_1st': float(np.mean(semitones < 1.0)),
-            'intensity_mae_db': float(np.mean(np.abs(stream.intensity - offline.intensity))),
-            'intensity_p95_db': float(np.percentile(np.abs(stream.intensity - offline.intensity), 95)),
-            'energy_mae': float(np.mean(np.abs(stream.features[:, 0] - offline.features[:, 0])))}
 
 
 def _streaming_cases():

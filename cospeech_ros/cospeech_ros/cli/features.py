@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from cospeech_ros.cli.common import fail, parser, save_table
 from cospeech_ros.features.audio import AudioFormatError, read_wav
+from cospeech_ros.features.compare import agreement, plot_prosody
 from cospeech_ros.features.prosody import FEATURE_NAMES, ProsodyFrames, extract_prosody
 from cospeech_ros.features.streaming import (
     DEFAULT_CONTEXT,
@@ -18,6 +21,7 @@ EXAMPLES = """\
   cospeech-features speech.wav -o features.npy
   cospeech-features speech.wav -o features.csv --raw          # + f0_hz, intensity_db, voiced
   cospeech-features speech.wav -o stream.csv --streaming --chunk-ms 20 --lookahead 0.1
+  cospeech-features speech.wav -o stream.csv --streaming --plot compare.png   # vs offline
 """
 
 
@@ -42,6 +46,8 @@ def main(argv=None) -> None:
                    help='streaming lookahead beyond a frame (s)')
     p.add_argument('--context', type=float, default=DEFAULT_CONTEXT,
                    help='streaming past context (s)')
+    p.add_argument('--plot', help='PNG of f0, intensity and features over time; with '
+                   '--streaming also the offline result and their agreement')
     p.add_argument('--hop-frames', type=int, default=DEFAULT_HOP_FRAMES,
                    help='streaming frames per analysis')
     args = p.parse_args(argv)
@@ -56,6 +62,14 @@ def main(argv=None) -> None:
         table = np.column_stack([table, frames.f0, frames.intensity, frames.voiced])
         header += ['f0_hz', 'intensity_db', 'voiced']
     save_table(args.output, table, header)
+    if args.plot:
+        reference = extract_prosody(audio) if args.streaming else None
+        plot_prosody(args.plot, frames, reference, title=Path(args.wav).name)
+        if reference is not None:
+            a = agreement(frames, reference)
+            print(f'streaming vs offline: voicing agreement {a["voicing"]:.1%}, f0 within 1 '
+                  f'semitone on {a["f0_within_1st"]:.1%} of voiced frames, intensity error '
+                  f'{a["intensity_mae_db"]:.2f} dB mean / {a["intensity_p95_db"]:.2f} dB p95')
     print(f'{args.output}: {len(frames)} frames ({len(frames) / 20:.2f} s at 20 fps) from '
           f'{audio.duration:.2f} s of audio, '
           f'{"streaming" if args.streaming else "offline"}')

@@ -49,10 +49,16 @@ class TrainConfig:
     device: str = 'auto'               # auto = cuda when available, else cpu
     bf16: bool = False                 # bfloat16 autocast for the forward passes
     checkpoint_every: int = 10
+    # Batches are drawn from groups of takes of similar length (each take still equally likely)
+    # to cut padding. 0 = automatic: one group per 2 batches' worth of takes; 1 = the paper's
+    # uniform sampling.
+    length_buckets: int = 0
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
             raise ValueError(f'variant must be one of {VARIANTS}, got {self.variant!r}')
+        if self.length_buckets < 0:
+            raise ValueError(f'length_buckets must be >= 0, got {self.length_buckets}')
         for name in ('iterations', 'batch_size', 'checkpoint_every', 'hidden_size'):
             if getattr(self, name) < 1:
                 raise ValueError(f'{name} must be >= 1, got {getattr(self, name)}')
@@ -70,18 +76,27 @@ def resolve_device(name: str) -> torch.device:
 
 
 class SequenceBatcher:
-    """Scaled takes on the device; samples padded, time-major batches with lengths."""
+    """Scaled takes on the device; samples padded, time-major batches with lengths.
+
+    Takes are grouped by length into `buckets`; a batch comes from one group, chosen with
+    probability proportional to its size, so every take is still drawn uniformly.
+    """
 
     def __init__(self, speech: list[np.ndarray], poses: list[np.ndarray], device: torch.device,
-                 rng: np.random.Generator) -> None:
+                 rng: np.random.Generator, buckets: int = 1) -> None:
         self.speech = [torch.as_tensor(s, dtype=torch.float32, device=device) for s in speech]
         self.poses = [torch.as_tensor(p, dtype=torch.float32, device=device) for p in poses]
         self.lengths = np.array([len(s) for s in speech])
         self.device = device
         self.rng = rng
+        order = np.argsort(self.lengths, kind='stable')
+        self.buckets = [b for b in np.array_split(order, max(1, min(buckets, len(order)))) if len(b)]
+        self._bucket_p = np.array([len(b) for b in self.buckets]) / len(order)
 
     def sample(self, batch_size: int, with_poses: bool = True):
-        idx = self.rng.integers(0, len(self.speech), size=batch_size)
+        bucket = self.buckets[self.rng.choice(len(self.buckets), p=self._bucket_p)] \
+            if len(self.buckets) > 1 else self.buckets[0]
+        idx = bucket[self.rng.integers(0, len(bucket), size=batch_size)]
         lengths = torch.as_tensor(self.lengths[idx], device=self.device)
         speech = torch.nn.utils.rnn.pad_sequence([self.speech[i] for i in idx])
         poses = torch.nn.utils.rnn.pad_sequence([self.poses[i] for i in idx]) if with_poses else None
@@ -124,7 +139,8 @@ class Trainer:
         self.rng = np.random.default_rng(config.seed)
         self.batcher = SequenceBatcher(
             [self.speech_scaler.transform(dataset.features[i]) for i in train],
-            [self.pose_scaler.transform(dataset.poses[i]) for i in train], self.device, self.rng)
+            [self.pose_scaler.transform(dataset.poses[i]) for i in train], self.device, self.rng,
+            config.length_buckets or max(1, len(train) // (2 * config.batch_size)))
         noise = 0 if config.variant == 'deterministic' else config.noise_size
         self.G = Generator(noise_size=noise, hidden_size=config.hidden_size).to(self.device)
         betas = (config.beta1, config.beta2)

@@ -1,0 +1,170 @@
+"""Seconds per iteration of Algorithm 2: one sequence at a time (the authors' train.py loop) vs
+batched with padding and masks (cospeech_ros.model.train), fp32 and bf16 autocast.
+
+Prints a table, the achieved GFLOP/s (analytic LSTM/FC FLOP count) and the top operators of a
+profiled batched iteration. Data: random sequences with the paper's shapes (6 features, 33 pose
+values; lengths around 340 frames = 17 s at 20 fps), since only the shapes matter for speed.
+
+    python bench/bench_training.py                      # paper sizes
+    python bench/bench_training.py --iterations 1 --batch 4 --frames 40 --json out.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from cospeech_ros.data.dataset import Dataset
+from cospeech_ros.model.train import TrainConfig, Trainer
+
+
+def lstm_flops_per_frame(hidden=128, inputs=(128, 256)) -> float:
+    """Multiply-adds x 2 of a 2-layer bi-LSTM per frame (4 gates, both directions)."""
+    return sum(2 * 2 * 4 * hidden * (i + hidden) for i in inputs)
+
+
+def iteration_flops(frames_per_batch: float, unroll: int) -> float:
+    """FLOPs of one Algorithm 2 iteration (backward ~ 2x forward)."""
+    net = lstm_flops_per_frame() + 2 * (6 * 64 + 10 * 64 + 256 * 33)
+    d_step = net * 1 + 3 * net * 2      # G forward (no grad) + D forward/backward on real+fake
+    g_step = 3 * net + 3 * net          # G and D forward/backward
+    return frames_per_batch * ((1 + unroll) * d_step + g_step)
+
+
+def random_dataset(takes: int, frames: int, seed: int = 0) -> Dataset:
+    rng = np.random.default_rng(seed)
+    lengths = rng.integers(int(frames * 0.6), int(frames * 1.4) + 1, size=takes)
+    feats = [rng.normal(size=(n, 6)) for n in lengths]
+    poses = [rng.normal(size=(n, 33)) for n in lengths]
+    return Dataset([str(i) for i in range(takes)], ['train'] * takes, feats, poses, {})
+
+
+def authors_iteration(trainer: Trainer) -> None:
+    """The authors' train.py iteration: every sequence alone through G and D, losses summed.
+
+    As in their code, the batch and fake motions are drawn once and reused by the unrolled D
+    steps; the D restore is done properly (their state_dict alias made it a no-op).
+    """
+    cfg, G, D = trainer.config, trainer.G, trainer.D
+    b = trainer.batcher
+    idx = trainer.rng.integers(0, len(b.speech), size=cfg.batch_size)
+    xs = [b.speech[i].unsqueeze(1) for i in idx]
+    ys = [b.poses[i].unsqueeze(1) for i in idx]
+
+    def noise(x):
+        z = torch.as_tensor(trainer.rng.standard_normal((1, 1, cfg.noise_size)), dtype=torch.float32)
+        return z.expand(x.shape[0], 1, cfg.noise_size)
+
+    with torch.no_grad():
+        fakes = [G(x, noise(x)) for x in xs]
+
+    def d_update():
+        trainer.opt_d.zero_grad()
+        loss = 0
+        for x, y, fake in zip(xs, ys, fakes):
+            real = D(y, x)
+            fk = D(fake, x)
+            loss = loss + F.binary_cross_entropy(real, torch.ones_like(real)) \
+                + F.binary_cross_entropy(fk, torch.zeros_like(fk))
+        (loss / cfg.batch_size).backward()
+        trainer.opt_d.step()
+
+    d_update()
+    backup = {k: v.clone() for k, v in D.state_dict().items()}
+    for _ in range(cfg.unroll_steps):
+        d_update()
+    trainer.opt_g.zero_grad()
+    loss = 0
+    for x in xs:
+        score = D(G(x, noise(x)), x)
+        loss = loss + F.binary_cross_entropy(score, torch.ones_like(score))
+    (loss / cfg.batch_size).backward()
+    trainer.opt_g.step()
+    D.load_state_dict(backup)
+
+
+def time_it(step, iterations: int) -> float:
+    step()                                   # warm-up (allocations, oneDNN primitives)
+    start = time.perf_counter()
+    for _ in range(iterations):
+        step()
+    return (time.perf_counter() - start) / iterations
+
+
+def gemm_peak(dtype=torch.float32, n=2048, repeats=5) -> float:
+    a = torch.randn(n, n, dtype=dtype)
+    b = torch.randn(n, n, dtype=dtype)
+    a @ b
+    start = time.perf_counter()
+    for _ in range(repeats):
+        a @ b
+    return 2 * n**3 * repeats / (time.perf_counter() - start) / 1e9
+
+
+def profile_top(trainer: Trainer, rows: int = 8) -> str:
+    from torch.profiler import ProfilerActivity, profile
+
+    with profile(activities=[ProfilerActivity.CPU]) as prof:
+        trainer.step()
+    return prof.key_averages().table(sort_by='self_cpu_time_total', row_limit=rows)
+
+
+def main(argv=None) -> dict:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('--iterations', type=int, default=2)
+    p.add_argument('--batch', type=int, default=32)
+    p.add_argument('--frames', type=int, default=340, help='mean sequence length')
+    p.add_argument('--unroll', type=int, default=10)
+    p.add_argument('--takes', type=int, default=200)
+    p.add_argument('--device', default='cpu')
+    p.add_argument('--no-profile', action='store_true')
+    p.add_argument('--json', help='also write the results here')
+    args = p.parse_args(argv)
+    torch.set_num_threads(torch.get_num_threads())
+    dataset = random_dataset(args.takes, args.frames)
+    results = {'device': args.device, 'threads': torch.get_num_threads(), 'batch': args.batch,
+               'mean_frames': args.frames, 'unroll_steps': args.unroll, 'seconds_per_iteration': {}}
+
+    def trainer(bf16=False):
+        cfg = TrainConfig(batch_size=args.batch, unroll_steps=args.unroll, device=args.device,
+                          bf16=bf16, iterations=10**6)
+        return Trainer(dataset, cfg, '/tmp/cospeech-bench', progress=False)
+
+    t_authors = trainer()
+    results['seconds_per_iteration']['one_sequence_at_a_time'] = time_it(
+        lambda: authors_iteration(t_authors), args.iterations)
+    results['seconds_per_iteration']['batched_fp32'] = time_it(trainer().step, args.iterations)
+    results['seconds_per_iteration']['batched_bf16'] = time_it(trainer(bf16=True).step, args.iterations)
+    flops = iteration_flops(args.batch * args.frames, args.unroll)
+    results['tflop_per_iteration'] = flops / 1e12
+    results['gflops'] = {k: flops / v / 1e9 for k, v in results['seconds_per_iteration'].items()}
+    if args.device == 'cpu':
+        results['gemm_peak_gflops'] = {'fp32': gemm_peak(torch.float32),
+                                       'bf16': gemm_peak(torch.bfloat16)}
+    base = results['seconds_per_iteration']['one_sequence_at_a_time']
+    results['speedup'] = {k: base / v for k, v in results['seconds_per_iteration'].items()}
+    print(f'Algorithm 2, batch {args.batch}, ~{args.frames} frames, {args.unroll} unroll steps, '
+          f'{results["threads"]} threads, {args.device}: {flops / 1e12:.2f} TFLOP per iteration')
+    print(f'{"mode":<26}{"s/iteration":>12}{"speed-up":>10}{"GFLOP/s":>10}')
+    for k, v in results['seconds_per_iteration'].items():
+        print(f'{k:<26}{v:>12.2f}{results["speedup"][k]:>9.2f}x{results["gflops"][k]:>10.0f}')
+    if 'gemm_peak_gflops' in results:
+        peak = results['gemm_peak_gflops']
+        print(f'GEMM peak on this CPU: fp32 {peak["fp32"]:.0f} GFLOP/s, bf16 {peak["bf16"]:.0f} GFLOP/s')
+    if not args.no_profile:
+        table = profile_top(trainer())
+        results['profile'] = table
+        print('where the time goes (one batched fp32 iteration):')
+        print(table)
+    if args.json:
+        with open(args.json, 'w') as f:
+            json.dump(results, f, indent=2)
+    return results
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,29 @@
+"""The training benchmark runs on a tiny input and prints well-formed output (no timing asserts)."""
+
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import bench_training  # noqa: E402
+
+
+def test_training_benchmark_runs_and_reports(tmp_path, capsys):
+    out = tmp_path / 'bench.json'
+    results = bench_training.main(['--iterations', '1', '--batch', '3', '--frames', '20',
+                                   '--unroll', '1', '--takes', '6', '--no-profile',
+                                   '--json', str(out)])
+    printed = capsys.readouterr().out
+    assert 'one_sequence_at_a_time' in printed and 'batched_bf16' in printed
+    saved = json.loads(out.read_text())
+    assert set(saved['seconds_per_iteration']) == {'one_sequence_at_a_time', 'batched_fp32',
+                                                   'batched_bf16'}
+    assert all(v > 0 for v in results['seconds_per_iteration'].values())
+    assert saved['speedup']['one_sequence_at_a_time'] == 1.0
+
+
+def test_flop_count_matches_the_paper_scale():
+    # batch 32 x 340 frames with 10 unrolling steps is about 1.2 TFLOP per iteration
+    flops = bench_training.iteration_flops(32 * 340, 10)
+    assert 1.0e12 < flops < 1.4e12
