@@ -20,7 +20,7 @@ test: setup
 	@$(RUN) python -m pytest cospeech_ros/test bench/test
 
 demo: setup
-	@$(RUN) scripts/demo.sh
+	@MODEL=$(MODEL) $(RUN) scripts/demo.sh
 
 clean:
 	rm -rf build install log out

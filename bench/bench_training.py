@@ -18,6 +18,7 @@ import time
 import numpy as np
 import torch
 import torch.nn.functional as F
+
 from cospeech_ros.data.dataset import Dataset
 from cospeech_ros.model.train import TrainConfig, Trainer
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import bench_training  # noqa: E402
+import bench_training
 
 
 def test_training_benchmark_runs_and_reports(tmp_path, capsys):

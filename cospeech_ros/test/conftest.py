@@ -9,8 +9,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from cospeech_ros.motion.bvh import BvhJoint, write_bvh
 from scipy.spatial.transform import Rotation
+
+from cospeech_ros.motion.bvh import BvhJoint, write_bvh
 
 REPO = Path(__file__).resolve().parents[2]
 SHARED = Path(os.environ.get('COSPEECH_SHARED', REPO.parent / 'shared'))

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import scipy.io.wavfile
 from conftest import espeak, shared_path
+
 from cospeech_ros.features.audio import (
     Audio,
     AudioFormatError,

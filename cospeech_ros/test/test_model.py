@@ -10,13 +10,14 @@ import pytest
 import safetensors.torch
 import torch
 from conftest import shared_path
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from sklearn.preprocessing import MinMaxScaler as SkMinMaxScaler
+
 from cospeech_ros.model.bundle import BundleError, build_meta, load_bundle, save_bundle
 from cospeech_ros.model.networks import Discriminator, Generator
 from cospeech_ros.model.noise import NoiseChunkScheduler, noise_sequence
 from cospeech_ros.model.scaler import MinMaxScaler
-from hypothesis import given, settings
-from hypothesis import strategies as st
-from sklearn.preprocessing import MinMaxScaler as SkMinMaxScaler
 
 
 @pytest.mark.parametrize('name', ['en_gb_f', 'en_us_m', 'ja'])

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import torch
 from conftest import espeak, shared_path, smooth_motion, upper_body_joints
+
 from cospeech_ros.data.dataset import Dataset
 from cospeech_ros.data.prepare import (
     Take,
