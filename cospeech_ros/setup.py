@@ -27,6 +27,8 @@ setup(
             'cospeech-prepare = cospeech_ros.cli.prepare:main',
             'cospeech-train = cospeech_ros.cli.train:main',
             'cospeech-generate = cospeech_ros.cli.generate:main',
+            'cospeech-synth-corpus = cospeech_ros.cli.synth_corpus:main',
+            'cospeech-evaluate = cospeech_ros.cli.evaluate:main',
         ],
     },
 )

@@ -11,6 +11,16 @@ import numpy as np
 from cospeech_ros.motion.skeleton import BONES, HIPS_POSITION_CM, as_joints
 
 
+def draw_skeleton(ax, frame: np.ndarray, view: str = 'front', color='tab:blue', lw=2.0,
+                  offset: float = 0.0):
+    """Draw one (11, 3) cm pose on a matplotlib axis, front (mirror) or side view."""
+    xi, sign = (0, -1.0) if view == 'front' else (2, -1.0)
+    for a, b in BONES:
+        ax.plot([offset + sign * frame[a, xi], offset + sign * frame[b, xi]],
+                [frame[a, 1], frame[b, 1]], '-', color=color, lw=lw)
+    ax.plot(offset + sign * frame[:, xi], frame[:, 1], 'o', color='tab:red', ms=lw + 1)
+
+
 def render_preview(poses: np.ndarray, out: str | Path, wav: str | Path | None = None,
                    fps: float = 20.0, title: str = '', size_px: int = 480,
                    progress: bool = True) -> Path:

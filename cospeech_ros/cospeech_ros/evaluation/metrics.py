@@ -1,0 +1,111 @@
+"""Objective metrics of the field (definitions in docs/evaluation.md).
+
+KDE log-likelihood (the paper's Table 3), velocity histograms with Hellinger distances (Fig. 2),
+average pairwise distance (diversity), beat consistency, jerk.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.signal
+from sklearn.model_selection import GridSearchCV
+from sklearn.neighbors import KernelDensity
+
+from cospeech_ros.motion.skeleton import JOINT_NAMES, as_joints
+
+BANDWIDTHS = np.logspace(-1, 1, 20)
+FPS = 20.0
+JOINT_GROUPS = {
+    'all joints': list(range(len(JOINT_NAMES))),
+    'shoulders': [JOINT_NAMES.index('LeftArm'), JOINT_NAMES.index('RightArm')],
+    'elbows': [JOINT_NAMES.index('LeftForeArm'), JOINT_NAMES.index('RightForeArm')],
+    'hands': [JOINT_NAMES.index('LeftHand'), JOINT_NAMES.index('RightHand')],
+}
+
+
+@dataclass(frozen=True)
+class KdeScore:
+    mean: float          # mean log-likelihood per real frame
+    standard_error: float  # std of the per-frame scores / sqrt(number of test sequences)
+    bandwidth: float
+
+
+def kde_log_likelihood(fit_frames: np.ndarray, score_frames: np.ndarray, sequences: int,
+                       seed: int = 0) -> KdeScore:
+    """KDE log-likelihood of `score_frames` under a density fitted on `fit_frames`.
+
+    Gaussian kernel, bandwidth by 3-fold CV over logspace(-1, 1, 20): the authors'
+    calculate_kde.py.
+    """
+    rng = np.random.default_rng(seed)
+    fit = fit_frames[rng.permutation(len(fit_frames))]   # CV folds are contiguous otherwise
+    grid = GridSearchCV(KernelDensity(), {'bandwidth': BANDWIDTHS}, cv=3)
+    grid.fit(fit)
+    scores = grid.best_estimator_.score_samples(score_frames)
+    return KdeScore(float(np.mean(scores)), float(np.std(scores) / np.sqrt(sequences)),
+                    float(grid.best_estimator_.bandwidth))
+
+
+def joint_speeds(poses: np.ndarray) -> np.ndarray:
+    """(T, 33) cm -> (T-1, 11) speed of every joint in cm/s."""
+    joints = as_joints(poses)
+    return np.linalg.norm(np.diff(joints, axis=0), axis=-1) * FPS
+
+
+def group_speeds(sequences: list[np.ndarray], group: str) -> np.ndarray:
+    """Per-frame speed of a joint group (mean over its joints), pooled over sequences."""
+    idx = JOINT_GROUPS[group]
+    return np.concatenate([joint_speeds(s)[:, idx].mean(axis=1) for s in sequences if len(s) > 1])
+
+
+def hellinger(a: np.ndarray, b: np.ndarray, bins: np.ndarray) -> float:
+    """Hellinger distance between the histograms of two samples on common bins (0 = same)."""
+    p, _ = np.histogram(np.clip(a, bins[0], bins[-1]), bins)
+    q, _ = np.histogram(np.clip(b, bins[0], bins[-1]), bins)
+    p = p / max(p.sum(), 1)
+    q = q / max(q.sum(), 1)
+    return float(np.sqrt(max(0.0, 1.0 - np.sum(np.sqrt(p * q)))))
+
+
+def average_pairwise_distance(samples: np.ndarray) -> float:
+    """APD of K samples (K, T, 33) of the same speech, in cm.
+
+    The mean over pairs of samples of the mean per-frame Euclidean distance of the 33-dim poses.
+    """
+    k = len(samples)
+    if k < 2:
+        return 0.0
+    total, pairs = 0.0, 0
+    for i in range(k):
+        for j in range(i + 1, k):
+            total += float(np.mean(np.linalg.norm(samples[i] - samples[j], axis=-1)))
+            pairs += 1
+    return total / pairs
+
+
+def motion_beats(poses: np.ndarray, group: str = 'hands') -> np.ndarray:
+    """Times (s) of local minima of the group's speed (moments of stillness between moves)."""
+    speed = np.concatenate([[0.0], np.mean(joint_speeds(poses)[:, JOINT_GROUPS[group]], axis=1)])
+    minima, _ = scipy.signal.find_peaks(-speed, prominence=max(1e-6, 0.1 * speed.std()))
+    return minima / FPS
+
+
+def beat_consistency(audio_beats: np.ndarray, motion_beat_times: np.ndarray,
+                     sigma: float = 0.1) -> float:
+    """Mean over audio beats of exp(-min_m (a - m)^2 / (2 sigma^2))."""
+    if not len(audio_beats):
+        return float('nan')
+    if not len(motion_beat_times):
+        return 0.0
+    d = np.min(np.abs(audio_beats[:, None] - motion_beat_times[None, :]), axis=1)
+    return float(np.mean(np.exp(-(d**2) / (2 * sigma**2))))
+
+
+def jerk(poses: np.ndarray) -> float:
+    """Mean norm of the third difference of joint positions x fps^3 (cm/s^3)."""
+    joints = as_joints(poses)
+    if len(joints) < 4:
+        return 0.0
+    return float(np.mean(np.linalg.norm(np.diff(joints, 3, axis=0), axis=-1)) * FPS**3)

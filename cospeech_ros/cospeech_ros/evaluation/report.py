@@ -1,0 +1,211 @@
+"""The whole evaluation on a prepared dataset: Table 3, Fig. 2, known-answer metrics, probes.
+
+`evaluate()` returns everything as plain data and writes CSVs and figures; `write_markdown()`
+turns it into docs/evaluation.md with the settings, seeds and times.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from cospeech_ros.data.dataset import Dataset
+from cospeech_ros.evaluation import metrics, probes
+from cospeech_ros.evaluation.known_answer import known_answer_metrics, load_truth
+from cospeech_ros.model.bundle import ModelBundle
+from cospeech_ros.model.generate import generate_poses
+
+CHUNK_FRAMES = (20, 30, 40, 50, 60)
+
+
+@dataclass
+class Row:
+    """One Table 3 row: a model and how its noise is drawn (None = replicated, F = inf)."""
+
+    label: str
+    bundle: ModelBundle | None          # None = the ground truth
+    chunk_frames: int | None = None
+
+
+@dataclass
+class EvaluationSettings:
+    runs: int = 5                        # the paper averages five calculations
+    samples: int = 5                     # motions per test utterance for the known-answer metrics
+    seed: int = 0
+    probe_seeds: int = 10
+    histogram_bins: int = 40
+    extra: dict = field(default_factory=dict)
+
+
+def table_rows(models: dict[str, ModelBundle], chunk_frames=CHUNK_FRAMES) -> list[Row]:
+    """The paper's rows, for the models that are given."""
+    rows = [Row('Ground truth', None)]
+    if 'deterministic' in models:
+        rows.append(Row('Baseline (deterministic)', models['deterministic']))
+    if 'cgan' in models:
+        rows.append(Row('CGAN *', models['cgan']))
+    if 'unrolled' in models:
+        rows.append(Row('Unrolled-CGAN *', models['unrolled']))
+        rows += [Row(f'Proposed (F = {f}) **', models['unrolled'], f) for f in chunk_frames]
+    return rows
+
+
+def _generate(bundle: ModelBundle, features: list[np.ndarray], chunk_frames, seed: int):
+    return [generate_poses(bundle, f, seed + 7919 * i, chunk_frames) for i, f in enumerate(features)]
+
+
+def evaluate(dataset: Dataset, models: dict[str, ModelBundle], out_dir: str | Path,
+             corpus: str | Path | None = None, settings: EvaluationSettings | None = None,
+             chunk_frames=CHUNK_FRAMES, progress: bool = True) -> dict:
+    settings = settings or EvaluationSettings()
+    out_dir = Path(out_dir)
+    (out_dir / 'figures').mkdir(parents=True, exist_ok=True)
+    start = time.time()
+    test = dataset.indices('test')
+    if not test:
+        raise ValueError('the dataset has no test takes: prepare it with --test-fraction > 0')
+    names = [dataset.names[i] for i in test]
+    features = [dataset.features[i] for i in test]
+    real = [dataset.poses[i] for i in test]
+    real_frames = np.concatenate(real)
+    result = {'test_takes': len(test), 'test_frames': len(real_frames), 'table3': [],
+              'velocity': {}, 'settings': vars(settings) | {'chunk_frames': list(chunk_frames)}}
+
+    # Table 3: KDE fitted on generated frames, scored on the real test frames, 5 runs.
+    generated_40 = {}
+    rows = table_rows(models, chunk_frames)
+    for row in tqdm(rows, desc='Table 3', unit='row', disable=not progress):
+        scores = []
+        for run in range(settings.runs):
+            seed = settings.seed + 1000 * run
+            if row.bundle is None:
+                fit = real_frames
+            else:
+                seqs = _generate(row.bundle, features, row.chunk_frames, seed)
+                fit = np.concatenate(seqs)
+                if run == 0:
+                    generated_40.setdefault(row.label, seqs)
+            scores.append(metrics.kde_log_likelihood(fit, real_frames, len(test), seed))
+            if row.bundle is None:
+                break              # the ground-truth row has no randomness but the CV split
+        result['table3'].append({
+            'model': row.label, 'log_likelihood': float(np.mean([s.mean for s in scores])),
+            'standard_error': float(np.mean([s.standard_error for s in scores])),
+            'bandwidth': float(np.median([s.bandwidth for s in scores])), 'runs': len(scores)})
+
+    # Fig. 2: velocity histograms, real vs proposed (F = 40) vs baseline, Hellinger distances.
+    compared = {'Ground truth': real}
+    for label in ('Proposed (F = 40) **', 'Baseline (deterministic)', 'CGAN *', 'Unrolled-CGAN *'):
+        if label in generated_40:
+            compared[label] = generated_40[label]
+    result['velocity'] = velocity_figure(compared, out_dir / 'figures' / 'velocity.png',
+                                         settings.histogram_bins)
+
+    # Known-answer metrics (only for a synthetic corpus with truth/).
+    if corpus is not None and (Path(corpus) / 'truth' / 'meta.json').is_file():
+        takes = load_truth(corpus, names)
+        result['known_answer'] = {}
+        by_name = {name: dataset.features[i] for name, i in zip(names, test)}
+        for row in rows:
+            if row.bundle is None or row.chunk_frames not in (None, 40):
+                continue
+            generated = {t.name: np.stack([generate_poses(row.bundle, by_name[t.name],
+                                                          settings.seed + k, row.chunk_frames)
+                                           for k in range(settings.samples)]) for t in takes}
+            result['known_answer'][row.label] = known_answer_metrics(takes, generated)
+
+    # Figs. 6, 8, 9 for the proposed model (or the best model given).
+    subject = models.get('unrolled') or models.get('cgan') or models.get('deterministic')
+    if subject is not None:
+        for kind, fig in (('f0', 'fig8_f0.png'), ('intensity', 'fig9_intensity.png')):
+            res = probes.probe(subject, kind, settings.probe_seeds)
+            probes.plot_probe(res, kind, out_dir / 'figures' / fig, f'{kind}: hand height and '
+                              f'motion size ({settings.probe_seeds} noise seeds each)')
+            result[f'probe_{kind}'] = {k: res[k] for k in ('levels', 'height', 'size')}
+        probes.plot_noise_effect(subject, features[0], out_dir / 'figures' / 'fig6_noise.png',
+                                 f'test take {names[0]} with 5 noise vectors')
+    result['seconds'] = time.time() - start
+    with (out_dir / 'table3.csv').open('w', newline='') as f:
+        writer = csv.DictWriter(f, list(result['table3'][0]))
+        writer.writeheader()
+        writer.writerows(result['table3'])
+    (out_dir / 'evaluation.json').write_text(json.dumps(result, indent=1))
+    return result
+
+
+def velocity_figure(sequences: dict[str, list[np.ndarray]], out: Path, bins: int) -> dict:
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 4, figsize=(16, 3.6), dpi=90)
+    distances = {}
+    for ax, group in zip(axes, metrics.JOINT_GROUPS):
+        speeds = {label: metrics.group_speeds(seqs, group) for label, seqs in sequences.items()}
+        edges = np.linspace(0, np.percentile(speeds['Ground truth'], 99) * 1.5, bins + 1)
+        for label, values in speeds.items():
+            ax.hist(np.clip(values, 0, edges[-1]), edges, histtype='step', density=True, lw=1.5,
+                    label=label)
+            if label != 'Ground truth':
+                distances.setdefault(label, {})[group] = metrics.hellinger(
+                    speeds['Ground truth'], values, edges)
+        ax.set_title(group)
+        ax.set_xlabel('speed (cm/s)')
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out)
+    plt.close(fig)
+    return distances
+
+
+def write_markdown(result: dict, path: str | Path, command: str, notes: str = '') -> Path:
+    path = Path(path)
+    lines = ['# Evaluation', '', f'Regenerate: `{command}`', '',
+             f'{result["test_takes"]} test takes, {result["test_frames"]} frames; '
+             f'{result["settings"]["runs"]} runs per row; seed {result["settings"]["seed"]}; '
+             f'took {result["seconds"]:.0f} s.', '']
+    if notes:
+        lines += [notes, '']
+    lines += ['## Table 3: KDE log-likelihood of the real test motion', '',
+              '| model | log-likelihood | standard error | bandwidth |', '| --- | --- | --- | --- |']
+    lines += [f'| {r["model"]} | {r["log_likelihood"]:.2f} | {r["standard_error"]:.2f} | '
+              f'{r["bandwidth"]:.3g} |' for r in result['table3']]
+    lines += ['', '\\* replicated noise (one vector per utterance); \\*\\* Algorithm 1 noise.', '',
+              '## Fig. 2: velocity histograms', '', '![velocity](figures/velocity.png)', '',
+              '| model | ' + ' | '.join(metrics.JOINT_GROUPS) + ' |',
+              '| --- |' + ' --- |' * len(metrics.JOINT_GROUPS)]
+    for label, d in result['velocity'].items():
+        lines.append(f'| {label} | ' + ' | '.join(f'{d[g]:.3f}' for g in metrics.JOINT_GROUPS) + ' |')
+    lines += ['', 'Hellinger distance of each model\'s speed histogram to the real one (0 = same).', '']
+    if 'known_answer' in result:
+        lines += ['## Known-answer metrics', '',
+                  '| model | right | left | both | none | TV to truth | APD cm | height slope cm/st | '
+                  'stroke slope cm/dB | beat consistency |', '| --- |' + ' --- |' * 9]
+        first = next(iter(result['known_answer'].values()))
+        rows = [('Ground truth', first['truth'], 0.0)]
+        rows += [(label, k['model'], k['mode_total_variation'])
+                 for label, k in result['known_answer'].items()]
+        for label, m, tv in rows:
+            s = m['mode_shares']
+            lines.append(f'| {label} | {s["right"]:.2f} | {s["left"]:.2f} | {s["both"]:.2f} | '
+                         f'{s["none"]:.2f} | {tv:.2f} | {m["apd_cm"]:.1f} | '
+                         f'{m["height_slope_cm_per_semitone"]:.2f} | '
+                         f'{m["stroke_slope_cm_per_db"]:.2f} | '
+                         f'{m["beat_consistency"]:.2f} |')
+        lines += ['', f'Mode detector accuracy on the annotated truth: '
+                  f'{first["detector_accuracy_on_truth"]:.1%}.', '']
+    for key, fig, title in (('probe_f0', 'fig8_f0.png', 'Fig. 8: f0'),
+                            ('probe_intensity', 'fig9_intensity.png', 'Fig. 9: intensity')):
+        if key in result:
+            lines += [f'## {title}', '', f'![{key}](figures/{fig})', '']
+    if 'probe_f0' in result:
+        lines += ['## Fig. 6: the same utterance with 5 noise vectors', '',
+                  '![noise](figures/fig6_noise.png)', '']
+    path.write_text('\n'.join(lines) + '\n')
+    return path

@@ -1,0 +1,1 @@
+"""A co-speech benchmark with a known answer: synthetic speech and procedurally gestured motion."""

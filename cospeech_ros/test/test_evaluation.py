@@ -1,0 +1,163 @@
+"""Metrics on cases with known answers, the synthetic corpus, and the evaluation end to end."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from cospeech_ros.data.dataset import Dataset
+from cospeech_ros.data.prepare import find_corpus_takes, prepare_dataset
+from cospeech_ros.evaluation import metrics
+from cospeech_ros.evaluation.known_answer import detect_modes, known_answer_metrics, load_truth
+from cospeech_ros.evaluation.probes import hand_height_and_size, tone
+from cospeech_ros.evaluation.report import EvaluationSettings, evaluate, write_markdown
+from cospeech_ros.features.prosody import extract_prosody
+from cospeech_ros.model.bundle import load_bundle
+from cospeech_ros.model.train import TrainConfig, Trainer
+from cospeech_ros.motion.bvh import read_bvh
+from cospeech_ros.motion.joint_maps import bvh_to_poses
+from cospeech_ros.motion.skeleton import BONES, JOINT_NAMES, bone_lengths
+from cospeech_ros.synth import gestures
+from cospeech_ros.synth.corpus import CorpusSettings, build_corpus
+
+
+@pytest.fixture(scope='module')
+def synth(tmp_path_factory):
+    root = tmp_path_factory.mktemp('synth')
+    build_corpus(root, CorpusSettings(utterances=10, samples=3, seed=4), workers=2, progress=False)
+    return root
+
+
+def test_kde_scores_its_own_data_above_a_shifted_copy():
+    rng = np.random.default_rng(0)
+    data = rng.normal(size=(300, 33))
+    own = metrics.kde_log_likelihood(data, data, sequences=10)
+    shifted = metrics.kde_log_likelihood(data + 3.0, data, sequences=10)
+    assert own.mean > shifted.mean
+    assert own.standard_error > 0 and 0.1 <= own.bandwidth <= 10
+
+
+def test_velocity_apd_bc_and_jerk_on_known_cases():
+    t = np.arange(100) / 20
+    still = np.zeros((100, 33))
+    moving = still.copy()
+    moving[:, 0] = 20 * t                         # one joint at 20 cm/s
+    speeds = metrics.joint_speeds(moving)
+    np.testing.assert_allclose(speeds[:, 0], 20.0)
+    assert np.all(speeds[:, 1:] == 0)
+    bins = np.linspace(0, 5, 11)     # the group mean speed is 20 / 11 cm/s
+    a = metrics.group_speeds([moving], 'all joints')
+    assert metrics.hellinger(a, a, bins) == 0.0
+    assert metrics.hellinger(a, metrics.group_speeds([still], 'all joints'), bins) == pytest.approx(1.0)
+    samples = np.stack([moving] * 4)
+    assert metrics.average_pairwise_distance(samples) == 0.0
+    assert metrics.average_pairwise_distance(np.stack([still, still + 1.0])) == pytest.approx(np.sqrt(33))
+    beats = np.array([1.0, 2.0, 3.0])
+    assert metrics.beat_consistency(beats, beats) == 1.0
+    assert metrics.beat_consistency(beats, beats + 0.5) < 1e-5
+    assert metrics.jerk(moving) == pytest.approx(0.0, abs=1e-6)
+
+
+def test_synthetic_corpus_reads_like_a_real_corpus(synth):
+    takes = find_corpus_takes(synth)
+    assert len(takes) == 10 and takes[0].name == '20'
+    meta = json.loads((synth / 'truth' / 'meta.json').read_text())
+    assert meta['settings']['samples'] == 3
+    languages = {u['utterance']['language'] for u in meta['utterances']}
+    assert languages == {'en', 'ja'}
+    bvh = read_bvh(synth / 'motion' / 'gesture20.bvh')
+    assert len([j for j in bvh.joints if j.channels]) == 51 and bvh.header_frame_time == 0.0416667
+    poses = bvh_to_poses(bvh)
+    samples = np.load(synth / 'truth' / '20.npz')['samples']
+    np.testing.assert_allclose(poses, samples[0][:len(poses)], atol=1e-4)
+    assert not np.allclose(samples[0], samples[1])          # independent draws
+    arm = [i for i, (a, _) in enumerate(BONES) if 'Arm' in JOINT_NAMES[a]]
+    lengths = bone_lengths(samples)[..., arm]
+    np.testing.assert_allclose(lengths, np.broadcast_to(lengths[0, 0], lengths.shape), atol=1e-3)
+
+
+def test_corpus_is_seeded_and_deterministic(synth, tmp_path):
+    again = build_corpus(tmp_path, CorpusSettings(utterances=2, samples=3, seed=4), workers=1,
+                         progress=False)
+    for take in ('20', '21'):
+        np.testing.assert_array_equal(np.load(again / 'truth' / f'{take}.npz')['samples'],
+                                      np.load(synth / 'truth' / f'{take}.npz')['samples'])
+        assert (again / 'motion' / f'gesture{take}.bvh').read_bytes() == \
+            (synth / 'motion' / f'gesture{take}.bvh').read_bytes()
+
+
+def test_truth_follows_the_stated_model(synth):
+    meta = json.loads((synth / 'truth' / 'meta.json').read_text())
+    takes = load_truth(synth, [u['take'] for u in meta['utterances']])
+    modes = [m for t in takes for s in t.modes for m in s]
+    assert set(modes) <= set(gestures.MODES) and len(set(modes)) >= 3
+    # the detector recovers the drawn modes from the poses
+    hits = [d == a for t in takes for s, drawn in zip(t.samples, t.modes)
+            for d, a in zip(detect_modes(s, t.phrases), drawn)]
+    assert np.mean(hits) > 0.9
+    # hands are at rest at the start and the end of every utterance
+    for t in takes:
+        for s in t.samples:
+            for hand in ('right', 'left'):
+                j = JOINT_NAMES.index(f'{hand.capitalize()}Hand')
+                rest = gestures.REST[hand]
+                assert np.linalg.norm(s[0, 3 * j:3 * j + 3] - rest) < 4
+                assert np.linalg.norm(s[-1, 3 * j:3 * j + 3] - rest) < 4
+
+
+def test_known_answer_metrics_detect_a_single_mode_model(synth):
+    meta = json.loads((synth / 'truth' / 'meta.json').read_text())
+    takes = load_truth(synth, [u['take'] for u in meta['utterances']])
+    # a "model" that always answers with the truth's first draw: one mode per phrase, APD 0
+    single = {t.name: np.repeat(t.samples[:1], 3, axis=0) for t in takes}
+    m = known_answer_metrics(takes, single)
+    assert m['model']['apd_cm'] == 0.0 and m['truth']['apd_cm'] > 5
+    # a model that never gestures covers exactly one mode
+    rest = {t.name: np.repeat(t.samples[:, :1], t.samples.shape[1], axis=1) for t in takes}
+    m = known_answer_metrics(takes, rest)
+    assert m['model']['mode_shares']['none'] == 1.0
+    assert m['mode_total_variation'] > 0.5
+    assert m['detector_accuracy_on_truth'] > 0.9
+
+
+def test_probe_tones_have_the_stated_prosody():
+    for db in (40, 60, 75, 90):
+        frames = extract_prosody(tone(150, db))
+        assert abs(np.percentile(frames.intensity, 95) - db) < 3, db
+    frames = extract_prosody(tone(200, 70))
+    assert abs(np.median(frames.f0[frames.voiced]) - 200) < 3
+    poses = np.zeros((10, 33))
+    assert hand_height_and_size(poses) == (0.0, 0.0)
+
+
+def test_synth_prepare_train_generate_evaluate_end_to_end(synth, tmp_path):
+    ds, skipped = prepare_dataset(find_corpus_takes(synth), dev_fraction=0.0, test_fraction=0.3,
+                                  progress=False)
+    assert not skipped and ds.indices('test')
+    path = tmp_path / 'data.npz'
+    ds.save(path)
+    models = {}
+    for variant in ('deterministic', 'cgan', 'unrolled'):
+        trainer = Trainer(Dataset.load(path), TrainConfig(variant=variant, iterations=2,
+                                                          batch_size=4, unroll_steps=1),
+                          tmp_path / variant, progress=False)
+        models[variant] = load_bundle(trainer.run())
+    result = evaluate(Dataset.load(path), models, tmp_path / 'eval', synth,
+                      EvaluationSettings(runs=2, samples=2, probe_seeds=2), chunk_frames=(20, 40),
+                      progress=False)
+    labels = [r['model'] for r in result['table3']]
+    assert labels == ['Ground truth', 'Baseline (deterministic)', 'CGAN *', 'Unrolled-CGAN *',
+                      'Proposed (F = 20) **', 'Proposed (F = 40) **']
+    truth = result['table3'][0]['log_likelihood']
+    assert all(np.isfinite(r['log_likelihood']) for r in result['table3'])
+    assert all(truth > r['log_likelihood'] for r in result['table3'][1:])   # barely trained models
+    assert set(result['known_answer']) == {'Baseline (deterministic)', 'CGAN *', 'Unrolled-CGAN *',
+                                           'Proposed (F = 40) **'}
+    assert result['known_answer']['Baseline (deterministic)']['model']['apd_cm'] == 0.0
+    for fig in ('velocity.png', 'fig6_noise.png', 'fig8_f0.png', 'fig9_intensity.png'):
+        assert (tmp_path / 'eval' / 'figures' / fig).stat().st_size > 5000
+    md = write_markdown(result, tmp_path / 'eval' / 'evaluation.md', 'cospeech-evaluate ...')
+    text = md.read_text()
+    assert 'Table 3' in text and 'Proposed (F = 40)' in text and 'Known-answer' in text
