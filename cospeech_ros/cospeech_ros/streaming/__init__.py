@@ -1,0 +1,1 @@
+"""Streaming generation: sliding windows over incoming prosody, blended into continuous motion."""

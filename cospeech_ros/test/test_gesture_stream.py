@@ -1,0 +1,86 @@
+"""Streaming generation: windows, seams, noise, and the offline limit."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from cospeech_ros.model.bundle import build_meta, load_bundle, save_bundle
+from cospeech_ros.model.generate import generate_poses
+from cospeech_ros.model.networks import Generator
+from cospeech_ros.model.scaler import MinMaxScaler
+from cospeech_ros.streaming.gesture_stream import GestureStreamer, StreamSettings
+
+
+@pytest.fixture(scope='module')
+def bundle(tmp_path_factory):
+    torch.manual_seed(0)
+    G = Generator()
+    path = tmp_path_factory.mktemp('b') / 'm.safetensors'
+    save_bundle(path, G, MinMaxScaler(np.zeros(6), np.ones(6)),
+                MinMaxScaler(np.full(33, -40.0), np.full(33, 140.0)),
+                build_meta('cgan', G, {}, {}))
+    return load_bundle(path)
+
+
+def features(frames: int, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    t = np.arange(frames) / 20
+    f = np.column_stack([np.sin(2 * np.pi * 0.7 * t + k) for k in range(6)]) * 0.4 + 0.5
+    return f + rng.normal(0, 0.02, f.shape)
+
+
+def run(bundle, feats, settings):
+    streamer = GestureStreamer(bundle, settings)
+    out = []
+    for f in feats:
+        out += streamer.push(f)
+    out += streamer.flush()
+    assert [k for k, _ in out] == list(range(len(feats)))     # every frame once, in order
+    return np.array([p for _, p in out])
+
+
+def test_long_windows_reproduce_offline_generation(bundle):
+    feats = features(120)
+    settings = StreamSettings(context_frames=500, lookahead_frames=500, hop_frames=1,
+                              blend_frames=0, chunk_frames=40, seed=3)
+    streamed = run(bundle, feats, settings)
+    offline = generate_poses(bundle, feats, seed=3, chunk_frames=40)
+    np.testing.assert_allclose(streamed, offline, atol=1e-4)
+
+
+@pytest.mark.parametrize(('lookahead', 'hop', 'blend'), [(6, 2, 4), (4, 1, 2), (10, 4, 6), (2, 2, 0)])
+def test_seams_respect_the_stated_speed_bound(bundle, lookahead, hop, blend):
+    feats = features(200, seed=1)
+    settings = StreamSettings(context_frames=30, lookahead_frames=lookahead, hop_frames=hop,
+                              blend_frames=blend, seed=0)
+    streamer = GestureStreamer(bundle, settings)
+    emitted = []
+    for f in feats:
+        emitted += streamer.push(f)
+    emitted += streamer.flush()
+    poses = np.array([p for _, p in emitted])
+    steps = np.linalg.norm(np.diff(poses, axis=0), axis=1)
+    # bound: the offline motion's largest step plus the largest window disagreement / (B + 1)
+    offline = generate_poses(bundle, feats, seed=0, chunk_frames=40)
+    offline_step = np.linalg.norm(np.diff(offline, axis=0), axis=1).max()
+    disagreement = max(np.linalg.norm(poses - offline, axis=1).max(), 1e-9)
+    assert steps.max() <= 3 * offline_step + 2 * disagreement / (blend + 1) + 1e-6
+
+
+def test_streaming_settings_are_validated():
+    with pytest.raises(ValueError):
+        StreamSettings(hop_frames=0)
+    with pytest.raises(ValueError):
+        StreamSettings(lookahead_frames=2, blend_frames=3)
+    assert StreamSettings(lookahead_frames=6, hop_frames=2).latency_frames == 7
+
+
+def test_bad_frames_are_refused(bundle):
+    streamer = GestureStreamer(bundle)
+    with pytest.raises(ValueError, match='6 finite features'):
+        streamer.push(np.zeros(5))
+    with pytest.raises(ValueError, match='finite'):
+        streamer.push(np.full(6, np.nan))
+    assert streamer.frames_received == 0

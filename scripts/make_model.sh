@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# make model: rebuild the shipped default model from scratch, on CPU, seeded.
+#   synthetic corpus -> dataset -> three trainings (deterministic baseline, plain CGAN, unrolled
+#   CGAN = the proposed model) -> the unrolled bundle becomes the package's default.
+# Each training resumes from its checkpoint, so an interrupted `make model` continues.
+# The settings (scaled from Table 1 to fit about an hour per training on 2 CPU cores) are
+# explained in docs/evaluation.md.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+OUT=${OUT:-out/model}
+SEED=${SEED:-0}
+DET_ITERATIONS=${DET_ITERATIONS:-2000}
+CGAN_ITERATIONS=${CGAN_ITERATIONS:-1500}
+UNROLLED_ITERATIONS=${UNROLLED_ITERATIONS:-800}
+mkdir -p "$OUT"
+if [[ ! -f "$OUT/corpus/truth/meta.json" ]]; then
+  cospeech-synth-corpus "$OUT/corpus" --seed "$SEED"
+fi
+[[ -f "$OUT/data.npz" ]] || cospeech-prepare "$OUT/corpus" -o "$OUT/data.npz"
+cospeech-train "$OUT/data.npz" -o "$OUT/runs/deterministic" --variant deterministic \
+  --iterations "$DET_ITERATIONS" --seed "$SEED" --resume
+cospeech-train "$OUT/data.npz" -o "$OUT/runs/cgan" --variant cgan \
+  --iterations "$CGAN_ITERATIONS" --seed "$SEED" --bf16 --resume
+cospeech-train "$OUT/data.npz" -o "$OUT/runs/unrolled" --variant unrolled \
+  --iterations "$UNROLLED_ITERATIONS" --seed "$SEED" --bf16 --resume
+cp "$OUT/runs/unrolled/model.safetensors" cospeech_ros/cospeech_ros/models/default.safetensors
+echo "[model] cospeech_ros/cospeech_ros/models/default.safetensors <- $OUT/runs/unrolled (rebuild: make setup)"
