@@ -1,0 +1,72 @@
+"""Joint limits: position clamping and velocity/acceleration rate limiting, step by step.
+
+The limiter never commands a position outside [lower, upper], a velocity beyond +-velocity or
+an acceleration beyond +-acceleration (finite differences at the step dt), whatever the target:
+when a target moves faster than allowed it follows as fast as allowed, and near a position
+limit it brakes early enough to stop on it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class JointLimits:
+    lower: np.ndarray
+    upper: np.ndarray
+    velocity: np.ndarray       # rad/s, > 0
+    acceleration: np.ndarray   # rad/s^2, > 0
+
+    def __post_init__(self) -> None:
+        for name in ('lower', 'upper', 'velocity', 'acceleration'):
+            setattr(self, name, np.asarray(getattr(self, name), dtype=np.float64))
+        if np.any(self.lower > self.upper):
+            raise ValueError('a joint has lower > upper limit')
+        if np.any(self.velocity <= 0) or np.any(self.acceleration <= 0):
+            raise ValueError('velocity and acceleration limits must be > 0')
+
+
+class RateLimiter:
+    """Follows targets within the limits; state = the last commanded position and velocity."""
+
+    def __init__(self, limits: JointLimits, dt: float, position: np.ndarray,
+                 velocity: np.ndarray | None = None) -> None:
+        if not dt > 0:
+            raise ValueError(f'dt must be > 0, got {dt}')
+        self.limits, self.dt = limits, float(dt)
+        self.position = np.clip(np.asarray(position, dtype=np.float64), limits.lower, limits.upper)
+        self.velocity = np.zeros_like(self.position) if velocity is None else \
+            np.asarray(velocity, dtype=np.float64).copy()
+
+    def _stop_speed(self, distance: np.ndarray) -> np.ndarray:
+        # Largest speed v from which braking at a per step (v, v - a dt, ...) stops within
+        # `distance`: v dt + v^2 / (2a) <= distance.
+        a, dt = self.limits.acceleration, self.dt
+        d = np.maximum(distance, 0.0)
+        return np.maximum(0.0, -a * dt + np.sqrt((a * dt) ** 2 + 2 * a * d))
+
+    def step(self, target: np.ndarray) -> np.ndarray:
+        lim, dt = self.limits, self.dt
+        target = np.clip(np.nan_to_num(np.asarray(target, dtype=np.float64),
+                                       nan=0.0), lim.lower, lim.upper)
+        wanted = (target - self.position) / dt
+        lo = np.maximum(-lim.velocity, self.velocity - lim.acceleration * dt)
+        hi = np.minimum(lim.velocity, self.velocity + lim.acceleration * dt)
+        hi = np.minimum(hi, self._stop_speed(lim.upper - self.position))
+        lo = np.maximum(lo, -self._stop_speed(self.position - lim.lower))
+        # When braking cannot honour both bounds (it can only happen after an external reset),
+        # deceleration wins: the acceleration bound is the physical one.
+        hi = np.maximum(hi, self.velocity - lim.acceleration * dt)
+        lo = np.minimum(lo, self.velocity + lim.acceleration * dt)
+        velocity = np.clip(wanted, lo, np.maximum(lo, hi))
+        position = np.clip(self.position + velocity * dt, lim.lower, lim.upper)
+        self.velocity = (position - self.position) / dt
+        self.position = position
+        return position.copy()
+
+    def follow(self, targets: np.ndarray) -> np.ndarray:
+        """(T, n) targets -> (T, n) commanded positions."""
+        return np.array([self.step(t) for t in np.asarray(targets)]).reshape(np.shape(targets))
