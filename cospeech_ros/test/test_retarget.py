@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from cospeech_ros.motion.skeleton import _TO_REP103, HIPS_POSITION_CM, JOINT_NAMES
+from cospeech_ros.motion.skeleton import _TO_REP103, HIPS_POSITION_CM, JOINT_NAMES, to_rep103_metres
 from cospeech_ros.retarget.kinematics import arm_directions, skeleton_angles
 from cospeech_ros.retarget.limits import JointLimits, RateLimiter
 from cospeech_ros.retarget.robot import Retargeter, RobotConfig
