@@ -1,0 +1,30 @@
+# Parameters of the cospeech_ros nodes (ros2 launch cospeech_ros gesture.launch.py, or
+# cospeech-bringup on machines without ros2 launch). Every parameter is described by
+# `ros2 param describe <node> <name>`; defaults shown.
+prosody_node:
+  ros__parameters:
+    lookahead: 0.1          # s of audio beyond a frame before it is published
+    context: 0.3            # s of past audio per analysis window
+    hop_frames: 2           # 20 fps frames per analysis
+    max_stamp_jump: 0.05    # s; a larger gap or jump in audio stamps starts a new stream
+gesture_node:
+  ros__parameters:
+    model: ''               # empty = the model shipped in the package
+    robot: sim              # sim, nao, pepper or a robot YAML file
+    controller: ''          # empty = the robot config's controller name
+    frame_id: torso
+    context_frames: 40      # 2 s of past prosody per generator window
+    lookahead_frames: 6     # 0.3 s of future prosody before a frame is final
+    hop_frames: 2           # a trajectory every 100 ms
+    blend_frames: 4
+    chunk_frames: 40        # Algorithm 1's F (0 = one noise vector per stream)
+    seed: 0
+    rest_after: 1.0         # s without voice before gliding to rest
+    transition: 0.6         # s to glide to or from rest
+    lead_time: 0.1          # s before the first point of each trajectory
+sim_arm_node:
+  ros__parameters:
+    robot: sim
+    controller: ''
+    rate: 100.0
+    active: true

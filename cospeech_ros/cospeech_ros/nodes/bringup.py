@@ -1,0 +1,80 @@
+"""cospeech-bringup: prosody_node + gesture_node (+ sim_arm_node) in one process.
+
+The same nodes, YAML and overrides as launch/gesture.launch.py, for machines without
+`ros2 launch` (e.g. the ROS 2 wheels from PyPI) and for the demo.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+
+from cospeech_ros.launch_description import default_params_file, node_specs
+from cospeech_ros.model.bundle import BundleError
+
+
+def node_class(executable: str):
+    if executable == 'prosody_node':
+        from cospeech_ros.nodes.prosody_node import ProsodyNode
+        return ProsodyNode
+    if executable == 'gesture_node':
+        from cospeech_ros.nodes.gesture_node import GestureNode
+        return GestureNode
+    if executable == 'sim_arm_node':
+        from cospeech_ros.nodes.sim_arm_node import SimArmNode
+        return SimArmNode
+    raise ValueError(f'unknown node {executable}')
+
+
+def ros_arguments(spec, params_file) -> list[str]:
+    args = ['--ros-args', '--params-file', str(params_file)]
+    for key, value in spec.parameters.items():
+        if value != '':
+            args += ['-p', f'{key}:={value}']
+    for src, dst in spec.remappings:
+        args += ['-r', f'{src}:={dst}']
+    return args
+
+
+def build_nodes(params_file=None, **options):
+    """The configured nodes (rclpy must be initialised)."""
+    params_file = params_file or default_params_file()
+    return [node_class(spec.executable)(cli_args=ros_arguments(spec, params_file))
+            for spec in node_specs(**options)]
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(prog='cospeech-bringup', description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('--params', help='parameters YAML (default: the package\'s config/gesture.yaml)')
+    p.add_argument('--robot', default='sim')
+    p.add_argument('--controller', default='')
+    p.add_argument('--model', default='')
+    p.add_argument('--sim-arm', action='store_true', help='also run the simulated arm')
+    p.add_argument('--audio-topic', default='audio')
+    args, ros_args = p.parse_known_args(argv)
+    rclpy.init(args=ros_args)
+    try:
+        nodes = build_nodes(args.params, robot=args.robot, controller=args.controller,
+                            model=args.model, use_sim_arm=args.sim_arm, audio_topic=args.audio_topic)
+    except (BundleError, ValueError) as err:
+        rclpy.logging.get_logger('cospeech_bringup').fatal(f'cannot start: {err}')
+        rclpy.try_shutdown()
+        raise SystemExit(1) from err
+    executor = MultiThreadedExecutor()
+    for node in nodes:
+        executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

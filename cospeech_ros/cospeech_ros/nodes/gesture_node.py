@@ -1,0 +1,261 @@
+"""gesture_node: Prosody in, joint trajectories, skeleton and markers out.
+
+The generator runs on a sliding window (streaming/gesture_stream.py) every hop; the skeleton is
+retargeted to the robot (retarget/) under its position, velocity and acceleration limits, and
+each hop is published as a short trajectory that joint_trajectory_controller accepts (checked
+with ros/trajectory.rejection_reason before it leaves). Without voice for `rest_after` seconds,
+or when muted on ~/enable, the robot glides to its rest pose; gestures resume with the voice.
+The GenerateGesture service generates a whole utterance at once (e.g. a TTS sentence before it
+is played) and can publish it to start at a given stamp.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Bool, Header
+from trajectory_msgs.msg import JointTrajectory
+from visualization_msgs.msg import MarkerArray
+
+from cospeech_ros.features.audio import Audio, AudioFormatError
+from cospeech_ros.features.prosody import FRAME_PERIOD, extract_prosody
+from cospeech_ros.model.bundle import BundleError
+from cospeech_ros.model.generate import generate_poses, load_model
+from cospeech_ros.motion.skeleton import to_rep103_metres
+from cospeech_ros.retarget.robot import Retargeter, RobotConfig
+from cospeech_ros.ros.audio import decode_chunk, stamp_ns
+from cospeech_ros.ros.markers import skeleton_frame, skeleton_markers
+from cospeech_ros.ros.node_tools import OncePerCause, float_param, int_param, plain_param
+from cospeech_ros.ros.trajectory import make_trajectory, rejection_reason
+from cospeech_ros.streaming.gesture_stream import GestureStreamer, StreamSettings
+from cospeech_ros_msgs.msg import Prosody, SkeletonFrame
+from cospeech_ros_msgs.srv import GenerateGesture
+
+RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+
+
+class GestureNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__('gesture_node', **kwargs)
+        declare = self.declare_parameter
+        declare('model', '', plain_param('model bundle (.safetensors); empty = the shipped default',
+                                        read_only=True))
+        declare('robot', 'sim', plain_param('robot config: sim, nao, pepper or a YAML file',
+                                           read_only=True))
+        declare('controller', '', plain_param('controller name: trajectories go to '
+                                             '/<controller>/joint_trajectory; empty = the robot '
+                                             "config's", read_only=True))
+        declare('frame_id', 'torso', plain_param('frame of the skeleton and markers'))
+        defaults = StreamSettings()
+        declare('context_frames', defaults.context_frames, int_param('past 20 fps frames per window', 0, 400))
+        declare('lookahead_frames', defaults.lookahead_frames, int_param(
+            'future frames a frame waits for before it is emitted', 0, 60))
+        declare('hop_frames', defaults.hop_frames, int_param('frames per generator run', 1, 20))
+        declare('blend_frames', defaults.blend_frames, int_param('cross-fade length at a seam', 0, 60))
+        declare('chunk_frames', 40, int_param("Algorithm 1's F; 0 = replicated noise", 0, 1000))
+        declare('seed', 0, int_param('noise seed', 0, 2**31 - 1))
+        declare('rest_after', 1.0, float_param('seconds without voice before returning to rest', 0.1, 30.0))
+        declare('transition', 0.6, float_param('seconds to glide to or from rest', 0.05, 5.0))
+        declare('lead_time', 0.1, float_param('time_from_start of the first point of a hop (s)', 0.0, 2.0))
+        p = lambda name: self.get_parameter(name).value  # noqa: E731
+        self.bundle = load_model(p('model') or None)
+        self.robot = RobotConfig.load(p('robot'))
+        self.controller = p('controller') or self.robot.controller
+        self.once = OncePerCause(self.get_logger())
+        self.retargeter = Retargeter(self.robot, FRAME_PERIOD)
+        self.streamer = GestureStreamer(self.bundle, self._stream_settings())
+        self.enabled = True
+        self.activity = 0.0                 # 0 = rest, 1 = gesturing; ramps over `transition`
+        self.expected_seq = None
+        self.stream_start_ns = 0
+        self.last_voiced_ns = None
+        self.last_prosody_wall = 0.0
+        self.last_pose = None
+        self.hop_latency = 0.0
+        self.published = 0
+        self.suppressed_until = 0.0         # wall time: a service utterance is playing
+        self.trajectory_pub = self.create_publisher(
+            JointTrajectory, f'/{self.controller}/joint_trajectory', RELIABLE)
+        self.skeleton_pub = self.create_publisher(SkeletonFrame, 'skeleton', 10)
+        self.marker_pub = self.create_publisher(MarkerArray, 'visualization_marker_array', 10)
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(Prosody, 'prosody', self.on_prosody, RELIABLE)
+        self.create_subscription(Bool, '~/enable', self.on_enable, 10)
+        self.create_service(GenerateGesture, 'generate_gesture', self.on_generate)
+        self.create_timer(FRAME_PERIOD, self.on_tick)
+        self.create_timer(1.0, self.publish_diagnostics)
+        self.get_logger().info(f'model {self.bundle.path} ({self.bundle.kind}), robot '
+                               f'{self.robot.name}, trajectories on /{self.controller}/joint_trajectory')
+
+    def _stream_settings(self) -> StreamSettings:
+        p = lambda name: self.get_parameter(name).value  # noqa: E731
+        lookahead = p('lookahead_frames')
+        return StreamSettings(p('context_frames'), lookahead, p('hop_frames'),
+                              min(p('blend_frames'), lookahead), p('chunk_frames') or None, p('seed'))
+
+    # -- input ---------------------------------------------------------------------------------
+    def on_enable(self, msg: Bool) -> None:
+        if msg.data != self.enabled:
+            self.get_logger().info('gestures enabled' if msg.data else 'gestures muted: going to rest')
+        self.enabled = bool(msg.data)
+
+    def on_prosody(self, msg: Prosody) -> None:
+        received = time.perf_counter()
+        self.last_prosody_wall = time.monotonic()
+        features = np.asarray(msg.features, dtype=np.float64)
+        if not np.all(np.isfinite(features)):
+            self.once.warn('nan', 'dropping Prosody frames with NaN or Inf features')
+            return
+        if msg.seq == 0 or self.expected_seq is None:
+            self._new_stream(msg)
+        elif msg.seq < self.expected_seq:
+            self.once.warn('order', f'dropping out-of-order Prosody (seq {msg.seq}, expected '
+                                    f'{self.expected_seq})')
+            return
+        elif msg.seq > self.expected_seq:
+            self.once.warn('gap', f'{msg.seq - self.expected_seq} Prosody frames missing: '
+                                  f'restarting the gesture stream')
+            self._new_stream(msg)
+        self.expected_seq = msg.seq + 1
+        if msg.voiced:
+            self.last_voiced_ns = stamp_ns(msg.header.stamp)
+        frames = self.streamer.push(features)
+        if frames:
+            self.emit(frames)
+            self.hop_latency = time.perf_counter() - received
+            self.get_logger().debug(f'hop of {len(frames)} frames in {1e3 * self.hop_latency:.1f} ms')
+            if self.hop_latency > len(frames) * FRAME_PERIOD:
+                self.once.warn('slow', f'generation takes {1e3 * self.hop_latency:.0f} ms for '
+                                       f'{1e3 * len(frames) * FRAME_PERIOD:.0f} ms of speech: '
+                                       f'cannot keep up with real time')
+
+    def _new_stream(self, msg: Prosody) -> None:
+        if self.streamer.frames_received > self.streamer.frames_emitted:
+            self.emit(self.streamer.flush())
+        self.streamer = GestureStreamer(self.bundle, self._stream_settings())
+        self.stream_start_ns = stamp_ns(msg.header.stamp) - round((msg.seq + 0.5) * FRAME_PERIOD * 1e9)
+
+    def on_tick(self) -> None:
+        """Without prosody, glide to rest (and flush the stream's tail) at 20 fps."""
+        idle = time.monotonic() - self.last_prosody_wall
+        if self.streamer.frames_received > self.streamer.frames_emitted and idle > 0.3:
+            self.emit(self.streamer.flush())
+            return
+        away = np.any(np.abs(self.retargeter.limiter.position - self.robot.rest) > 1e-4)
+        if idle > self.get_parameter('rest_after').value and self.last_pose is not None and (
+                self.activity > 0 or away):
+            self.emit([(None, self.last_pose)], voiced_recently=False)
+
+    # -- output --------------------------------------------------------------------------------
+    def emit(self, frames: list, voiced_recently: bool | None = None) -> None:
+        if not frames:
+            return
+        step = FRAME_PERIOD / self.get_parameter('transition').value
+        activities = []
+        for index, _ in frames:
+            speaking = voiced_recently
+            if speaking is None:
+                t = self.stream_start_ns + round((index + 0.5) * FRAME_PERIOD * 1e9)
+                speaking = self.last_voiced_ns is not None and \
+                    (t - self.last_voiced_ns) / 1e9 <= self.get_parameter('rest_after').value
+            target = 1.0 if (speaking and self.enabled) else 0.0
+            self.activity = float(np.clip(self.activity + np.sign(target - self.activity) * step, 0, 1))
+            activities.append(self.activity * self.activity * (3 - 2 * self.activity))  # smoothstep
+        poses = np.array([pose for _, pose in frames])
+        self.last_pose = poses[-1]
+        positions = self.retargeter.retarget(poses, np.array(activities))
+        if time.monotonic() < self.suppressed_until:
+            return
+        trajectory = make_trajectory(self.robot.joint_names, positions, FRAME_PERIOD,
+                                     first=self.get_parameter('lead_time').value or FRAME_PERIOD)
+        reason = rejection_reason(trajectory, self.robot.joint_names)
+        if reason is not None:   # never publish what the controller would refuse
+            self.once.warn('invalid', f'not publishing an invalid trajectory: {reason}')
+            return
+        self.trajectory_pub.publish(trajectory)
+        self.published += 1
+        header = Header(frame_id=self.get_parameter('frame_id').value,
+                        stamp=self.get_clock().now().to_msg())
+        joints_m = to_rep103_metres(poses[-1])
+        if np.all(np.isfinite(joints_m)):
+            self.skeleton_pub.publish(skeleton_frame(joints_m, header))
+            self.marker_pub.publish(skeleton_markers(joints_m, header))
+
+    def publish_diagnostics(self) -> None:
+        status = DiagnosticStatus(name='gesture_node', hardware_id=self.robot.name,
+                                  level=DiagnosticStatus.OK, message='ok')
+        values = {'speaking': self.activity > 0.5, 'enabled': self.enabled,
+                  'model': self.bundle.path, 'robot': self.robot.name,
+                  'hop_latency_ms': round(1e3 * self.hop_latency, 2),
+                  'trajectories_published': self.published,
+                  'prosody_problems': sum(self.once.counts.values())}
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self.diagnostics_pub.publish(array)
+
+    # -- whole utterances ----------------------------------------------------------------------
+    def on_generate(self, request: GenerateGesture.Request, response: GenerateGesture.Response):
+        try:
+            chunk = decode_chunk(request.audio)
+        except AudioFormatError as err:
+            response.success, response.message = False, f'unusable audio: {err}'
+            return response
+        prosody = extract_prosody(Audio(chunk.samples, chunk.format.sample_rate))
+        if not len(prosody):
+            response.success, response.message = False, 'the audio is shorter than one 50 ms frame'
+            return response
+        seed = None if request.seed < 0 else int(request.seed)
+        chunk_frames = int(request.chunk_frames) or (self.get_parameter('chunk_frames').value or None)
+        poses = generate_poses(self.bundle, prosody.features, seed, chunk_frames)
+        positions = Retargeter(self.robot, FRAME_PERIOD).retarget(poses)
+        response.trajectory = make_trajectory(self.robot.joint_names, positions, FRAME_PERIOD)
+        response.trajectory.header.stamp = request.start_stamp
+        start = request.start_stamp.sec + request.start_stamp.nanosec * 1e-9
+        frame_id = self.get_parameter('frame_id').value
+        for i, joints_m in enumerate(to_rep103_metres(poses)):
+            stamp_s = start + (i + 1) * FRAME_PERIOD
+            header = Header(frame_id=frame_id)
+            header.stamp.sec, header.stamp.nanosec = int(stamp_s), round((stamp_s % 1) * 1e9)
+            response.frames.append(skeleton_frame(joints_m, header))
+        reason = rejection_reason(response.trajectory, self.robot.joint_names,
+                                  self.get_clock().now().nanoseconds / 1e9)
+        if reason is not None:
+            response.success, response.message = False, f'the trajectory would be rejected: {reason}'
+            return response
+        if request.publish:
+            self.trajectory_pub.publish(response.trajectory)
+            now = self.get_clock().now().nanoseconds / 1e9
+            self.suppressed_until = time.monotonic() + max(0.0, start - now if start else 0.0) + \
+                len(poses) * FRAME_PERIOD
+        response.success = True
+        response.message = f'{len(poses)} frames ({len(poses) * FRAME_PERIOD:.2f} s)' + \
+            (' published' if request.publish else '')
+        return response
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    try:
+        node = GestureNode()
+    except (BundleError, ValueError) as err:
+        rclpy.logging.get_logger('gesture_node').fatal(f'cannot start: {err}')
+        rclpy.try_shutdown()
+        raise SystemExit(1) from err
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,182 @@
+"""prosody_node: audio chunks in, 20 fps Prosody out, stamped on the audio clock.
+
+Subscribes to cospeech_ros_msgs/AudioChunk (SensorData QoS, overridable) and, when the
+audio_common_msgs package is installed, to audio_common's AudioDataStamped + AudioInfo (raw
+PCM). Runs the streaming extractor and publishes every frame once, in order, with sequence
+numbers. A gap or jump in the stamps, or a change of format, ends the stream (its last frames
+are flushed) and starts a new one at seq 0; each cause is logged once.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos_overriding_options import QoSOverridingOptions
+
+from cospeech_ros.features.audio import AudioFormatError
+from cospeech_ros.features.prosody import FRAME_PERIOD, ProsodyFrames
+from cospeech_ros.features.streaming import (
+    DEFAULT_CONTEXT,
+    DEFAULT_HOP_FRAMES,
+    DEFAULT_LOOKAHEAD,
+    StreamingProsodyExtractor,
+)
+from cospeech_ros.ros.audio import DecodedChunk, decode_audio_data, decode_chunk, format_from_audio_info
+from cospeech_ros.ros.node_tools import OncePerCause, float_param, int_param, plain_param
+from cospeech_ros_msgs.msg import AudioChunk, Prosody
+
+PROSODY_QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
+LONGEST_CHUNK_S = 30.0
+
+
+class ProsodyNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__('prosody_node', **kwargs)
+        self.declare_parameter('lookahead', DEFAULT_LOOKAHEAD, float_param(
+            'seconds of audio beyond a frame before it is published (latency vs agreement)', 0.04, 2.0))
+        self.declare_parameter('context', DEFAULT_CONTEXT, float_param(
+            'seconds of past audio in every analysis window', 0.0, 5.0))
+        self.declare_parameter('hop_frames', DEFAULT_HOP_FRAMES, int_param(
+            '20 fps frames analysed per window', 1, 20))
+        self.declare_parameter('max_stamp_jump', 0.05, float_param(
+            'seconds a chunk stamp may differ from the expected one before the stream restarts',
+            0.001, 5.0))
+        self.declare_parameter('frame_id', '', plain_param('frame_id of Prosody (empty: the audio\'s)'))
+        self.once = OncePerCause(self.get_logger())
+        self.extractor: StreamingProsodyExtractor | None = None
+        self.stream = None              # (format, first stamp ns, next expected stamp ns, frame_id)
+        self.seq = 0
+        self.published = 0
+        self.publisher = self.create_publisher(Prosody, 'prosody', PROSODY_QOS)
+        self.create_subscription(AudioChunk, 'audio', self.on_chunk, qos_profile_sensor_data,
+                                 qos_overriding_options=QoSOverridingOptions.with_default_policies())
+        self._audio_common()
+        self.add_on_set_parameters_callback(self._on_parameters)
+        # When the audio stops, the last `lookahead` of it is still waiting for more: flush it.
+        self.last_chunk_wall = 0.0
+        self.create_timer(0.05, self._flush_when_idle)
+
+    def _audio_common(self) -> None:
+        try:
+            from audio_common_msgs.msg import AudioDataStamped, AudioInfo
+        except ImportError:
+            self.get_logger().info('audio_common_msgs not installed: listening to AudioChunk only')
+            return
+        self.audio_info = None
+        self.create_subscription(AudioInfo, 'audio/audio_info',
+                                 lambda msg: setattr(self, 'audio_info', msg), 10)
+        self.create_subscription(AudioDataStamped, 'audio/audio_stamped', self.on_audio_common,
+                                 qos_profile_sensor_data)
+
+    def _on_parameters(self, params):
+        for p in params:
+            if p.name in ('lookahead', 'context', 'hop_frames') and self.stream is not None:
+                # a new setting takes effect with the next stream
+                self.get_logger().info(f'{p.name} = {p.value}: applies from the next audio stream')
+        return SetParametersResult(successful=True)
+
+    # -- input ---------------------------------------------------------------------------------
+    def on_chunk(self, msg: AudioChunk) -> None:
+        try:
+            chunk = decode_chunk(msg)
+        except AudioFormatError as err:
+            self.once.warn(f'format:{err}', f'dropping audio chunk: {err}')
+            self.end_stream('unusable audio')
+            return
+        self.feed(chunk, msg.header.frame_id)
+
+    def on_audio_common(self, msg) -> None:
+        if self.audio_info is None:
+            self.once.warn('no-info', 'audio_common audio without AudioInfo yet: waiting for it')
+            return
+        try:
+            chunk = decode_audio_data(msg, format_from_audio_info(self.audio_info))
+        except AudioFormatError as err:
+            self.once.warn(f'format:{err}', f'dropping audio_common audio: {err}')
+            return
+        self.feed(chunk, msg.header.frame_id)
+
+    def feed(self, chunk: DecodedChunk, frame_id: str) -> None:
+        if not len(chunk.samples):
+            self.once.warn('empty', 'ignoring empty audio chunks')
+            return
+        if chunk.duration_ns > LONGEST_CHUNK_S * 1e9:
+            self.once.warn('long', f'a {chunk.duration_ns / 1e9:.1f} s chunk: processing it, but '
+                                   f'prosody comes only after all of it arrives')
+        if self.stream is not None:
+            fmt, _, expected, _ = self.stream
+            jump = abs(chunk.stamp_ns - expected) / 1e9
+            if fmt != chunk.format:
+                self.once.warn('format-change', f'audio format changed to {chunk.format}: new stream')
+                self.end_stream('format change')
+            elif jump > self.get_parameter('max_stamp_jump').value:
+                kind = 'gap' if chunk.stamp_ns > expected else 'stamp jump back'
+                self.once.warn(kind, f'audio {kind} of {jump:.3f} s: new stream')
+                self.end_stream(kind)
+        if self.stream is None:
+            self.start_stream(chunk, frame_id)
+        fmt, first, expected, fid = self.stream
+        self.stream = (fmt, first, expected + chunk.duration_ns, fid)
+        self.last_chunk_wall = time.monotonic()
+        self.publish(self.extractor.push(chunk.samples))
+
+    def _flush_when_idle(self) -> None:
+        idle = max(0.25, 2 * self.get_parameter('lookahead').value)
+        if self.stream is not None and time.monotonic() - self.last_chunk_wall > idle:
+            self.end_stream('audio stopped')
+
+    # -- streams -------------------------------------------------------------------------------
+    def start_stream(self, chunk: DecodedChunk, frame_id: str) -> None:
+        p = lambda name: self.get_parameter(name).value  # noqa: E731
+        self.extractor = StreamingProsodyExtractor(chunk.format.sample_rate, p('lookahead'),
+                                                   p('context'), p('hop_frames'))
+        self.stream = (chunk.format, chunk.stamp_ns, chunk.stamp_ns, p('frame_id') or frame_id)
+        self.seq = 0
+        self.get_logger().debug(f'new audio stream at {chunk.stamp_ns / 1e9:.3f} s, {chunk.format}')
+
+    def end_stream(self, reason: str) -> None:
+        if self.stream is None:
+            return
+        self.publish(self.extractor.flush())
+        self.get_logger().debug(f'audio stream ended ({reason}) after {self.seq} frames')
+        self.stream = None
+        self.extractor = None
+
+    def publish(self, frames: ProsodyFrames) -> None:
+        _, first, _, frame_id = self.stream
+        for i in range(len(frames)):
+            msg = Prosody()
+            centre = first + round((self.seq + 0.5) * FRAME_PERIOD * 1e9)
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(centre, 1_000_000_000)
+            msg.header.frame_id = frame_id
+            msg.seq = self.seq
+            msg.f0 = float(frames.f0[i])
+            msg.intensity = float(frames.intensity[i])
+            msg.voiced = bool(frames.voiced[i])
+            msg.features = np.asarray(frames.features[i], dtype=np.float32)
+            self.publisher.publish(msg)
+            self.seq += 1
+            self.published += 1
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = ProsodyNode()
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.end_stream('shutdown')
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

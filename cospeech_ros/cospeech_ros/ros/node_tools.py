@@ -1,0 +1,38 @@
+"""Small pieces every node uses: parameter descriptors and log-once-per-cause."""
+
+from __future__ import annotations
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+
+
+def float_param(description: str, low: float, high: float, step: float = 0.0) -> ParameterDescriptor:
+    return ParameterDescriptor(description=description, floating_point_range=[
+        FloatingPointRange(from_value=float(low), to_value=float(high), step=float(step))])
+
+
+def int_param(description: str, low: int, high: int) -> ParameterDescriptor:
+    return ParameterDescriptor(description=description, integer_range=[
+        IntegerRange(from_value=int(low), to_value=int(high), step=1)])
+
+
+def plain_param(description: str, read_only: bool = False) -> ParameterDescriptor:
+    return ParameterDescriptor(description=description, read_only=read_only)
+
+
+class OncePerCause:
+    """Log a problem the first time its cause is seen, then count it silently.
+
+    A cause that clears (`clear`) may be logged again when it comes back.
+    """
+
+    def __init__(self, logger) -> None:
+        self.logger = logger
+        self.counts: dict[str, int] = {}
+
+    def warn(self, cause: str, message: str) -> None:
+        self.counts[cause] = self.counts.get(cause, 0) + 1
+        if self.counts[cause] == 1:
+            self.logger.warning(f'{message} (logged once; counting further ones)')
+
+    def clear(self, cause: str) -> None:
+        self.counts.pop(cause, None)

@@ -1,0 +1,208 @@
+"""The nodes together in one process: prosody rate and stamps, trajectories the controller
+accepts, markers, mute/unmute, rest after speech, and the GenerateGesture service."""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip('rclpy', reason='rclpy is not importable: run the tests through make test')
+
+from builtin_interfaces.msg import Time  # noqa: E402
+from conftest import espeak  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from rclpy.executors import MultiThreadedExecutor  # noqa: E402
+from rclpy.qos import qos_profile_sensor_data  # noqa: E402
+from ros_env import isolated_ros_env  # noqa: E402
+from std_msgs.msg import Bool  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory  # noqa: E402
+from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
+
+from cospeech_ros.features.audio import encode_pcm, read_wav  # noqa: E402
+from cospeech_ros.features.prosody import extract_prosody  # noqa: E402
+from cospeech_ros.model.bundle import build_meta, save_bundle  # noqa: E402
+from cospeech_ros.model.networks import Generator  # noqa: E402
+from cospeech_ros.model.scaler import MinMaxScaler  # noqa: E402
+from cospeech_ros.nodes.bringup import build_nodes  # noqa: E402
+from cospeech_ros.retarget.robot import RobotConfig  # noqa: E402
+from cospeech_ros.ros.trajectory import rejection_reason  # noqa: E402
+from cospeech_ros_msgs.msg import AudioChunk, Prosody, SkeletonFrame  # noqa: E402
+from cospeech_ros_msgs.srv import GenerateGesture  # noqa: E402
+
+CONTROLLER = '/upper_body_controller/joint_trajectory'
+
+
+def random_bundle(path):
+    import torch
+    torch.manual_seed(0)
+    G = Generator()
+    save_bundle(path, G, MinMaxScaler(np.zeros(6), np.array([1.5, .03, .004, 2.2, .02, .004])),
+                MinMaxScaler(np.tile([-20.0, 60.0, -40.0], 11), np.tile([20.0, 140.0, 10.0], 11)),
+                build_meta('cgan', G, {}, {}))
+    return path
+
+
+class Pipeline:
+    """prosody_node + gesture_node + sim_arm_node spinning in a thread, and a test node."""
+
+    def __init__(self, tmp_path):
+        self.saved = dict(os.environ)
+        os.environ.update(isolated_ros_env(tmp_path))
+        rclpy.init()
+        self.nodes = build_nodes(model=str(random_bundle(tmp_path / 'm.safetensors')), use_sim_arm=True)
+        self.test = rclpy.create_node('pipeline_test')
+        self.executor = MultiThreadedExecutor()
+        for node in [*self.nodes, self.test]:
+            self.executor.add_node(node)
+        self.got = {'prosody': [], 'trajectory': [], 'markers': [], 'skeleton': [], 'status': []}
+        self.lock = threading.Lock()
+        sub = self.test.create_subscription
+        sub(Prosody, 'prosody', self._keep('prosody'), 500)
+        sub(JointTrajectory, CONTROLLER, self._keep('trajectory'), 500)
+        sub(MarkerArray, 'visualization_marker_array', self._keep('markers'), 100)
+        sub(SkeletonFrame, 'skeleton', self._keep('skeleton'), 100)
+        sub(DiagnosticArray, '/sim_arm_node/status', self._keep('status'), 10)
+        self.audio = self.test.create_publisher(AudioChunk, 'audio', qos_profile_sensor_data)
+        self.enable = self.test.create_publisher(Bool, '/gesture_node/enable', 10)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+        deadline = time.monotonic() + 30
+        while self.audio.get_subscription_count() == 0 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.5)
+
+    def _keep(self, key):
+        def keep(msg):
+            with self.lock:
+                self.got[key].append((time.monotonic(), msg))
+        return keep
+
+    def stream(self, wav, chunk_s=0.02, realtime=1.0, start_ns=None, encoding='S16LE'):
+        audio = read_wav(wav)
+        step = int(chunk_s * audio.sample_rate)
+        start_ns = start_ns if start_ns is not None else self.test.get_clock().now().nanoseconds
+        for i in range(0, len(audio.samples), step):
+            msg = AudioChunk(sample_rate=audio.sample_rate, channels=1, encoding=encoding,
+                             data=encode_pcm(audio.samples[i:i + step], encoding))
+            ns = start_ns + round(i / audio.sample_rate * 1e9)
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+            self.audio.publish(msg)
+            time.sleep(chunk_s / realtime)
+        return audio, start_ns
+
+    def wait(self, seconds):
+        time.sleep(seconds)
+
+    def close(self):
+        self.executor.shutdown()
+        for node in [*self.nodes, self.test]:
+            node.destroy_node()
+        rclpy.try_shutdown()
+        os.environ.clear()
+        os.environ.update(self.saved)
+
+
+@pytest.fixture(scope='module')
+def speech(tmp_path_factory):
+    return espeak(tmp_path_factory.mktemp('nodes') / 's.wav',
+                  'Hello. This is a test of the gesture pipeline, with a pause. And then more words.')
+
+
+@pytest.fixture
+def pipeline(tmp_path):
+    p = Pipeline(tmp_path)
+    yield p
+    p.close()
+
+
+def test_stream_to_trajectories_markers_and_rest(pipeline, speech):
+    audio, start_ns = pipeline.stream(speech)
+    pipeline.wait(3.0)                             # flush, then rest_after (1 s) + transition
+    with pipeline.lock:
+        got = {k: list(v) for k, v in pipeline.got.items()}
+    frames = [m for _, m in got['prosody']]
+    expected = len(extract_prosody(audio))
+    # the very first sensor-data chunk may be lost before discovery settles: one frame of slack
+    assert expected - 1 <= len(frames) <= expected
+    assert [f.seq for f in frames] == list(range(len(frames)))
+    stamps = np.array([f.header.stamp.sec + f.header.stamp.nanosec * 1e-9 for f in frames])
+    np.testing.assert_allclose(np.diff(stamps), 0.05, atol=1e-6)     # 20 fps on the audio clock
+    first = start_ns / 1e9 + 0.025
+    assert abs(stamps[0] - first) < 0.03 or abs(stamps[0] - first - 0.02) < 0.03
+    joints = RobotConfig.load('sim').joint_names
+    trajectories = [m for _, m in got['trajectory']]
+    assert len(trajectories) > 10
+    for t in trajectories:
+        assert rejection_reason(t, joints) is None
+        assert t.header.stamp.sec == 0 and t.header.stamp.nanosec == 0
+    status = {kv.key: kv.value for kv in got['status'][-1][1].status[0].values}
+    assert status['rejected'] == '0' and status['limit_violations'] == '0'
+    assert int(status['accepted']) == len(trajectories)
+    # back at rest after the speech
+    last = np.array(trajectories[-1].points[-1].positions)
+    np.testing.assert_allclose(last, RobotConfig.load('sim').rest, atol=1e-3)
+    # markers: DELETEALL first, a SPHERE_LIST of 11 joints, an even LINE_LIST, unique ids, finite
+    for _, array in got['markers'][-5:]:
+        kinds = [m.type if m.action != Marker.DELETEALL else 'clear' for m in array.markers]
+        assert kinds == ['clear', Marker.SPHERE_LIST, Marker.LINE_LIST]
+        assert len({(m.ns, m.id) for m in array.markers}) == 3
+        spheres, lines = array.markers[1], array.markers[2]
+        assert len(spheres.points) == 11 and len(lines.points) % 2 == 0
+        assert spheres.color.a > 0 and lines.color.a > 0 and spheres.lifetime.nanosec > 0
+        assert all(np.isfinite([p.x, p.y, p.z]).all() for p in spheres.points + lines.points)
+    skeleton = got['skeleton'][-1][1]
+    assert len(skeleton.joint_names) == 11 and skeleton.header.frame_id == 'torso'
+
+
+def test_mute_glides_to_rest_and_unmute_resumes(pipeline, speech):
+    pipeline.enable.publish(Bool(data=False))
+    pipeline.wait(0.3)
+    pipeline.stream(speech)
+    pipeline.wait(0.5)
+    rest = RobotConfig.load('sim').rest
+    with pipeline.lock:
+        muted = [m for _, m in pipeline.got['trajectory']]
+    assert muted, 'no trajectories while muted'
+    tail = np.array([p.positions for t in muted[-5:] for p in t.points])
+    np.testing.assert_allclose(tail, np.broadcast_to(rest, tail.shape), atol=1e-3)
+    pipeline.enable.publish(Bool(data=True))
+    pipeline.wait(0.3)
+    with pipeline.lock:
+        pipeline.got['trajectory'].clear()
+    pipeline.stream(speech, start_ns=pipeline.test.get_clock().now().nanoseconds)
+    with pipeline.lock:
+        resumed = np.array([p.positions for _, t in pipeline.got['trajectory'] for p in t.points])
+    assert np.abs(resumed - rest).max() > 0.05, 'gestures did not resume after unmute'
+
+
+def test_generate_gesture_service(pipeline, speech):
+    client = pipeline.test.create_client(GenerateGesture, 'generate_gesture')
+    assert client.wait_for_service(timeout_sec=20)
+    audio = read_wav(speech)
+    request = GenerateGesture.Request(seed=3, chunk_frames=40, publish=True)
+    request.audio = AudioChunk(sample_rate=audio.sample_rate, channels=1, encoding='F32LE',
+                               data=encode_pcm(audio.samples, 'F32LE'))
+    start = pipeline.test.get_clock().now().nanoseconds + 2_000_000_000   # 2 s from now
+    request.start_stamp = Time(sec=start // 1_000_000_000, nanosec=start % 1_000_000_000)
+    response = client.call(request, timeout_sec=30)
+    assert response.success, response.message
+    frames = len(extract_prosody(audio))
+    assert len(response.trajectory.points) == frames == len(response.frames)
+    assert rejection_reason(response.trajectory, RobotConfig.load('sim').joint_names,
+                            pipeline.test.get_clock().now().nanoseconds / 1e9) is None
+    assert response.trajectory.header.stamp == request.start_stamp
+    pipeline.wait(1.0)
+    with pipeline.lock:
+        published = [t for _, t in pipeline.got['trajectory'] if len(t.points) == frames]
+    assert published and published[-1].header.stamp == request.start_stamp
+    again = client.call(request, timeout_sec=30)
+    np.testing.assert_array_equal([p.positions for p in again.trajectory.points],
+                                  [p.positions for p in response.trajectory.points])
+    bad = GenerateGesture.Request()
+    bad.audio = AudioChunk(sample_rate=16000, channels=1, encoding='MP3', data=b'\x00' * 10)
+    refused = client.call(bad, timeout_sec=30)
+    assert not refused.success and 'unknown encoding' in refused.message
