@@ -28,6 +28,8 @@ ROS_PACKAGES = {'rclpy', 'std_msgs', 'sensor_msgs', 'geometry_msgs', 'trajectory
                 'ament_index_python', 'launch', 'launch_ros', 'launch_testing',
                 'launch_testing_ros', 'rcl_interfaces', 'diagnostic_msgs'}
 LOCAL = {'cospeech_ros', 'conftest', 'ros_env'}
+# Used when present, never required (prosody_node listens to audio_common only if installed).
+OPTIONAL = {'audio_common_msgs'}
 
 
 def imported_modules(folder: Path) -> set[str]:
@@ -38,7 +40,7 @@ def imported_modules(folder: Path) -> set[str]:
                 found |= {a.name.split('.')[0] for a in node.names}
             elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
                 found.add(node.module.split('.')[0])
-    return found - set(sys.stdlib_module_names) - LOCAL - {'__future__', 'setuptools'}
+    return found - set(sys.stdlib_module_names) - LOCAL - OPTIONAL - {'__future__', 'setuptools'}
 
 
 def key_of(module: str) -> str:
