@@ -2,7 +2,7 @@
 SHELL := /bin/bash
 RUN := scripts/env.sh
 
-.PHONY: setup test lint demo model eval bench clean help
+.PHONY: setup test lint demo model eval clean help
 help:
 	@echo "make setup   install everything (venv, ROS wheels or your ROS install, apt packages) and colcon build"
 	@echo "make test    all tests, lint included (what CI runs)"
@@ -22,7 +22,7 @@ test: setup
 	@$(RUN) python -m pytest cospeech_ros/test bench/test
 
 demo: setup
-	@MODEL=$(MODEL) $(RUN) scripts/demo.sh
+	@$(RUN) cospeech-demo $(if $(MODEL),--model $(MODEL))
 
 model: setup
 	@$(RUN) scripts/make_model.sh
