@@ -108,6 +108,14 @@ def test_rate_limiter_never_exceeds_any_limit(targets, dt):
     check_limits(limiter.follow(targets), start, limits, dt)
 
 
+def test_rate_limiter_stops_on_a_step_target_without_overshoot():
+    limits = JointLimits([-2.0], [2.0], [4.0], [25.0])
+    limiter = RateLimiter(limits, 0.01, [0.8])
+    path = limiter.follow(np.full((200, 1), 1.45))[:, 0]
+    assert path.max() <= 1.45 + 1e-9 and path[-1] == pytest.approx(1.45)
+    assert np.all(np.diff(path) >= -1e-12)                  # monotone: no oscillation
+
+
 def test_rate_limiter_tracks_a_reachable_target_exactly():
     limits = JointLimits([-1.0], [1.0], [2.0], [20.0])
     limiter = RateLimiter(limits, 0.05, [0.0])

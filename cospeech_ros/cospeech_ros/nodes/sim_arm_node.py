@@ -2,9 +2,10 @@
 
 It takes trajectory_msgs/JointTrajectory on /<controller>/joint_trajectory, accepts or rejects
 it by the controller's rules (ros/trajectory.rejection_reason, and says why), honours
-header.stamp (zero = now), interpolates linearly between points (from the current state to the
-first one), replaces the running trajectory with a new one, and moves its joints toward the
-trajectory under the robot config's velocity and acceleration limits. It publishes
+header.stamp (zero = now; before a future stamp it holds), interpolates linearly between
+points (from the state at the start to the first one), replaces the running trajectory with a
+new one, and moves its joints toward the trajectory under the robot config's velocity and
+acceleration limits. It publishes
 /joint_states and, on ~/status, what the tests and the demo read: trajectories accepted and
 rejected, the last rejection reason, limit violations in what it was asked to do, and the
 tracking error.
@@ -49,6 +50,7 @@ class SimArmNode(Node):
         self.last_rejection = ''
         self.tracking_error_max = 0.0
         self.tracking_error = 0.0
+        self._last_tick = self.now()
         self.create_subscription(JointTrajectory, f'/{controller}/joint_trajectory', self.on_trajectory, 10)
         self.state_pub = self.create_publisher(JointState, '/joint_states', 10)
         self.status_pub = self.create_publisher(DiagnosticArray, '~/status', 10)
@@ -74,7 +76,8 @@ class SimArmNode(Node):
         start = stamp if stamp else now
         times = start + np.array([seconds(p.time_from_start) for p in msg.points])
         self.counts['limit_violations'] += self._violations(times, positions, now)
-        self.trajectory = (times, positions, now, self.limiter.position.copy())
+        # Until its start time the controller holds; then it goes from where it is to point 0.
+        self.trajectory = (times, positions, max(now, start), self.limiter.position.copy())
         self.counts['accepted'] += 1
 
     def _violations(self, times: np.ndarray, positions: np.ndarray, now: float) -> int:
@@ -89,14 +92,20 @@ class SimArmNode(Node):
     def desired(self, now: float) -> np.ndarray:
         if self.trajectory is None:
             return self.limiter.position
-        times, positions, accepted_at, start_state = self.trajectory
-        knots_t = np.concatenate([[accepted_at], times])
+        times, positions, start, start_state = self.trajectory
+        knots_t = np.concatenate([[start], times])
         knots_q = np.vstack([start_state, positions])
         return np.array([np.interp(now, knots_t, knots_q[:, j]) for j in range(knots_q.shape[1])])
 
     def on_tick(self) -> None:
-        target = self.desired(self.now())
-        actual = self.limiter.step(target)
+        # Integrate in steps of dt up to now, so a late timer (a busy machine) does not slow
+        # the simulated arm down in wall time.
+        now = self.now()
+        steps = int(np.clip(round((now - self._last_tick) / self.dt), 1, 20))
+        for k in range(steps, 0, -1):
+            target = self.desired(now - (k - 1) * self.dt)
+            actual = self.limiter.step(target)
+        self._last_tick = now
         self.tracking_error = float(np.max(np.abs(target - actual)))
         if self.trajectory is not None:
             self.tracking_error_max = max(self.tracking_error_max, self.tracking_error)

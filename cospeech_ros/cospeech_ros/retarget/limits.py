@@ -2,8 +2,8 @@
 
 The limiter never commands a position outside [lower, upper], a velocity beyond +-velocity or
 an acceleration beyond +-acceleration (finite differences at the step dt), whatever the target:
-when a target moves faster than allowed it follows as fast as allowed, and near a position
-limit it brakes early enough to stop on it.
+when a target moves faster than allowed it follows as fast as allowed, and it brakes early
+enough to stop on a position limit, and on a target, without overshooting.
 """
 
 from __future__ import annotations
@@ -40,6 +40,7 @@ class RateLimiter:
         self.position = np.clip(np.asarray(position, dtype=np.float64), limits.lower, limits.upper)
         self.velocity = np.zeros_like(self.position) if velocity is None else \
             np.asarray(velocity, dtype=np.float64).copy()
+        self._last_target = self.position.copy()
 
     def _stop_speed(self, distance: np.ndarray) -> np.ndarray:
         # Largest speed v from which braking at a per step (v, v - a dt, ...) stops within
@@ -57,6 +58,13 @@ class RateLimiter:
         hi = np.minimum(lim.velocity, self.velocity + lim.acceleration * dt)
         hi = np.minimum(hi, self._stop_speed(lim.upper - self.position))
         lo = np.maximum(lo, -self._stop_speed(self.position - lim.lower))
+        # Brake for the target too (relative to the target's own motion), so that a fast
+        # approach stops on it instead of overshooting, while a moving target is followed.
+        gap = target - self.position
+        moving = (target - self._last_target) / dt
+        self._last_target = target
+        hi = np.where(gap >= 0, np.minimum(hi, moving + self._stop_speed(gap)), hi)
+        lo = np.where(gap < 0, np.maximum(lo, moving - self._stop_speed(-gap)), lo)
         # When braking cannot honour both bounds (it can only happen after an external reset),
         # deceleration wins: the acceleration bound is the physical one.
         hi = np.maximum(hi, self.velocity - lim.acceleration * dt)
