@@ -10,8 +10,8 @@ cd "$(dirname "$0")/.."
 OUT=${OUT:-out/model}
 SEED=${SEED:-0}
 DET_ITERATIONS=${DET_ITERATIONS:-2000}
-CGAN_ITERATIONS=${CGAN_ITERATIONS:-1000}
-UNROLLED_ITERATIONS=${UNROLLED_ITERATIONS:-500}
+CGAN_ITERATIONS=${CGAN_ITERATIONS:-600}
+UNROLLED_ITERATIONS=${UNROLLED_ITERATIONS:-300}
 mkdir -p "$OUT"
 if [[ ! -f "$OUT/corpus/truth/meta.json" ]]; then
   cospeech-synth-corpus "$OUT/corpus" --seed "$SEED"

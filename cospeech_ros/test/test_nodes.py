@@ -206,3 +206,25 @@ def test_generate_gesture_service(pipeline, speech):
     bad.audio = AudioChunk(sample_rate=16000, channels=1, encoding='MP3', data=b'\x00' * 10)
     refused = client.call(bad, timeout_sec=30)
     assert not refused.success and 'unknown encoding' in refused.message
+
+
+def test_a_missing_or_broken_model_is_a_clear_startup_error(tmp_path):
+    from cospeech_ros.model.bundle import BundleError
+    from cospeech_ros.nodes.gesture_node import GestureNode
+
+    saved = dict(os.environ)
+    os.environ.update(isolated_ros_env(tmp_path))
+    rclpy.init()
+    try:
+        with pytest.raises(BundleError, match='not found'):
+            GestureNode(cli_args=['--ros-args', '-p', f'model:={tmp_path / "none.safetensors"}'])
+        (tmp_path / 'broken.safetensors').write_bytes(b'garbage')
+        with pytest.raises(BundleError, match='not a readable safetensors'):
+            GestureNode(cli_args=['--ros-args', '-p', f'model:={tmp_path / "broken.safetensors"}'])
+        with pytest.raises(ValueError, match='robot config'):
+            GestureNode(cli_args=['--ros-args', '-p', f'model:={random_bundle(tmp_path / "m.safetensors")}',
+                                  '-p', 'robot:=r2d2'])
+    finally:
+        rclpy.try_shutdown()
+        os.environ.clear()
+        os.environ.update(saved)
