@@ -9,4 +9,4 @@ done
 cospeech-evaluate "$OUT/data.npz" -o docs --corpus "$OUT/corpus" \
   --deterministic "$OUT/runs/deterministic/model.safetensors" \
   --cgan "$OUT/runs/cgan/model.safetensors" \
-  --unrolled "$OUT/runs/unrolled/model.safetensors" --notes "$(cat docs/evaluation-notes.md 2>/dev/null)"
+  --unrolled "$OUT/runs/unrolled/model.safetensors" --notes-file docs/evaluation-notes.md

@@ -23,5 +23,8 @@ cospeech-train "$OUT/data.npz" -o "$OUT/runs/cgan" --variant cgan \
   --iterations "$CGAN_ITERATIONS" --seed "$SEED" --bf16 --resume
 cospeech-train "$OUT/data.npz" -o "$OUT/runs/unrolled" --variant unrolled \
   --iterations "$UNROLLED_ITERATIONS" --seed "$SEED" --bf16 --resume
-cp "$OUT/runs/unrolled/model.safetensors" cospeech_ros/cospeech_ros/models/default.safetensors
-echo "[model] cospeech_ros/cospeech_ros/models/default.safetensors <- $OUT/runs/unrolled (rebuild: make setup)"
+# The shipped default is the deterministic baseline for now: at these iteration counts both GANs
+# collapse to one pose (docs/evaluation.md). DEFAULT=unrolled ships the proposed model instead.
+DEFAULT=${DEFAULT:-deterministic}
+cp "$OUT/runs/$DEFAULT/model.safetensors" cospeech_ros/cospeech_ros/models/default.safetensors
+echo "[model] cospeech_ros/cospeech_ros/models/default.safetensors <- $OUT/runs/$DEFAULT (rebuild: make setup)"

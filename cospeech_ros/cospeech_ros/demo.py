@@ -37,7 +37,7 @@ def speech(out: Path, wav: str | None) -> Path:
 def run(out: Path, wav: str | None, model: str, realtime: float) -> dict:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
-    from rclpy.executors import MultiThreadedExecutor
+    from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import JointState
     from tqdm import tqdm
@@ -80,7 +80,7 @@ def run(out: Path, wav: str | None, model: str, realtime: float) -> dict:
     demo.create_subscription(DiagnosticArray, '/sim_arm_node/status', keep('status'), 50)
     demo.create_subscription(JointTrajectory, f'/{controller}/joint_trajectory', keep('trajectory'), 500)
     publisher = demo.create_publisher(AudioChunk, '/audio', qos_profile_sensor_data)
-    executor = MultiThreadedExecutor()
+    executor = SingleThreadedExecutor()
     for node in [*nodes, demo]:
         executor.add_node(node)
     spinner = threading.Thread(target=executor.spin, daemon=True)

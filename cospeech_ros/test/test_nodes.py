@@ -15,7 +15,7 @@ rclpy = pytest.importorskip('rclpy', reason='rclpy is not importable: run the te
 from builtin_interfaces.msg import Time  # noqa: E402
 from conftest import espeak  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from rclpy.executors import MultiThreadedExecutor  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import qos_profile_sensor_data  # noqa: E402
 from ros_env import isolated_ros_env  # noqa: E402
 from std_msgs.msg import Bool  # noqa: E402
@@ -55,7 +55,7 @@ class Pipeline:
         rclpy.init()
         self.nodes = build_nodes(model=str(random_bundle(tmp_path / 'm.safetensors')), use_sim_arm=True)
         self.test = rclpy.create_node('pipeline_test')
-        self.executor = MultiThreadedExecutor()
+        self.executor = SingleThreadedExecutor()
         for node in [*self.nodes, self.test]:
             self.executor.add_node(node)
         self.got = {'prosody': [], 'trajectory': [], 'markers': [], 'skeleton': [], 'status': []}

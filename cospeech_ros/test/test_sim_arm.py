@@ -15,7 +15,7 @@ rclpy = pytest.importorskip('rclpy', reason='rclpy is not importable: run the te
 
 from builtin_interfaces.msg import Time  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from rclpy.executors import MultiThreadedExecutor  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from ros_env import isolated_ros_env  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
@@ -38,7 +38,7 @@ def arm(tmp_path):
     test.create_subscription(DiagnosticArray, '/sim_arm_node/status', got['status'].append, 10)
     test.create_subscription(JointState, '/joint_states', got['states'].append, 100)
     pub = test.create_publisher(JointTrajectory, '/upper_body_controller/joint_trajectory', 10)
-    executor = MultiThreadedExecutor()
+    executor = SingleThreadedExecutor()
     executor.add_node(node)
     executor.add_node(test)
     thread = threading.Thread(target=executor.spin, daemon=True)

@@ -34,7 +34,7 @@ def main(argv=None) -> None:
     p.add_argument('--runs', type=int, default=defaults.runs)
     p.add_argument('--samples', type=int, default=defaults.samples)
     p.add_argument('--seed', type=int, default=defaults.seed)
-    p.add_argument('--notes', default='', help='a paragraph for the top of evaluation.md')
+    p.add_argument('--notes-file', help='Markdown to put at the top of evaluation.md')
     p.add_argument('--no-progress', action='store_true')
     args = p.parse_args(argv)
     try:
@@ -47,7 +47,8 @@ def main(argv=None) -> None:
     except (BundleError, ValueError) as err:
         fail(str(err))
     command = 'cospeech-evaluate ' + ' '.join(shlex.quote(a) for a in (argv or sys.argv[1:]))
-    path = write_markdown(result, f'{args.output}/evaluation.md', command, args.notes)
+    notes = open(args.notes_file).read() if args.notes_file else ''
+    path = write_markdown(result, f'{args.output}/evaluation.md', command, notes)
     for row in result['table3']:
         print(f'{row["model"]:<28} {row["log_likelihood"]:10.2f}  +- {row["standard_error"]:.2f}')
     print(f'{path}: written in {result["seconds"]:.0f} s')

@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
 from cospeech_ros.launch_description import default_params_file, node_specs
 from cospeech_ros.model.bundle import BundleError
@@ -63,7 +63,9 @@ def main(argv=None) -> None:
         rclpy.logging.get_logger('cospeech_bringup').fatal(f'cannot start: {err}')
         rclpy.try_shutdown()
         raise SystemExit(1) from err
-    executor = MultiThreadedExecutor()
+    # One thread: with rclpy's multi-threaded executor the threads' hand-offs of the GIL made
+    # every callback wait (hops of 700 ms for 2 ms of work on an idle 2-core VM, measured).
+    executor = SingleThreadedExecutor()
     for node in nodes:
         executor.add_node(node)
     try:

@@ -15,6 +15,7 @@ import time
 
 import numpy as np
 import rclpy
+import torch
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -64,6 +65,9 @@ class GestureNode(Node):
         declare('transition', 0.6, float_param('seconds to glide to or from rest', 0.05, 5.0))
         declare('lead_time', 0.1, float_param('time_from_start of the first point of a hop (s)', 0.0, 2.0))
         p = lambda name: self.get_parameter(name).value  # noqa: E731
+        # One intra-op thread: the generator is tiny (2 ms a window), and torch's worker threads
+        # spinning beside the executor's threads starve the other callbacks on a small machine.
+        torch.set_num_threads(1)
         self.bundle = load_model(p('model') or None)
         self.robot = RobotConfig.load(p('robot'))
         self.controller = p('controller') or self.robot.controller

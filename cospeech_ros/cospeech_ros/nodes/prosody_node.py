@@ -32,6 +32,11 @@ from cospeech_ros.ros.node_tools import OncePerCause, float_param, int_param, pl
 from cospeech_ros_msgs.msg import AudioChunk, Prosody
 
 PROSODY_QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
+# SensorData QoS (best effort, volatile) with a deeper queue than its default 5: at 50 chunks/s
+# a busy executor would otherwise drop audio, and every lost chunk is a gap in the prosody.
+AUDIO_QOS = QoSProfile(depth=100, reliability=qos_profile_sensor_data.reliability,
+                       durability=qos_profile_sensor_data.durability,
+                       history=qos_profile_sensor_data.history)
 LONGEST_CHUNK_S = 30.0
 
 
@@ -54,7 +59,7 @@ class ProsodyNode(Node):
         self.seq = 0
         self.published = 0
         self.publisher = self.create_publisher(Prosody, 'prosody', PROSODY_QOS)
-        self.create_subscription(AudioChunk, 'audio', self.on_chunk, qos_profile_sensor_data,
+        self.create_subscription(AudioChunk, 'audio', self.on_chunk, AUDIO_QOS,
                                  qos_overriding_options=QoSOverridingOptions.with_default_policies())
         self._audio_common()
         self.add_on_set_parameters_callback(self._on_parameters)
@@ -72,7 +77,7 @@ class ProsodyNode(Node):
         self.create_subscription(AudioInfo, 'audio/audio_info',
                                  lambda msg: setattr(self, 'audio_info', msg), 10)
         self.create_subscription(AudioDataStamped, 'audio/audio_stamped', self.on_audio_common,
-                                 qos_profile_sensor_data)
+                                 AUDIO_QOS)
 
     def _on_parameters(self, params):
         for p in params:

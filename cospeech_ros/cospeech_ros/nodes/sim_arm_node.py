@@ -89,24 +89,31 @@ class SimArmNode(Node):
         # the first segment starts from wherever the arm is now: only later segments count
         return outside + int(np.sum(fast[1:] > lim.velocity * VELOCITY_TOLERANCE))
 
-    def desired(self, now: float) -> np.ndarray:
+    def desired(self, times: np.ndarray) -> np.ndarray:
+        """(k, n) positions the trajectory asks for at `times` (linear, held at both ends)."""
         if self.trajectory is None:
-            return self.limiter.position
-        times, positions, start, start_state = self.trajectory
-        knots_t = np.concatenate([[start], times])
+            return np.tile(self.limiter.position, (len(times), 1))
+        knot_times, positions, start, start_state = self.trajectory
+        knots_t = np.concatenate([[start], knot_times])
         knots_q = np.vstack([start_state, positions])
-        return np.array([np.interp(now, knots_t, knots_q[:, j]) for j in range(knots_q.shape[1])])
+        t = np.clip(times, knots_t[0], knots_t[-1])
+        i = np.clip(np.searchsorted(knots_t, t, side='right') - 1, 0, len(knots_t) - 2) \
+            if len(knots_t) > 1 else np.zeros(len(t), dtype=int)
+        if len(knots_t) == 1:
+            return np.tile(knots_q[0], (len(t), 1))
+        w = ((t - knots_t[i]) / np.maximum(knots_t[i + 1] - knots_t[i], 1e-12))[:, None]
+        return knots_q[i] + w * (knots_q[i + 1] - knots_q[i])
 
     def on_tick(self) -> None:
         # Integrate in steps of dt up to now, so a late timer (a busy machine) does not slow
-        # the simulated arm down in wall time.
+        # the simulated arm down in wall time (at most 5 steps: a stalled process jumps).
         now = self.now()
-        steps = int(np.clip(round((now - self._last_tick) / self.dt), 1, 20))
-        for k in range(steps, 0, -1):
-            target = self.desired(now - (k - 1) * self.dt)
+        steps = int(np.clip(round((now - self._last_tick) / self.dt), 1, 5))
+        targets = self.desired(now - self.dt * np.arange(steps - 1, -1, -1))
+        for target in targets:
             actual = self.limiter.step(target)
         self._last_tick = now
-        self.tracking_error = float(np.max(np.abs(target - actual)))
+        self.tracking_error = float(np.max(np.abs(targets[-1] - actual)))
         if self.trajectory is not None:
             self.tracking_error_max = max(self.tracking_error_max, self.tracking_error)
         state = JointState(name=self.robot.joint_names, position=actual.tolist(),
