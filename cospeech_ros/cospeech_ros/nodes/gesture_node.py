@@ -14,10 +14,8 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import rclpy
 import torch
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Bool, Header
@@ -26,13 +24,12 @@ from visualization_msgs.msg import MarkerArray
 
 from cospeech_ros.features.audio import Audio, AudioFormatError
 from cospeech_ros.features.prosody import FRAME_PERIOD, extract_prosody
-from cospeech_ros.model.bundle import BundleError
 from cospeech_ros.model.generate import generate_poses, load_model
 from cospeech_ros.motion.skeleton import to_rep103_metres
 from cospeech_ros.retarget.robot import Retargeter, RobotConfig
 from cospeech_ros.ros.audio import decode_chunk, stamp_ns
 from cospeech_ros.ros.markers import skeleton_frame, skeleton_markers
-from cospeech_ros.ros.node_tools import OncePerCause, float_param, int_param, plain_param
+from cospeech_ros.ros.node_tools import OncePerCause, float_param, int_param, plain_param, spin_node
 from cospeech_ros.ros.trajectory import make_trajectory, rejection_reason
 from cospeech_ros.streaming.gesture_stream import GestureStreamer, StreamSettings
 from cospeech_ros_msgs.msg import Prosody, SkeletonFrame
@@ -245,20 +242,7 @@ class GestureNode(Node):
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
-    try:
-        node = GestureNode()
-    except (BundleError, ValueError) as err:
-        rclpy.logging.get_logger('gesture_node').fatal(f'cannot start: {err}')
-        rclpy.try_shutdown()
-        raise SystemExit(1) from err
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    spin_node(GestureNode, args, 'gesture_node')
 
 
 if __name__ == '__main__':

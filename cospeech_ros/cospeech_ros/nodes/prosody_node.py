@@ -12,9 +12,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import rclpy
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.qos_overriding_options import QoSOverridingOptions
@@ -28,7 +26,7 @@ from cospeech_ros.features.streaming import (
     StreamingProsodyExtractor,
 )
 from cospeech_ros.ros.audio import DecodedChunk, decode_audio_data, decode_chunk, format_from_audio_info
-from cospeech_ros.ros.node_tools import OncePerCause, float_param, int_param, plain_param
+from cospeech_ros.ros.node_tools import OncePerCause, float_param, int_param, plain_param, spin_node
 from cospeech_ros_msgs.msg import AudioChunk, Prosody
 
 PROSODY_QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
@@ -145,6 +143,9 @@ class ProsodyNode(Node):
         self.seq = 0
         self.get_logger().debug(f'new audio stream at {chunk.stamp_ns / 1e9:.3f} s, {chunk.format}')
 
+    def shutdown(self) -> None:
+        self.end_stream('shutdown')
+
     def end_stream(self, reason: str) -> None:
         if self.stream is None:
             return
@@ -171,16 +172,7 @@ class ProsodyNode(Node):
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = ProsodyNode()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.end_stream('shutdown')
-        node.destroy_node()
-        rclpy.try_shutdown()
+    spin_node(ProsodyNode, args, 'prosody_node')
 
 
 if __name__ == '__main__':

@@ -14,16 +14,14 @@ tracking error.
 from __future__ import annotations
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from cospeech_ros.retarget.limits import RateLimiter
 from cospeech_ros.retarget.robot import RobotConfig
-from cospeech_ros.ros.node_tools import OncePerCause, float_param, plain_param
+from cospeech_ros.ros.node_tools import OncePerCause, float_param, plain_param, spin_node
 from cospeech_ros.ros.trajectory import rejection_reason, seconds
 
 VELOCITY_TOLERANCE = 1.02      # a requested segment may be 2 % over the limit (float noise)
@@ -133,15 +131,7 @@ class SimArmNode(Node):
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = SimArmNode()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    spin_node(SimArmNode, args, 'sim_arm_node')
 
 
 if __name__ == '__main__':

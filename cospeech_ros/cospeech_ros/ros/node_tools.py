@@ -36,3 +36,30 @@ class OncePerCause:
 
     def clear(self, cause: str) -> None:
         self.counts.pop(cause, None)
+
+
+def spin_node(factory, args=None, name: str = 'node') -> None:
+    """main() of a node, as ros2/demos: init, build, spin until Ctrl-C or shutdown, clean up.
+
+    An error while building the node (a missing model, a bad config) is logged as fatal with
+    its reason and exits with status 1 instead of a traceback.
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    rclpy.init(args=args)
+    try:
+        node = factory()
+    except ValueError as err:          # BundleError is a ValueError
+        rclpy.logging.get_logger(name).fatal(f'cannot start: {err}')
+        rclpy.try_shutdown()
+        raise SystemExit(1) from err
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if hasattr(node, 'shutdown'):
+            node.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
