@@ -27,7 +27,8 @@ ROS_PACKAGES = {'rclpy', 'std_msgs', 'sensor_msgs', 'geometry_msgs', 'trajectory
                 'visualization_msgs', 'builtin_interfaces', 'cospeech_ros_msgs',
                 'ament_index_python', 'launch', 'launch_ros', 'launch_testing',
                 'launch_testing_ros', 'rcl_interfaces', 'diagnostic_msgs'}
-LOCAL = {'cospeech_ros', 'conftest', 'ros_env'}
+# this package and the test folder's own modules (helpers the tests share)
+LOCAL = {'cospeech_ros'} | {p.stem for p in (PACKAGE / 'test').glob('*.py')}
 # Used when present, never required (prosody_node listens to audio_common only if installed).
 OPTIONAL = {'audio_common_msgs'}
 
