@@ -47,8 +47,7 @@ def stream(audio, chunk_s: float, lookahead: float) -> tuple[ProsodyFrames, floa
     extractor = StreamingProsodyExtractor(audio.sample_rate, lookahead=lookahead)
     step = max(1, int(chunk_s * audio.sample_rate))
     start = time.process_time()
-    parts = [extractor.push(audio.samples[i:i + step]) for i in range(0, len(audio.samples), step)]
-    frames = ProsodyFrames.concatenate([*parts, extractor.flush()])
+    frames = extractor.stream(audio.samples, step)
     return frames, (time.process_time() - start) / audio.duration
 
 

@@ -117,9 +117,7 @@ def test_pcm_round_trip(encoding):
 
 
 def _stream(audio: Audio, chunk: int, **kwargs) -> ProsodyFrames:
-    extractor = StreamingProsodyExtractor(audio.sample_rate, **kwargs)
-    parts = [extractor.push(audio.samples[i:i + chunk]) for i in range(0, len(audio.samples), chunk)]
-    return ProsodyFrames.concatenate([*parts, extractor.flush()])
+    return StreamingProsodyExtractor(audio.sample_rate, **kwargs).stream(audio.samples, chunk)
 
 
 def _streaming_cases():

@@ -9,7 +9,7 @@ import numpy as np
 from cospeech_ros.cli.common import fail, parser, save_table
 from cospeech_ros.features.audio import AudioFormatError, read_wav
 from cospeech_ros.features.compare import agreement, plot_prosody
-from cospeech_ros.features.prosody import FEATURE_NAMES, ProsodyFrames, extract_prosody
+from cospeech_ros.features.prosody import FEATURE_NAMES, extract_prosody
 from cospeech_ros.features.streaming import (
     DEFAULT_CONTEXT,
     DEFAULT_HOP_FRAMES,
@@ -23,13 +23,6 @@ EXAMPLES = """\
   cospeech-features speech.wav -o stream.csv --streaming --chunk-ms 20 --lookahead 0.1
   cospeech-features speech.wav -o stream.csv --streaming --plot compare.png   # vs offline
 """
-
-
-def stream(audio, chunk_ms: float, lookahead: float, context: float, hop: int) -> ProsodyFrames:
-    extractor = StreamingProsodyExtractor(audio.sample_rate, lookahead, context, hop)
-    step = max(1, round(chunk_ms / 1000 * audio.sample_rate))
-    parts = [extractor.push(audio.samples[i:i + step]) for i in range(0, len(audio.samples), step)]
-    return ProsodyFrames.concatenate([*parts, extractor.flush()])
 
 
 def main(argv=None) -> None:
@@ -53,8 +46,12 @@ def main(argv=None) -> None:
     args = p.parse_args(argv)
     try:
         audio = read_wav(args.wav)
-        frames = (stream(audio, args.chunk_ms, args.lookahead, args.context, args.hop_frames)
-                  if args.streaming else extract_prosody(audio))
+        if args.streaming:
+            extractor = StreamingProsodyExtractor(audio.sample_rate, args.lookahead, args.context,
+                                                  args.hop_frames)
+            frames = extractor.stream(audio.samples, round(args.chunk_ms / 1000 * audio.sample_rate))
+        else:
+            frames = extract_prosody(audio)
     except (AudioFormatError, ValueError) as err:
         fail(str(err))
     table, header = frames.features, list(FEATURE_NAMES)

@@ -6,7 +6,7 @@ seconds of past audio and `lookahead` seconds beyond the block's end. Praat's vo
 compares each frame's peak with the peak of the whole sound; a window's own peak would make
 quiet stretches look loud, so each window starts with one extra sample at the stream's running
 peak (it sits `context` before the frames that are read, outside their analysis windows). This
-lifts voicing agreement with the offline extractor on the real BEAT take from 95.6 % to 99 %.
+keeps voicing agreement with the offline extractor on the real BEAT take above 98 %.
 A block is analysed as
 soon as its lookahead has arrived, and the window boundaries depend only on the frame index,
 never on how the audio was chunked, so any chunking gives identical frames. Memory is bounded
@@ -108,6 +108,11 @@ class StreamingProsodyExtractor:
             frames = self._analyse(self._next_frame, total, self._received)
         self.reset()
         return frames
+
+    def stream(self, samples: np.ndarray, chunk: int) -> ProsodyFrames:
+        """A whole recording fed in chunks of `chunk` samples, then flushed: every frame."""
+        parts = [self.push(samples[i:i + chunk]) for i in range(0, len(samples), max(1, chunk))]
+        return ProsodyFrames.concatenate([*parts, self.flush()])
 
     def _sample_at(self, seconds: float) -> int:
         """First sample index at or after `seconds` (robust to float noise in the product)."""
