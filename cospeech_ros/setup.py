@@ -30,6 +30,7 @@ setup(
             'cospeech-generate = cospeech_ros.cli.generate:main',
             'cospeech-synth-corpus = cospeech_ros.cli.synth_corpus:main',
             'cospeech-evaluate = cospeech_ros.cli.evaluate:main',
+            'cospeech-bag = cospeech_ros.cli.bag:main',
             'cospeech-bringup = cospeech_ros.nodes.bringup:main',
             'cospeech-demo = cospeech_ros.demo:main',
             'prosody_node = cospeech_ros.nodes.prosody_node:main',

@@ -23,7 +23,7 @@ from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from cospeech_ros.features.audio import Audio, AudioFormatError
-from cospeech_ros.features.prosody import FRAME_PERIOD, extract_prosody
+from cospeech_ros.features.prosody import FEATURE_COUNT, FRAME_PERIOD, extract_prosody
 from cospeech_ros.model.generate import generate_poses, load_model
 from cospeech_ros.motion.skeleton import to_rep103_metres
 from cospeech_ros.retarget.robot import Retargeter, RobotConfig
@@ -110,6 +110,11 @@ class GestureNode(Node):
         received = time.perf_counter()
         self.last_prosody_wall = time.monotonic()
         features = np.asarray(msg.features, dtype=np.float64)
+        if features.shape != (FEATURE_COUNT,):
+            self.once.warn('count', f'dropping Prosody frames with {len(features)} features: the '
+                                    f'model needs {FEATURE_COUNT} (f0, intensity and their first and '
+                                    f'second derivatives)')
+            return
         if not np.all(np.isfinite(features)):
             self.once.warn('nan', 'dropping Prosody frames with NaN or Inf features')
             return
@@ -141,6 +146,7 @@ class GestureNode(Node):
             self.emit(self.streamer.flush())
         self.streamer = GestureStreamer(self.bundle, self._stream_settings())
         self.stream_start_ns = stamp_ns(msg.header.stamp) - round((msg.seq + 0.5) * FRAME_PERIOD * 1e9)
+        self.last_voiced_ns = None      # a new stream's clock may start anywhere (e.g. a replay)
 
     def on_tick(self) -> None:
         """Without prosody, glide to rest (and flush the stream's tail) at 20 fps."""

@@ -104,9 +104,10 @@ class SimArmNode(Node):
 
     def on_tick(self) -> None:
         # Integrate in steps of dt up to now, so a late timer (a busy machine) does not slow
-        # the simulated arm down in wall time (at most 5 steps: a stalled process jumps).
+        # the simulated arm down in wall time: a real arm keeps moving while its driver process
+        # waits for a CPU. (At most a second of steps: a process stopped longer jumps.)
         now = self.now()
-        steps = int(np.clip(round((now - self._last_tick) / self.dt), 1, 5))
+        steps = int(np.clip(round((now - self._last_tick) / self.dt), 1, round(1.0 / self.dt)))
         targets = self.desired(now - self.dt * np.arange(steps - 1, -1, -1))
         for target in targets:
             actual = self.limiter.step(target)

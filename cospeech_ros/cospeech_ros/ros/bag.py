@@ -1,19 +1,35 @@
-"""Recording topics into a rosbag2 bag (MCAP, metadata version 9) with the `rosbags` library.
+"""rosbag2 bags (MCAP, metadata version 9) with the `rosbags` library: record, write, replay.
 
 rosbag2 itself is C++ and not installable on machines without ROS; `rosbags` writes the same
-format, and `ros2 bag play` plays the result on a ROS install. Messages are stored exactly as
-rclpy serialised them (CDR), our own message definitions registered in the bag.
+format, so `ros2 bag play` plays these bags on a ROS install, and `BagPlayer` plays them (and
+bags from `ros2 bag record`) where `ros2 bag` is missing. Messages are stored as CDR, our own
+message definitions registered in the bag, each topic with the QoS its publisher offered.
 """
 
 from __future__ import annotations
 
 import threading
+import time
 from pathlib import Path
 
-from rclpy.qos import qos_profile_sensor_data
+import numpy as np
+from rclpy.duration import Duration
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    LivelinessPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_sensor_data,
+)
 from rclpy.serialization import serialize_message
-from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+from cospeech_ros.features.audio import Audio, encode_pcm
+
+AUDIO_MSGTYPE = 'cospeech_ros_msgs/msg/AudioChunk'
 
 
 def msgtype(cls) -> str:
@@ -35,10 +51,80 @@ def typestore_with_ours():
     return store
 
 
+# -- QoS between rclpy and the bag's metadata ---------------------------------------------------
+def _qos_time(duration: Duration) -> QosTime:
+    sec, nsec = divmod(duration.nanoseconds, 1_000_000_000)
+    return QosTime(sec=sec, nsec=nsec)
+
+
+def qos_to_bag(profile: QoSProfile) -> Qos:
+    return Qos(history=QosHistory(int(profile.history)), depth=profile.depth,
+               reliability=QosReliability(int(profile.reliability)),
+               durability=QosDurability(int(profile.durability)),
+               deadline=_qos_time(profile.deadline), lifespan=_qos_time(profile.lifespan),
+               liveliness=QosLiveliness(int(profile.liveliness)),
+               liveliness_lease_duration=_qos_time(profile.liveliness_lease_duration),
+               avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
+
+
+def qos_from_bag(offered: list[Qos]) -> QoSProfile:
+    """The profile to replay a topic with: as offered (`ros2 bag play` does the same); a topic
+    without recorded QoS is replayed reliable, depth 100.
+    """
+    if not offered:
+        return QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    q = offered[0]
+
+    def policy(kind, value, default):
+        try:
+            return kind(int(getattr(value, 'value', value)))
+        except ValueError:
+            return default
+
+    return QoSProfile(
+        history=policy(HistoryPolicy, q.history, HistoryPolicy.KEEP_LAST),
+        depth=max(int(q.depth), 100),   # a player bursts faster than the original publisher
+        reliability=policy(ReliabilityPolicy, q.reliability, ReliabilityPolicy.RELIABLE),
+        durability=policy(DurabilityPolicy, q.durability, DurabilityPolicy.VOLATILE),
+        liveliness=policy(LivelinessPolicy, q.liveliness, LivelinessPolicy.AUTOMATIC))
+
+
+# -- writing ------------------------------------------------------------------------------------
+def write_audio_bag(audio: Audio, path: str | Path, topic: str = '/audio', chunk_s: float = 0.02,
+                    start_ns: int | None = None, encoding: str = 'S16LE', frame_id: str = '') -> int:
+    """Speech -> a bag of AudioChunk messages, `chunk_s` each, stamped from `start_ns` on the
+    audio clock (default: now) and logged at their stamps. Returns the message count.
+    """
+    if not chunk_s > 0:
+        raise ValueError(f'chunk_s must be > 0, got {chunk_s}')
+    path = Path(path)
+    if path.exists():
+        raise FileExistsError(f'{path} exists: rosbag2 bags are never overwritten; remove it first')
+    store = typestore_with_ours()
+    AudioChunk = store.types[AUDIO_MSGTYPE]
+    Header, Time = store.types['std_msgs/msg/Header'], store.types['builtin_interfaces/msg/Time']
+    start_ns = time.time_ns() if start_ns is None else int(start_ns)
+    step = max(1, round(chunk_s * audio.sample_rate))
+    count = 0
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        connection = writer.add_connection(topic, AUDIO_MSGTYPE, typestore=store,
+                                           offered_qos_profiles=[qos_to_bag(qos_profile_sensor_data)])
+        for i in range(0, len(audio.samples), step):
+            ns = start_ns + round(i * 1e9 / audio.sample_rate)
+            sec, nanosec = divmod(ns, 1_000_000_000)
+            data = np.frombuffer(encode_pcm(audio.samples[i:i + step], encoding), dtype=np.uint8)
+            msg = AudioChunk(header=Header(stamp=Time(sec=sec, nanosec=nanosec), frame_id=frame_id),
+                             sample_rate=audio.sample_rate, channels=1, encoding=encoding, data=data)
+            writer.write(connection, ns, store.serialize_cdr(msg, AUDIO_MSGTYPE))
+            count += 1
+    return count
+
+
 class BagRecorder:
     """Subscribes `node` to `topics` ({name: message class}) and writes every message.
 
-    Topics in `sensor_topics` are subscribed with SensorData QoS (best effort), as published.
+    Topics in `sensor_topics` are subscribed with SensorData QoS (best effort), as published;
+    the subscription's QoS is what the bag records as offered.
     """
 
     def __init__(self, node, path: str | Path, topics: dict, qos=50, sensor_topics=()) -> None:
@@ -49,8 +135,10 @@ class BagRecorder:
         self.count = 0
         self.lock = threading.Lock()      # callbacks may run on several executor threads
         for topic, cls in topics.items():
-            connection = self.writer.add_connection(topic, msgtype(cls), typestore=self.store)
-            profile = qos_profile_sensor_data if topic in sensor_topics else qos
+            profile = qos_profile_sensor_data if topic in sensor_topics else \
+                QoSProfile(depth=qos, reliability=ReliabilityPolicy.RELIABLE)
+            connection = self.writer.add_connection(topic, msgtype(cls), typestore=self.store,
+                                                    offered_qos_profiles=[qos_to_bag(profile)])
             node.create_subscription(cls, topic, lambda msg, c=connection: self._write(c, msg), profile)
 
     def _write(self, connection, msg) -> None:
@@ -65,3 +153,75 @@ class BagRecorder:
             if self.writer is not None:
                 self.writer.close()
                 self.writer = None
+
+
+# -- replay -------------------------------------------------------------------------------------
+class BagPlayer:
+    """Publishes a bag's messages from `node` as recorded (the serialized bytes, the offered
+    QoS), paced by their log times divided by `rate`; the header stamps are left as recorded,
+    as `ros2 bag play` does.
+    """
+
+    def __init__(self, node, path: str | Path, rate: float = 1.0, topics: list[str] | None = None) -> None:
+        if not rate > 0:
+            raise ValueError(f'rate must be > 0, got {rate}')
+        self.path = Path(path)
+        if not (self.path / 'metadata.yaml').is_file():
+            raise FileNotFoundError(f'{self.path} is not a rosbag2 bag (no metadata.yaml)')
+        self.rate = rate
+        self.node = node
+        self.reader = Reader(self.path)
+        self.reader.open()
+        wanted = set(topics) if topics else None
+        self.connections = [c for c in self.reader.connections if wanted is None or c.topic in wanted]
+        missing = sorted((wanted or set()) - {c.topic for c in self.connections})
+        if missing:
+            raise ValueError(f'{self.path} has no topic {missing}; it has '
+                             f'{sorted({c.topic for c in self.reader.connections})}')
+        self.publishers = {}
+        for c in self.connections:
+            cls = _message_class(c.msgtype)
+            self.publishers[c.id] = node.create_publisher(cls, c.topic, qos_from_bag(
+                list(getattr(c.ext, 'offered_qos_profiles', []))))
+        self.message_count = sum(c.msgcount for c in self.connections)
+
+    def wait_for_subscribers(self, timeout: float) -> bool:
+        """Wait until every topic has a subscriber (at most `timeout` s)."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if all(p.get_subscription_count() > 0 for p in self.publishers.values()):
+                return True
+            time.sleep(0.05)
+        return False
+
+    def play(self, progress: bool = False) -> int:
+        from tqdm import tqdm
+
+        first = None
+        started = time.monotonic()
+        sent = 0
+        with tqdm(total=self.message_count, unit='msg', desc=f'playing {self.path.name}',
+                  disable=not progress) as bar:
+            for connection, timestamp, data in self.reader.messages(connections=self.connections):
+                first = timestamp if first is None else first
+                delay = started + (timestamp - first) / 1e9 / self.rate - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+                self.publishers[connection.id].publish(data)
+                sent += 1
+                bar.update(1)
+        return sent
+
+    def close(self) -> None:
+        self.reader.close()
+
+
+def _message_class(name: str):
+    # rosidl_runtime_py.utilities.get_message does this, but it is not among the PyPI wheels.
+    import importlib
+
+    package, kind, cls = name.split('/')
+    try:
+        return getattr(importlib.import_module(f'{package}.{kind}'), cls)
+    except (AttributeError, ModuleNotFoundError) as err:
+        raise ValueError(f'cannot replay {name}: its package is not installed here ({err})') from err

@@ -41,16 +41,18 @@ class OncePerCause:
 def spin_node(factory, args=None, name: str = 'node') -> None:
     """main() of a node, as ros2/demos: init, build, spin until Ctrl-C or shutdown, clean up.
 
-    An error while building the node (a missing model, a bad config) is logged as fatal with
-    its reason and exits with status 1 instead of a traceback.
+    An error while building the node (a missing model, a bad config, a parameter outside its
+    range) is logged as fatal with its reason and exits with status 1 instead of a traceback.
     """
     import rclpy
+    from rclpy.exceptions import ParameterException
     from rclpy.executors import ExternalShutdownException
 
     rclpy.init(args=args)
     try:
         node = factory()
-    except ValueError as err:          # BundleError is a ValueError
+    except (ValueError, ParameterException) as err:  # BundleError is a ValueError; a parameter
+        # outside its descriptor's range raises InvalidParameterValueException with the reason
         rclpy.logging.get_logger(name).fatal(f'cannot start: {err}')
         rclpy.try_shutdown()
         raise SystemExit(1) from err

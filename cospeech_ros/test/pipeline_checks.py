@@ -1,0 +1,211 @@
+"""What a replayed bag must produce, end to end; shared by the multi-process pytest tests
+(test_integration.py) and the launch_testing tests (test_launch_pipeline.py).
+
+`TopicLog` listens to the pipeline's outputs from a test node; `play_and_collect` replays a bag
+into /audio and returns what came out; the `check_*` functions assert the guarantees.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+from visualization_msgs.msg import Marker, MarkerArray
+
+from cospeech_ros.motion.skeleton import JOINT_COUNT
+from cospeech_ros.retarget.robot import RobotConfig
+from cospeech_ros.ros.bag import BagPlayer
+from cospeech_ros.ros.trajectory import rejection_reason
+from cospeech_ros_msgs.msg import Prosody, SkeletonFrame
+
+ROBOT = RobotConfig.load('sim')
+TRAJECTORY_TOPIC = f'/{ROBOT.controller}/joint_trajectory'
+# Bounds stated in docs/ros.md ("What the integration tests guarantee").
+TRACKING_ERROR_BOUND = 0.25        # rad, sim arm's worst |desired - actual| over a run
+MOTION_ONSET_BOUND = 1.0           # s, first voiced Prosody -> first trajectory leaving rest
+REST_RETURN_BOUND = 3.5            # s, last voiced Prosody -> the trajectory that reaches rest
+RATE_TOLERANCE = 0.5               # fps around 20 over the voiced span
+MOVED = 0.02                       # rad away from rest counts as motion
+
+
+class TopicLog:
+    """Every message of the pipeline's output topics, with its arrival time (monotonic)."""
+
+    TOPICS = {'prosody': (Prosody, '/prosody'), 'trajectory': (JointTrajectory, TRAJECTORY_TOPIC),
+              'markers': (MarkerArray, '/visualization_marker_array'),
+              'skeleton': (SkeletonFrame, '/skeleton'), 'joints': (JointState, '/joint_states'),
+              'status': (DiagnosticArray, '/sim_arm_node/status')}
+
+    def __init__(self, node) -> None:
+        self.node = node
+        self.lock = threading.Lock()
+        self.got: dict[str, list] = {k: [] for k in self.TOPICS}
+        for key, (cls, topic) in self.TOPICS.items():
+            node.create_subscription(cls, topic, self._keep(key), 1000)
+
+    def _keep(self, key):
+        def keep(msg):
+            with self.lock:
+                self.got[key].append((time.monotonic(), msg))
+        return keep
+
+    def wait_for_publishers(self, timeout: float = 60.0) -> None:
+        """Until every output topic has a publisher this node has discovered (what is published
+        before a reliable subscription matches is not delivered to it)."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            missing = [topic for _, topic in self.TOPICS.values() if not self.node.count_publishers(topic)]
+            if not missing:
+                time.sleep(0.5)
+                return
+            time.sleep(0.1)
+        raise AssertionError(f'no publisher on {missing} after {timeout} s: did a node fail to start?')
+
+    def clear(self) -> None:
+        with self.lock:
+            for v in self.got.values():
+                v.clear()
+
+    def snapshot(self) -> dict[str, list]:
+        with self.lock:
+            return {k: list(v) for k, v in self.got.items()}
+
+    def arm_status(self) -> dict[str, str]:
+        with self.lock:
+            if not self.got['status']:
+                return {}
+            return {kv.key: kv.value for kv in self.got['status'][-1][1].status[0].values}
+
+
+@dataclass
+class Run:
+    got: dict
+    status_before: dict
+    status_after: dict
+    played: int
+    started: float               # monotonic time the first chunk was published
+
+
+def wait_for_arm_status(log: TopicLog, timeout: float = 20.0) -> dict:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        status = log.arm_status()
+        if status:
+            return status
+        time.sleep(0.05)
+    raise AssertionError('no status from sim_arm_node: is it running?')
+
+
+def play_and_collect(node, log: TopicLog, bag, settle: float = 3.5, rate: float = 1.0) -> Run:
+    """Replay `bag` from `node` (its executor must be spinning) and collect the outputs until
+    `settle` s after the last chunk (the flush, rest_after and the glide to rest)."""
+    before = wait_for_arm_status(log)
+    player = BagPlayer(node, bag, rate)
+    try:
+        assert player.wait_for_subscribers(20), 'prosody_node does not subscribe to /audio'
+        time.sleep(1.0)            # the subscriber's side of discovery may still be settling
+        log.clear()
+        started = time.monotonic()
+        played = player.play()
+    finally:
+        player.close()
+    time.sleep(settle)
+    time.sleep(0.25)               # one more status message
+    return Run(log.snapshot(), before, log.arm_status(), played, started)
+
+
+def _delta(run: Run, key: str) -> int:
+    return int(run.status_after.get(key, 0)) - int(run.status_before.get(key, 0))
+
+
+# -- checks -------------------------------------------------------------------------------------
+def check_prosody(run: Run, expected_frames: int, audio_start_ns: int, chunk_s: float) -> dict:
+    """Every frame once, in order, 20 fps on the audio clock and 20 +- 0.5 fps as it arrives."""
+    frames = [m for _, m in run.got['prosody']]
+    # a best-effort first chunk may be lost before the subscription settles: one chunk of slack
+    slack = int(np.ceil(chunk_s / 0.05)) + 1
+    assert expected_frames - slack <= len(frames) <= expected_frames, (len(frames), expected_frames)
+    seqs = [f.seq for f in frames]
+    assert seqs == list(range(len(frames))), 'Prosody seq is not 0, 1, 2, ...'
+    stamps = np.array([f.header.stamp.sec * 1_000_000_000 + f.header.stamp.nanosec for f in frames])
+    np.testing.assert_allclose(np.diff(stamps), 50_000_000, atol=1_000)     # 20 fps, audio clock
+    first_offset = (stamps[0] - audio_start_ns) / 1e9 - 0.025              # first frame's centre
+    assert -1e-6 < first_offset < chunk_s + 1e-6, f'first frame stamped {first_offset:.4f} s late'
+    voiced = [i for i, f in enumerate(frames) if f.voiced]
+    assert voiced, 'no voiced frame in the speech'
+    arrival = np.array([t for t, _ in run.got['prosody']])
+    span = slice(voiced[0], voiced[-1] + 1)
+    if voiced[-1] - voiced[0] < 20:             # under a second: too short to measure a rate on
+        return {'frames': len(frames)}
+    fps = 1 / np.polyfit(np.arange(len(frames))[span], arrival[span], 1)[0]
+    assert abs(fps - 20) <= RATE_TOLERANCE, f'{fps:.2f} fps'
+    return {'frames': len(frames), 'fps': round(float(fps), 3)}
+
+
+def check_trajectories(run: Run) -> dict:
+    """Every trajectory valid for the controller and accepted by the arm, within its limits."""
+    trajectories = [m for _, m in run.got['trajectory']]
+    assert trajectories, 'gesture_node published no trajectory'
+    for t in trajectories:
+        assert rejection_reason(t, ROBOT.joint_names) is None, rejection_reason(t, ROBOT.joint_names)
+    assert _delta(run, 'rejected') == 0, run.status_after.get('last_rejection')
+    assert _delta(run, 'limit_violations') == 0
+    assert _delta(run, 'accepted') == len(trajectories), (run.status_before, run.status_after, len(trajectories))
+    tracking = float(run.status_after['tracking_error_max'])
+    assert tracking <= TRACKING_ERROR_BOUND, f'sim arm tracking error {tracking:.3f} rad'
+    return {'trajectories': len(trajectories), 'tracking_error_max_rad': tracking}
+
+
+def check_motion_timing(run: Run) -> dict:
+    """Motion starts soon after the voice does and the arm is back at rest after the speech."""
+    voiced = [t for t, m in run.got['prosody'] if m.voiced]
+    trajectories = run.got['trajectory']
+    moving = [t for t, m in trajectories
+              if np.abs(np.array(m.points[-1].positions) - ROBOT.rest).max() > MOVED]
+    assert moving, 'the arm never left its rest pose'
+    assert moving[0] - voiced[0] <= MOTION_ONSET_BOUND, f'motion began {moving[0] - voiced[0]:.2f} s late'
+    last = np.array(trajectories[-1][1].points[-1].positions)
+    np.testing.assert_allclose(last, ROBOT.rest, atol=1e-3)
+    at_rest = [t for t, m in trajectories
+               if t > voiced[-1] and np.abs(np.array(m.points[-1].positions) - ROBOT.rest).max() < 1e-3]
+    assert at_rest and at_rest[0] - voiced[-1] <= REST_RETURN_BOUND
+    return {'motion_onset_s': round(moving[0] - voiced[0], 3),
+            'rest_return_s': round(at_rest[0] - voiced[-1], 3)}
+
+
+def check_markers(run: Run) -> None:
+    """Valid markers (no NaN, an even LINE_LIST, unique ids), the same joints as SkeletonFrame."""
+    arrays = [m for _, m in run.got['markers']]
+    skeletons = {(s.header.stamp.sec, s.header.stamp.nanosec): s for _, s in run.got['skeleton']}
+    assert arrays and skeletons
+    paired = 0
+    for array in arrays:
+        assert array.markers[0].action == Marker.DELETEALL
+        body = array.markers[1:]
+        assert [m.type for m in body] == [Marker.SPHERE_LIST, Marker.LINE_LIST]
+        assert len({(m.ns, m.id) for m in array.markers}) == len(array.markers)
+        spheres, lines = body
+        assert len(spheres.points) == JOINT_COUNT and len(lines.points) % 2 == 0
+        points = np.array([(p.x, p.y, p.z) for p in spheres.points + lines.points])
+        assert np.all(np.isfinite(points))
+        skeleton = skeletons.get((spheres.header.stamp.sec, spheres.header.stamp.nanosec))
+        if skeleton is not None:
+            assert skeleton.header.frame_id == spheres.header.frame_id
+            np.testing.assert_allclose([(p.x, p.y, p.z) for p in skeleton.positions],
+                                       points[:len(spheres.points)], atol=1e-6)
+            paired += 1
+    assert paired >= len(arrays) // 2, 'markers and SkeletonFrame do not come from the same poses'
+
+
+def check_all(run: Run, expected_frames: int, audio_start_ns: int, chunk_s: float) -> dict:
+    """All the checks; returns what they measured (printed by the tests)."""
+    measured = check_prosody(run, expected_frames, audio_start_ns, chunk_s)
+    measured |= check_trajectories(run) | check_motion_timing(run)
+    check_markers(run)
+    print(measured)
+    return measured

@@ -1,0 +1,148 @@
+"""The nodes as separate processes with the shipped YAML, as a robot runs them, fed by bags.
+
+prosody_node, gesture_node (the shipped model) and sim_arm_node run as their installed
+executables; this test process replays bags into /audio and listens to everything that comes
+out (pipeline_checks.py holds the assertions, shared with the launch_testing version).
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip('rclpy', reason='rclpy is not importable: run the tests through make test')
+
+from builtin_interfaces.msg import Time  # noqa: E402
+from conftest import espeak, shared_path  # noqa: E402
+from node_processes import NodeProcess, spinning_test_node  # noqa: E402
+from pipeline_checks import ROBOT, TopicLog, check_all, check_trajectories, play_and_collect  # noqa: E402
+from ros_env import isolated_ros_env  # noqa: E402
+
+from cospeech_ros.features.audio import Audio, encode_pcm, read_wav  # noqa: E402
+from cospeech_ros.features.prosody import extract_prosody  # noqa: E402
+from cospeech_ros.ros.bag import write_audio_bag  # noqa: E402
+from cospeech_ros.ros.trajectory import rejection_reason  # noqa: E402
+from cospeech_ros_msgs.msg import AudioChunk  # noqa: E402
+from cospeech_ros_msgs.srv import GenerateGesture  # noqa: E402
+
+START_NS = 1_750_000_000 * 1_000_000_000       # the bags' audio clock (a past date, as recorded)
+CHUNK_S = 0.02
+
+
+def speech_with_pauses(tmp, parts: list[Audio], pause_s: float) -> Audio:
+    rate = parts[0].sample_rate
+    silence = np.zeros(round(pause_s * rate))
+    samples = np.concatenate([x for p in parts for x in (p.samples, silence)][:-1])
+    return Audio(samples, rate)
+
+
+@pytest.fixture(scope='module')
+def utterances(tmp_path_factory) -> dict[str, Audio]:
+    tmp = tmp_path_factory.mktemp('utterances')
+    say = lambda name, text, **kw: read_wav(espeak(tmp / f'{name}.wav', text, **kw))  # noqa: E731
+    return {
+        'english': say('en', 'Hello! I am a robot, and when I speak my arms move with my voice.'),
+        'japanese_long_pauses': speech_with_pauses(tmp, [
+            say('ja1', 'こんにちは。私はロボットです。', voice='ja'),
+            say('ja2', '今日はいい天気ですね。', voice='ja')], pause_s=2.5),
+        'very_short': say('short', 'Hi!'),
+    }
+
+
+@pytest.fixture(scope='module')
+def pipeline(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp('pipeline')
+    saved = dict(os.environ)
+    env = isolated_ros_env(tmp)
+    os.environ.update(env)
+    nodes = {name: NodeProcess(name, env, tmp) for name in ('prosody_node', 'gesture_node', 'sim_arm_node')}
+    with spinning_test_node('integration_test') as node:
+        log = TopicLog(node)
+        log.wait_for_publishers()
+        yield node, log, nodes, tmp
+    for process in nodes.values():
+        process.stop()
+    os.environ.clear()
+    os.environ.update(saved)
+
+
+def replay(pipeline, name: str, audio: Audio, chunk_s: float = CHUNK_S):
+    node, log, nodes, tmp = pipeline
+    bag = tmp / f'{name}_bag'
+    if not bag.exists():
+        write_audio_bag(audio, bag, chunk_s=chunk_s, start_ns=START_NS)
+    run = play_and_collect(node, log, bag)
+    for process in nodes.values():
+        assert process.alive, f'{process.name} exited:\n{process.output()}'
+    return run
+
+
+@pytest.mark.parametrize('name', ['english', 'japanese_long_pauses', 'very_short'])
+def test_replayed_speech_end_to_end(pipeline, utterances, name):
+    audio = utterances[name]
+    run = replay(pipeline, name, audio)
+    check_all(run, len(extract_prosody(audio)), START_NS, CHUNK_S)
+
+
+def test_real_speech_from_beat(pipeline):
+    full = read_wav(shared_path('data', 'beat_2_scott_0_1_1', '2_scott_0_1_1.wav'))
+    audio = Audio(full.samples[:20 * full.sample_rate], full.sample_rate)   # its first 20 s
+    run = replay(pipeline, 'beat', audio, chunk_s=0.1)
+    check_all(run, len(extract_prosody(audio)), START_NS, 0.1)
+
+
+def test_prosody_node_restarted_mid_stream(pipeline, utterances):
+    node, log, nodes, tmp = pipeline
+    audio = utterances['japanese_long_pauses']
+    bag = tmp / 'restart_bag'
+    write_audio_bag(audio, bag, chunk_s=CHUNK_S, start_ns=START_NS)
+
+    def restart_after_a_second_of_prosody():
+        deadline = time.monotonic() + 30
+        while len(log.snapshot()['prosody']) < 20 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        nodes['prosody_node'].restart()
+
+    restarter = threading.Thread(target=restart_after_a_second_of_prosody)
+    restarter.start()
+    run = play_and_collect(node, log, bag)
+    restarter.join()
+    assert all(p.alive for p in nodes.values())
+    seqs = [m.seq for _, m in run.got['prosody']]
+    assert any(b < a for a, b in zip(seqs, seqs[1:])), 'no new Prosody stream after the restart'
+    check_trajectories(run)
+    last = np.array(run.got['trajectory'][-1][1].points[-1].positions)
+    np.testing.assert_allclose(last, ROBOT.rest, atol=1e-3)
+    assert 'Traceback' not in nodes['prosody_node'].output() + nodes['gesture_node'].output()
+
+
+def test_generate_gesture_at_a_future_stamp(pipeline, utterances):
+    node, log, nodes, _ = pipeline
+    audio = utterances['english']
+    client = node.create_client(GenerateGesture, 'generate_gesture')
+    assert client.wait_for_service(timeout_sec=20)
+    request = GenerateGesture.Request(seed=1, chunk_frames=40, publish=True)
+    request.audio = AudioChunk(sample_rate=audio.sample_rate, channels=1, encoding='S16LE',
+                               data=encode_pcm(audio.samples, 'S16LE'))
+    start_ns = node.get_clock().now().nanoseconds + 1_500_000_000
+    request.start_stamp = Time(sec=start_ns // 1_000_000_000, nanosec=start_ns % 1_000_000_000)
+    log.clear()
+    response = client.call(request, timeout_sec=30)
+    assert response.success, response.message
+    assert len(response.trajectory.points) == len(extract_prosody(audio)) == len(response.frames)
+    time.sleep(1.0)                         # before the start stamp the arm holds its pose
+    early = [np.array(m.position) for _, m in log.snapshot()['joints']]
+    time.sleep(2.0)
+    got = log.snapshot()
+    published = [m for _, m in got['trajectory'] if len(m.points) == len(response.trajectory.points)]
+    assert published and published[0].header.stamp == request.start_stamp
+    assert rejection_reason(published[0], ROBOT.joint_names) is None
+    assert early and np.abs(np.array(early) - ROBOT.rest).max() < 1e-3, 'the arm moved before the stamp'
+    later = np.array([m.position for _, m in got['joints']])
+    assert np.abs(later - ROBOT.rest).max() > 0.02, 'the arm did not play the utterance'
+    status = log.arm_status()
+    assert status['rejected'] == '0' and status['limit_violations'] == '0'
