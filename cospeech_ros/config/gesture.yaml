@@ -22,6 +22,9 @@ gesture_node:
     rest_after: 1.0         # s without voice before gliding to rest
     transition: 0.6         # s to glide to or from rest
     lead_time: 0.1          # s before the first point of each trajectory
+    joint_states_topic: /joint_states
+    resync_threshold: 0.1   # rad beyond velocity x lead_time between a trajectory's first point
+                            # and the measured joints (a rejected trajectory): replan from them
 sim_arm_node:
   ros__parameters:
     robot: sim

@@ -87,3 +87,29 @@ def spinning_test_node(name: str):
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
+
+
+NODES = ('prosody_node', 'gesture_node', 'sim_arm_node')
+
+
+@contextlib.contextmanager
+def running_pipeline(tmp: Path, test_node_name: str):
+    """The three nodes as processes in an isolated ROS graph, and a spinning test node with a
+    TopicLog on their outputs, once they all publish: yields (node, log, {name: NodeProcess})."""
+    from pipeline_checks import TopicLog
+    from ros_env import isolated_ros_env
+
+    saved = dict(os.environ)
+    env = isolated_ros_env(tmp)
+    os.environ.update(env)
+    nodes = {name: NodeProcess(name, env, tmp) for name in NODES}
+    try:
+        with spinning_test_node(test_node_name) as node:
+            log = TopicLog(node)
+            log.wait_for_publishers()
+            yield node, log, nodes
+    finally:
+        for process in nodes.values():
+            process.stop()
+        os.environ.clear()
+        os.environ.update(saved)

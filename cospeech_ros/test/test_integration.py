@@ -7,7 +7,6 @@ out (pipeline_checks.py holds the assertions, shared with the launch_testing ver
 
 from __future__ import annotations
 
-import os
 import threading
 import time
 
@@ -18,9 +17,8 @@ rclpy = pytest.importorskip('rclpy', reason='rclpy is not importable: run the te
 
 from builtin_interfaces.msg import Time  # noqa: E402
 from conftest import espeak, shared_path  # noqa: E402
-from node_processes import NodeProcess, spinning_test_node  # noqa: E402
-from pipeline_checks import ROBOT, TopicLog, check_all, check_trajectories, play_and_collect  # noqa: E402
-from ros_env import isolated_ros_env  # noqa: E402
+from node_processes import running_pipeline  # noqa: E402
+from pipeline_checks import ROBOT, check_all, check_trajectories, play_and_collect  # noqa: E402
 
 from cospeech_ros.features.audio import Audio, encode_pcm, read_wav  # noqa: E402
 from cospeech_ros.features.prosody import extract_prosody  # noqa: E402
@@ -56,18 +54,8 @@ def utterances(tmp_path_factory) -> dict[str, Audio]:
 @pytest.fixture(scope='module')
 def pipeline(tmp_path_factory):
     tmp = tmp_path_factory.mktemp('pipeline')
-    saved = dict(os.environ)
-    env = isolated_ros_env(tmp)
-    os.environ.update(env)
-    nodes = {name: NodeProcess(name, env, tmp) for name in ('prosody_node', 'gesture_node', 'sim_arm_node')}
-    with spinning_test_node('integration_test') as node:
-        log = TopicLog(node)
-        log.wait_for_publishers()
+    with running_pipeline(tmp, 'integration_test') as (node, log, nodes):
         yield node, log, nodes, tmp
-    for process in nodes.values():
-        process.stop()
-    os.environ.clear()
-    os.environ.update(saved)
 
 
 def replay(pipeline, name: str, audio: Audio, chunk_s: float = CHUNK_S):
@@ -107,13 +95,16 @@ def test_prosody_node_restarted_mid_stream(pipeline, utterances):
             time.sleep(0.02)
         nodes['prosody_node'].restart()
 
+    log.clear()
     restarter = threading.Thread(target=restart_after_a_second_of_prosody)
     restarter.start()
     run = play_and_collect(node, log, bag)
     restarter.join()
     assert all(p.alive for p in nodes.values())
-    seqs = [m.seq for _, m in run.got['prosody']]
-    assert any(b < a for a, b in zip(seqs, seqs[1:])), 'no new Prosody stream after the restart'
+    # a stream's frames share one start: stamp - (seq + 0.5) * 50 ms (the first chunk's stamp)
+    starts = {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec - (m.seq * 2 + 1) * 25_000_000
+              for _, m in run.got['prosody']}
+    assert len(starts) >= 2, 'no new Prosody stream after the restart'
     check_trajectories(run)
     last = np.array(run.got['trajectory'][-1][1].points[-1].positions)
     np.testing.assert_allclose(last, ROBOT.rest, atol=1e-3)
@@ -121,7 +112,7 @@ def test_prosody_node_restarted_mid_stream(pipeline, utterances):
 
 
 def test_generate_gesture_at_a_future_stamp(pipeline, utterances):
-    node, log, nodes, _ = pipeline
+    node, log, _, _ = pipeline
     audio = utterances['english']
     client = node.create_client(GenerateGesture, 'generate_gesture')
     assert client.wait_for_service(timeout_sec=20)

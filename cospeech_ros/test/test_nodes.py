@@ -179,6 +179,19 @@ def test_mute_glides_to_rest_and_unmute_resumes(pipeline, speech):
     assert np.abs(resumed - rest).max() > 0.05, 'gestures did not resume after unmute'
 
 
+def test_prosody_with_a_wrong_feature_count_is_dropped_with_one_message(pipeline):
+    # Prosody.features is float32[6], but rclpy does not check the length of a fixed array when
+    # a message is built, so an intra-process publisher (or a composed node) can hand one over.
+    gesture = pipeline.nodes[1]
+    published = gesture.published
+    for seq in range(10):
+        msg = Prosody(seq=seq, voiced=True)
+        msg.features = [0.1] * 4
+        gesture.on_prosody(msg)
+    assert gesture.once.counts['count'] == 10
+    assert gesture.published == published and gesture.streamer.frames_received == 0
+
+
 def test_generate_gesture_service(pipeline, speech):
     client = pipeline.test.create_client(GenerateGesture, 'generate_gesture')
     assert client.wait_for_service(timeout_sec=20)

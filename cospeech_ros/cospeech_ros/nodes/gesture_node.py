@@ -7,6 +7,9 @@ with ros/trajectory.rejection_reason before it leaves). Without voice for `rest_
 or when muted on ~/enable, the robot glides to its rest pose; gestures resume with the voice.
 The GenerateGesture service generates a whole utterance at once (e.g. a TTS sentence before it
 is played) and can publish it to start at a given stamp.
+When the measured joint states show that the arm is not where the trajectories sent should have
+put it (the controller rejected them), the next one is planned from the measured position
+instead of asking the controller to rush there.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import torch
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Header
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
@@ -26,6 +30,7 @@ from cospeech_ros.features.audio import Audio, AudioFormatError
 from cospeech_ros.features.prosody import FEATURE_COUNT, FRAME_PERIOD, extract_prosody
 from cospeech_ros.model.generate import generate_poses, load_model
 from cospeech_ros.motion.skeleton import to_rep103_metres
+from cospeech_ros.retarget.planner import TrajectoryPlanner
 from cospeech_ros.retarget.robot import Retargeter, RobotConfig
 from cospeech_ros.ros.audio import decode_chunk, stamp_ns
 from cospeech_ros.ros.markers import skeleton_frame, skeleton_markers
@@ -61,6 +66,11 @@ class GestureNode(Node):
         declare('rest_after', 1.0, float_param('seconds without voice before returning to rest', 0.1, 30.0))
         declare('transition', 0.6, float_param('seconds to glide to or from rest', 0.05, 5.0))
         declare('lead_time', 0.1, float_param('time_from_start of the first point of a hop (s)', 0.0, 2.0))
+        declare('joint_states_topic', '/joint_states', plain_param(
+            'measured joint states, to notice trajectories the arm did not execute', read_only=True))
+        declare('resync_threshold', 0.1, float_param(
+            'rad beyond velocity x lead_time that a trajectory\'s first point may lie from the '
+            'measured joints before it is planned again from them; 0 = never', 0.0, 3.2))
         p = lambda name: self.get_parameter(name).value  # noqa: E731
         # One intra-op thread: the generator is tiny (2 ms a window), and torch's worker threads
         # spinning beside the executor's threads starve the other callbacks on a small machine.
@@ -69,7 +79,7 @@ class GestureNode(Node):
         self.robot = RobotConfig.load(p('robot'))
         self.controller = p('controller') or self.robot.controller
         self.once = OncePerCause(self.get_logger())
-        self.retargeter = Retargeter(self.robot, FRAME_PERIOD)
+        self.planner = TrajectoryPlanner(self.robot, FRAME_PERIOD, p('resync_threshold'))
         self.streamer = GestureStreamer(self.bundle, self._stream_settings())
         self.enabled = True
         self.activity = 0.0                 # 0 = rest, 1 = gesturing; ramps over `transition`
@@ -81,6 +91,7 @@ class GestureNode(Node):
         self.hop_latency = 0.0
         self.published = 0
         self.suppressed_until = 0.0         # wall time: a service utterance is playing
+        self.measured = None                # (monotonic time, joint positions) from joint states
         self.trajectory_pub = self.create_publisher(
             JointTrajectory, f'/{self.controller}/joint_trajectory', RELIABLE)
         self.skeleton_pub = self.create_publisher(SkeletonFrame, 'skeleton', 10)
@@ -88,6 +99,7 @@ class GestureNode(Node):
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(Prosody, 'prosody', self.on_prosody, RELIABLE)
         self.create_subscription(Bool, '~/enable', self.on_enable, 10)
+        self.create_subscription(JointState, p('joint_states_topic'), self.on_joint_states, 10)
         self.create_service(GenerateGesture, 'generate_gesture', self.on_generate)
         self.create_timer(FRAME_PERIOD, self.on_tick)
         self.create_timer(1.0, self.publish_diagnostics)
@@ -101,6 +113,13 @@ class GestureNode(Node):
                               min(p('blend_frames'), lookahead), p('chunk_frames') or None, p('seed'))
 
     # -- input ---------------------------------------------------------------------------------
+    def on_joint_states(self, msg: JointState) -> None:
+        if len(msg.position) != len(msg.name):
+            return
+        position = dict(zip(msg.name, msg.position))
+        if all(name in position for name in self.robot.joint_names):
+            self.measured = (time.monotonic(), np.array([position[n] for n in self.robot.joint_names]))
+
     def on_enable(self, msg: Bool) -> None:
         if msg.data != self.enabled:
             self.get_logger().info('gestures enabled' if msg.data else 'gestures muted: going to rest')
@@ -133,7 +152,7 @@ class GestureNode(Node):
             self.last_voiced_ns = stamp_ns(msg.header.stamp)
         frames = self.streamer.push(features)
         if frames:
-            self.emit(frames)
+            self.emit(frames, predicted=self.streamer.predicted())
             self.hop_latency = time.perf_counter() - received
             self.get_logger().debug(f'hop of {len(frames)} frames in {1e3 * self.hop_latency:.1f} ms')
             if self.hop_latency > len(frames) * FRAME_PERIOD:
@@ -154,13 +173,18 @@ class GestureNode(Node):
         if self.streamer.frames_received > self.streamer.frames_emitted and idle > 0.3:
             self.emit(self.streamer.flush())
             return
-        away = np.any(np.abs(self.retargeter.limiter.position - self.robot.rest) > 1e-4)
+        away = np.any(np.abs(self.planner.position - self.robot.rest) > 1e-4)
         if idle > self.get_parameter('rest_after').value and self.last_pose is not None and (
                 self.activity > 0 or away):
             self.emit([(None, self.last_pose)], voiced_recently=False)
 
     # -- output --------------------------------------------------------------------------------
-    def emit(self, frames: list, voiced_recently: bool | None = None) -> None:
+    def emit(self, frames: list, voiced_recently: bool | None = None, predicted: list = ()) -> None:
+        """Publish a hop of final frames, followed by `predicted` ones.
+
+        The next hop replaces the predicted frames, but if it comes late the arm keeps moving
+        instead of stopping and lurching.
+        """
         if not frames:
             return
         step = FRAME_PERIOD / self.get_parameter('transition').value
@@ -176,11 +200,19 @@ class GestureNode(Node):
             activities.append(self.activity * self.activity * (3 - 2 * self.activity))  # smoothstep
         poses = np.array([pose for _, pose in frames])
         self.last_pose = poses[-1]
-        positions = self.retargeter.retarget(poses, np.array(activities))
+        first = self.get_parameter('lead_time').value or FRAME_PERIOD
+        fresh = self.measured is not None and time.monotonic() - self.measured[0] < 0.5
+        self.planner.resync_threshold = self.get_parameter('resync_threshold').value
+        positions, gap = self.planner.plan(
+            poses, np.array(activities), np.array([pose for _, pose in predicted]) if predicted else None,
+            self.measured[1] if fresh else None, first)
+        if gap is not None:
+            self.once.warn('desync', f'the arm is {gap:.2f} rad from where the last trajectories '
+                                     f'should have put it (did the controller reject them?): going on '
+                                     f'from its measured position')
         if time.monotonic() < self.suppressed_until:
             return
-        trajectory = make_trajectory(self.robot.joint_names, positions, FRAME_PERIOD,
-                                     first=self.get_parameter('lead_time').value or FRAME_PERIOD)
+        trajectory = make_trajectory(self.robot.joint_names, positions, FRAME_PERIOD, first=first)
         reason = rejection_reason(trajectory, self.robot.joint_names)
         if reason is not None:   # never publish what the controller would refuse
             self.once.warn('invalid', f'not publishing an invalid trajectory: {reason}')

@@ -42,6 +42,13 @@ class RateLimiter:
             np.asarray(velocity, dtype=np.float64).copy()
         self._last_target = self.position.copy()
 
+    def reset(self, position: np.ndarray) -> None:
+        """Start again from `position` (clamped to the limits), at rest."""
+        self.position = np.clip(np.asarray(position, dtype=np.float64), self.limits.lower,
+                                self.limits.upper)
+        self.velocity = np.zeros_like(self.position)
+        self._last_target = self.position.copy()
+
     def _stop_speed(self, distance: np.ndarray) -> np.ndarray:
         # Largest speed v from which braking at a per step (v, v - a dt, ...) stops within
         # `distance`: v dt + v^2 / (2a) <= distance.

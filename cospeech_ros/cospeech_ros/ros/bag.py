@@ -68,8 +68,9 @@ def qos_to_bag(profile: QoSProfile) -> Qos:
 
 
 def qos_from_bag(offered: list[Qos]) -> QoSProfile:
-    """The profile to replay a topic with: as offered (`ros2 bag play` does the same); a topic
-    without recorded QoS is replayed reliable, depth 100.
+    """The profile to replay a topic with: as offered, as `ros2 bag play` does.
+
+    A topic without recorded QoS is replayed reliable, depth 100.
     """
     if not offered:
         return QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
@@ -92,8 +93,10 @@ def qos_from_bag(offered: list[Qos]) -> QoSProfile:
 # -- writing ------------------------------------------------------------------------------------
 def write_audio_bag(audio: Audio, path: str | Path, topic: str = '/audio', chunk_s: float = 0.02,
                     start_ns: int | None = None, encoding: str = 'S16LE', frame_id: str = '') -> int:
-    """Speech -> a bag of AudioChunk messages, `chunk_s` each, stamped from `start_ns` on the
-    audio clock (default: now) and logged at their stamps. Returns the message count.
+    """Speech -> a bag of AudioChunk messages; returns the message count.
+
+    Each message holds `chunk_s` of audio, stamped from `start_ns` on the audio clock (default:
+    now) and logged at its stamp.
     """
     if not chunk_s > 0:
         raise ValueError(f'chunk_s must be > 0, got {chunk_s}')
@@ -157,8 +160,9 @@ class BagRecorder:
 
 # -- replay -------------------------------------------------------------------------------------
 class BagPlayer:
-    """Publishes a bag's messages from `node` as recorded (the serialized bytes, the offered
-    QoS), paced by their log times divided by `rate`; the header stamps are left as recorded,
+    """Publishes a bag's messages from `node` as recorded: the serialized bytes, the offered QoS.
+
+    Messages are paced by their log times divided by `rate`; header stamps are left as recorded,
     as `ros2 bag play` does.
     """
 

@@ -61,7 +61,7 @@ def spin_node(factory, args=None, name: str = 'node') -> None:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if hasattr(node, 'shutdown'):
-            node.shutdown()
+        if hasattr(node, 'shutdown') and node.context.ok():
+            node.shutdown()         # (after Ctrl-C rclpy has shut the context: nothing can go out)
         node.destroy_node()
         rclpy.try_shutdown()

@@ -89,6 +89,13 @@ class GestureStreamer:
             return []
         return self._run_window(self._emitted + s.hop_frames)
 
+    def predicted(self) -> list[tuple[int, np.ndarray]]:
+        """The latest window's (blended) estimates of the frames received but not yet emitted.
+
+        What the next push will most likely emit: it keeps a robot moving if that comes late.
+        """
+        return sorted(self._previous.items())
+
     def flush(self) -> list[tuple[int, np.ndarray]]:
         """End of the utterance: emit everything left (its lookahead is the utterance's end)."""
         if self._received <= self._emitted:

@@ -1,0 +1,107 @@
+"""cospeech-bag: WAV -> rosbag2 (MCAP, v9, our types, offered QoS) and replay with rclpy."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+rclpy = pytest.importorskip('rclpy', reason='rclpy is not importable: run the tests through make test')
+
+from rclpy.qos import qos_profile_sensor_data  # noqa: E402
+from rclpy.serialization import deserialize_message  # noqa: E402
+from ros_env import isolated_ros_env  # noqa: E402
+from rosbags.rosbag2 import Reader  # noqa: E402
+
+from cospeech_ros.features.audio import decode_pcm, read_wav  # noqa: E402
+from cospeech_ros.ros.bag import BagPlayer, write_audio_bag  # noqa: E402
+from cospeech_ros_msgs.msg import AudioChunk  # noqa: E402
+
+
+def cli(*args, env=None):
+    return subprocess.run([sys.executable, '-m', 'cospeech_ros.cli.bag', *args], capture_output=True,
+                          text=True, env=env, timeout=120)
+
+
+def test_record_writes_a_rosbag2_mcap_bag_rclpy_can_read(tmp_path, speech_wav):
+    bag = tmp_path / 'speech'
+    result = cli('record', str(speech_wav), '-o', str(bag), '--chunk', '0.05', '--start-stamp', '12.5')
+    assert result.returncode == 0, result.stderr
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert meta['version'] == 9 and meta['storage_identifier'] == 'mcap'
+    topic = meta['topics_with_message_count'][0]
+    assert topic['topic_metadata']['name'] == '/audio'
+    assert topic['topic_metadata']['type'] == 'cospeech_ros_msgs/msg/AudioChunk'
+    assert topic['topic_metadata']['type_description_hash'].startswith('RIHS01_')
+    offered = topic['topic_metadata']['offered_qos_profiles']
+    assert offered[0]['reliability'] == 'best_effort' and offered[0]['durability'] == 'volatile'
+    audio = read_wav(speech_wav)
+    expected = int(np.ceil(len(audio.samples) / round(0.05 * audio.sample_rate)))
+    assert topic['message_count'] == expected
+    samples, stamps = [], []
+    with Reader(bag) as reader:
+        for _, timestamp, data in reader.messages():
+            msg = deserialize_message(data, AudioChunk)         # what rclpy subscribers receive
+            stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+            assert stamp == timestamp and msg.encoding == 'S16LE' and msg.channels == 1
+            samples.append(decode_pcm(bytes(msg.data), msg.encoding, msg.channels))
+            stamps.append(stamp)
+    assert stamps[0] == 12_500_000_000
+    step = round(0.05 * audio.sample_rate)                      # whole samples per chunk
+    np.testing.assert_allclose(np.diff(stamps), step / audio.sample_rate * 1e9, atol=1)
+    np.testing.assert_allclose(np.concatenate(samples), audio.samples, atol=1 / 32768)
+
+
+def test_record_refuses_to_overwrite_and_explains_bad_input(tmp_path, speech_wav):
+    bag = tmp_path / 'b'
+    assert cli('record', str(speech_wav), '-o', str(bag)).returncode == 0
+    again = cli('record', str(speech_wav), '-o', str(bag))
+    assert again.returncode == 2 and 'exists' in again.stderr and 'Traceback' not in again.stderr
+    missing = cli('record', str(tmp_path / 'none.wav'), '-o', str(tmp_path / 'c'))
+    assert missing.returncode == 2 and 'none.wav' in missing.stderr
+    not_a_bag = cli('play', str(tmp_path))
+    assert not_a_bag.returncode == 2 and 'not a rosbag2 bag' in not_a_bag.stderr
+    with pytest.raises(ValueError, match='chunk_s'):
+        write_audio_bag(read_wav(speech_wav), tmp_path / 'd', chunk_s=0)
+
+
+def test_player_publishes_the_recorded_messages_paced_by_rate(tmp_path, speech_wav):
+    bag = tmp_path / 'b'
+    count = write_audio_bag(read_wav(speech_wav), bag, start_ns=5 * 10**9)
+    saved = dict(os.environ)
+    os.environ.update(isolated_ros_env(tmp_path))
+    rclpy.init()
+    try:
+        node = rclpy.create_node('bag_test')
+        got = []
+        node.create_subscription(AudioChunk, '/audio', got.append, qos_profile_sensor_data)
+        player = BagPlayer(node, bag, rate=4.0)
+        executor = rclpy.executors.SingleThreadedExecutor()
+        executor.add_node(node)
+        threading.Thread(target=executor.spin, daemon=True).start()
+        assert player.wait_for_subscribers(10)
+        time.sleep(0.5)
+        started = time.monotonic()
+        assert player.play() == count
+        took = time.monotonic() - started
+        time.sleep(0.5)
+        executor.shutdown()
+        player.close()
+        duration = read_wav(speech_wav).duration
+        assert duration / 4 * 0.9 < took < duration / 4 + 1.0
+        assert len(got) >= count - 1            # best effort, as recorded
+        rate = read_wav(speech_wav).sample_rate
+        last = 5 * 10**9 + round((count - 1) * round(0.02 * rate) * 1e9 / rate)
+        assert got[-1].header.stamp.sec * 10**9 + got[-1].header.stamp.nanosec == last
+        with pytest.raises(ValueError, match='no topic'):
+            BagPlayer(node, bag, topics=['/elsewhere'])
+    finally:
+        rclpy.try_shutdown()
+        os.environ.clear()
+        os.environ.update(saved)

@@ -1,0 +1,262 @@
+"""Bad input and faults against the nodes running as processes: each cause is logged once (with
+what to do), the node keeps running, and nothing invalid reaches the arm."""
+
+from __future__ import annotations
+
+import subprocess
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip('rclpy', reason='rclpy is not importable: run the tests through make test')
+
+from conftest import espeak  # noqa: E402
+from node_processes import executable, running_pipeline  # noqa: E402
+from pipeline_checks import ROBOT, check_trajectories, play_and_collect, wait_for_arm_status  # noqa: E402
+from rcl_interfaces.srv import SetParameters  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.qos import qos_profile_sensor_data  # noqa: E402
+from ros_env import isolated_ros_env  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory  # noqa: E402
+
+from cospeech_ros.features.audio import encode_pcm, read_wav  # noqa: E402
+from cospeech_ros.launch_description import default_params_file  # noqa: E402
+from cospeech_ros.ros.bag import write_audio_bag  # noqa: E402
+from cospeech_ros.ros.trajectory import rejection_reason, seconds  # noqa: E402
+from cospeech_ros_msgs.msg import AudioChunk, Prosody  # noqa: E402
+
+REPEAT = 10          # every bad input is sent this many times; its cause must be logged once
+
+
+class Rig:
+    def __init__(self, node, log, nodes, tmp) -> None:
+        self.node, self.log, self.nodes, self.tmp = node, log, nodes, tmp
+        self.audio = node.create_publisher(AudioChunk, '/audio', qos_profile_sensor_data)
+        self.prosody = node.create_publisher(Prosody, '/prosody', 50)
+        self.stamp_ns = time.time_ns()
+
+    def send_audio(self, samples, rate=16000, encoding='S16LE', channels=1, chunk_s=0.02,
+                   stamp_ns=None, data=None) -> None:
+        """Chunks of `samples` ((n,) or (n, channels)) at real time, stamped consecutively."""
+        self.stamp_ns = stamp_ns if stamp_ns is not None else self.stamp_ns
+        step = max(1, round(chunk_s * (rate or 16000)))
+        for i in range(0, max(len(samples), 1), step):
+            part = np.asarray(samples[i:i + step])
+            msg = AudioChunk(sample_rate=rate, channels=channels, encoding=encoding)
+            msg.data = data if data is not None else encode_interleaved(part, encoding)
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(self.stamp_ns, 1_000_000_000)
+            self.audio.publish(msg)
+            self.stamp_ns += round(len(part) / (rate or 16000) * 1e9)
+            time.sleep(min(chunk_s, 0.05))
+
+    def set_parameter(self, node_name: str, name: str, value):
+        client = self.node.create_client(SetParameters, f'/{node_name}/set_parameters')
+        assert client.wait_for_service(timeout_sec=10)
+        request = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
+        result = client.call(request, timeout_sec=10).results[0]
+        self.node.destroy_client(client)
+        return result
+
+    def logged(self, node_name: str, text: str) -> int:
+        return self.nodes[node_name].output().count(text)
+
+    def alive(self) -> None:
+        for process in self.nodes.values():
+            assert process.alive, f'{process.name} exited:\n{process.output()[-3000:]}'
+
+
+def encode_interleaved(samples: np.ndarray, encoding: str) -> bytes:
+    return encode_pcm(samples.reshape(-1), encoding)
+
+
+@pytest.fixture(scope='module')
+def rig(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp('faults')
+    with running_pipeline(tmp, 'faults_test') as (node, log, nodes):
+        rig = Rig(node, log, nodes, tmp)
+        while rig.audio.get_subscription_count() == 0:
+            time.sleep(0.05)
+        time.sleep(1.0)
+        yield rig
+        rig.alive()
+
+
+@pytest.fixture(scope='module')
+def speech(tmp_path_factory):
+    return read_wav(espeak(tmp_path_factory.mktemp('faults_speech') / 's.wav',
+                           'Testing the pipeline with something to say.'))
+
+
+def frames_after(rig, action) -> list:
+    """The Prosody frames that `action` produces, once they stop coming (the flush included)."""
+    rig.log.clear()
+    action()
+    count, quiet_since, started = 0, time.monotonic(), time.monotonic()
+    # until a second passes without a new frame (up to 15 s for the first: a long chunk is
+    # analysed as a whole before anything comes out)
+    while time.monotonic() - quiet_since < (1.0 if count else 15.0):
+        now = len(rig.log.snapshot()['prosody'])
+        if now != count:
+            count, quiet_since = now, time.monotonic()
+        time.sleep(0.05)
+    print(f'{count} frames in {time.monotonic() - started:.1f} s')
+    return [m for _, m in rig.log.snapshot()['prosody']]
+
+
+@pytest.mark.parametrize('case, message', [
+    ('nan', 'NaN or Inf'), ('inf', 'NaN or Inf'), ('encoding', 'unknown encoding'),
+    ('empty', 'ignoring empty audio chunks'), ('odd_bytes', 'not a whole number of'),
+    ('zero_rate', 'sample_rate must be > 0'),
+])
+def test_unusable_audio_is_dropped_with_one_message(rig, case, message):
+    noise = np.random.default_rng(0).uniform(-0.5, 0.5, 320)
+    for _ in range(REPEAT):
+        if case in ('nan', 'inf'):
+            bad = noise.copy()
+            bad[5] = np.nan if case == 'nan' else np.inf
+            rig.send_audio(bad, encoding='F32LE')
+        elif case == 'encoding':
+            rig.send_audio(noise, encoding='MP3', data=b'\x00' * 640)
+        elif case == 'empty':
+            rig.send_audio(noise, data=b'')
+        elif case == 'odd_bytes':
+            rig.send_audio(noise, data=b'\x00' * 641)
+        else:
+            rig.send_audio(noise, rate=0, data=b'\x00' * 640)
+    time.sleep(0.3)
+    assert rig.logged('prosody_node', message) == 1
+    rig.alive()
+
+
+@pytest.mark.parametrize('rate, channels', [(8000, 1), (48000, 1), (16000, 2)])
+def test_other_rates_and_stereo_give_prosody(rig, speech, rate, channels):
+    from scipy.signal import resample_poly
+
+    mono = resample_poly(speech.samples, rate, speech.sample_rate)
+    samples = np.column_stack([mono, 0.5 * mono]) if channels == 2 else mono
+    frames = frames_after(rig, lambda: rig.send_audio(samples, rate=rate, channels=channels))
+    expected = len(mono) / rate / 0.05
+    assert expected - 3 <= len(frames) <= expected + 1
+    assert sum(f.voiced for f in frames) > len(frames) / 3
+    assert all(np.isfinite(f.features).all() for f in frames)
+    rig.alive()
+
+
+def test_a_ten_second_chunk_and_full_scale_clipping(rig, speech):
+    long = np.tile(speech.samples, int(np.ceil(10 * speech.sample_rate / len(speech.samples))))
+    long = long[:10 * speech.sample_rate]
+    frames = frames_after(rig, lambda: rig.send_audio(long, rate=speech.sample_rate, chunk_s=10.0))
+    assert 195 <= len(frames) <= 200 and all(np.isfinite(f.features).all() for f in frames)
+    clipped = np.clip(speech.samples * 50, -1, 1)
+    frames = frames_after(rig, lambda: rig.send_audio(clipped, rate=speech.sample_rate))
+    assert len(frames) > 20 and all(np.isfinite(f.features).all() for f in frames)
+    rig.alive()
+
+
+def test_stamp_jumps_back_and_a_3_second_gap_start_new_streams(rig, speech):
+    half = len(speech.samples) // 2
+    rig.log.clear()
+    for _ in range(3):
+        rig.send_audio(speech.samples[:half], rate=speech.sample_rate)
+        rig.send_audio(speech.samples[half:], rate=speech.sample_rate,
+                       stamp_ns=rig.stamp_ns - 1_000_000_000)          # back by a second
+    for _ in range(3):
+        rig.send_audio(speech.samples[:half], rate=speech.sample_rate)
+        rig.send_audio(speech.samples[half:], rate=speech.sample_rate,
+                       stamp_ns=rig.stamp_ns + 3_000_000_000)          # a 3 s gap
+    time.sleep(0.8)
+    assert rig.logged('prosody_node', 'audio stamp jump back of') == 1
+    assert rig.logged('prosody_node', 'audio gap of 3.000 s') == 1
+    seqs = [m.seq for _, m in rig.log.snapshot()['prosody']]
+    assert seqs.count(0) >= 6, 'every jump should start a stream at seq 0'
+    rig.alive()
+
+
+def test_out_of_order_prosody_is_dropped_with_one_message(rig):
+    # (A wrong feature count cannot cross the wire: Prosody.features is float32[6]; the node's
+    # own check for it is tested in-process in test_nodes.py.)
+    def frame(seq):
+        msg = Prosody(seq=seq, f0=120.0, intensity=60.0, voiced=True)
+        msg.features = np.full(6, 0.1, dtype=np.float32)
+        msg.header.stamp.sec = 10
+        return msg
+
+    rig.log.clear()
+    for seq in range(40):
+        rig.prosody.publish(frame(seq))
+        if seq % 4 == 3:
+            rig.prosody.publish(frame(seq - 2))
+        time.sleep(0.01)
+    time.sleep(0.5)
+    assert rig.logged('gesture_node', 'dropping out-of-order Prosody') == 1
+    trajectories = [m for _, m in rig.log.snapshot()['trajectory']]
+    assert trajectories and all(rejection_reason(t, ROBOT.joint_names) is None for t in trajectories)
+    rig.alive()
+
+
+@pytest.mark.parametrize('node_name, name, value, reason', [
+    ('prosody_node', 'lookahead', 10.0, 'lookahead'),
+    ('prosody_node', 'hop_frames', 0, 'hop_frames'),
+    ('gesture_node', 'rest_after', -1.0, 'rest_after'),
+    ('gesture_node', 'model', '/elsewhere.safetensors', 'read-only'),
+])
+def test_invalid_parameters_are_refused_with_the_reason(rig, node_name, name, value, reason):
+    result = rig.set_parameter(node_name, name, value)
+    assert not result.successful and reason in result.reason, result.reason
+    rig.alive()
+
+
+def test_parameters_changed_at_run_time_take_effect(rig, speech):
+    assert rig.set_parameter('gesture_node', 'transition', 0.3).successful
+    assert rig.set_parameter('prosody_node', 'lookahead', 0.2).successful
+    frames = frames_after(rig, lambda: rig.send_audio(speech.samples, rate=speech.sample_rate))
+    assert len(frames) > 20
+    assert rig.set_parameter('prosody_node', 'lookahead', 0.1).successful
+    assert rig.set_parameter('gesture_node', 'transition', 0.6).successful
+
+
+def test_an_invalid_parameter_at_startup_is_a_clear_fatal_error(tmp_path):
+    env = isolated_ros_env(tmp_path)
+    result = subprocess.run([str(executable('prosody_node')), '--ros-args', '--params-file',
+                             str(default_params_file()), '-p', 'lookahead:=10.0'],
+                            env=env, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1
+    assert 'cannot start' in result.stderr and 'lookahead' in result.stderr
+    assert 'Traceback' not in result.stderr
+
+
+def test_the_arm_rejecting_trajectories(rig, speech, tmp_path):
+    before = wait_for_arm_status(rig.log)
+    assert rig.set_parameter('sim_arm_node', 'active', False).successful
+    # gesture_node gestures while the controller refuses everything: the arm stays at rest
+    rig.send_audio(speech.samples, rate=speech.sample_rate)
+    invalid = JointTrajectory(joint_names=['not_a_joint'])
+    publisher = rig.node.create_publisher(JointTrajectory, f'/{ROBOT.controller}/joint_trajectory', 10)
+    for _ in range(REPEAT):
+        publisher.publish(invalid)
+        time.sleep(0.02)
+    assert rig.set_parameter('sim_arm_node', 'active', True).successful
+    for _ in range(REPEAT):
+        publisher.publish(invalid)
+        time.sleep(0.02)
+    rig.node.destroy_publisher(publisher)
+    time.sleep(0.5)
+    after = wait_for_arm_status(rig.log)
+    assert int(after['rejected']) - int(before['rejected']) > 2 * REPEAT
+    assert rig.logged('sim_arm_node', 'the controller is not active') == 1
+    assert rig.logged('sim_arm_node', "unknown joints ['not_a_joint']") == 1
+    assert rig.logged('gesture_node', 'going on from its measured position') == 1
+    # the pipeline works again, and its first trajectory starts near where the arm really is
+    time.sleep(2.5)                      # gesture_node done with the earlier speech
+    bag = tmp_path / 'after_faults'
+    write_audio_bag(read_wav(espeak(tmp_path / 'ok.wav', 'And everything works again.')), bag)
+    run = play_and_collect(rig.node, rig.log, bag)
+    check_trajectories(run, tracking=False)     # (the arm's worst error includes the faults')
+    first_time, first = run.got['trajectory'][0]
+    states = [m for t, m in run.got['joints'] if t <= first_time]
+    arm = np.array(states[-1].position)
+    lead = seconds(first.points[0].time_from_start)
+    reach = ROBOT.limits.velocity * lead + 0.1             # resync_threshold in config/gesture.yaml
+    assert np.all(np.abs(np.array(first.points[0].positions) - arm) <= reach)
+    rig.alive()
