@@ -31,6 +31,7 @@ setup(
             'cospeech-synth-corpus = cospeech_ros.cli.synth_corpus:main',
             'cospeech-evaluate = cospeech_ros.cli.evaluate:main',
             'cospeech-bag = cospeech_ros.cli.bag:main',
+            'cospeech-import-authors-model = cospeech_ros.cli.import_authors_model:main',
             'cospeech-bringup = cospeech_ros.nodes.bringup:main',
             'cospeech-demo = cospeech_ros.demo:main',
             'prosody_node = cospeech_ros.nodes.prosody_node:main',

@@ -1,75 +1,16 @@
-"""The installed node executables as child processes, and a test node spinning in a thread."""
+"""A test node spinning in a thread, and the three nodes as processes around it."""
 
 from __future__ import annotations
 
 import contextlib
 import os
-import signal
-import subprocess
 import threading
-import time
 from pathlib import Path
 
 import rclpy
-from ament_index_python.packages import get_package_prefix
 from rclpy.executors import SingleThreadedExecutor
 
-from cospeech_ros.launch_description import default_params_file
-
-
-def executable(name: str) -> Path:
-    """lib/cospeech_ros/<name>, where `ros2 run` and launch find it."""
-    return Path(get_package_prefix('cospeech_ros')) / 'lib' / 'cospeech_ros' / name
-
-
-class NodeProcess:
-    """One node run as a robot runs it: the executable with the shipped parameters YAML.
-
-    stdout and stderr go to `<log_dir>/<name>.log`, so a test can read what the node logged."""
-
-    def __init__(self, name: str, env: dict, log_dir: Path, args: tuple[str, ...] = ()) -> None:
-        self.name, self.env, self.args = name, env, args
-        self.log_path = Path(log_dir) / f'{name}.log'
-        self.proc: subprocess.Popen | None = None
-        self.start()
-
-    def start(self) -> None:
-        command = [str(executable(self.name)), '--ros-args', '--params-file',
-                   str(default_params_file()), *self.args]
-        with self.log_path.open('a') as out:
-            self.proc = subprocess.Popen(command, env=self.env, stdout=out, stderr=subprocess.STDOUT,
-                                         start_new_session=True)
-
-    @property
-    def alive(self) -> bool:
-        return self.proc is not None and self.proc.poll() is None
-
-    def output(self) -> str:
-        return self.log_path.read_text(errors='replace') if self.log_path.exists() else ''
-
-    def wait_for_output(self, text: str, timeout: float = 30.0) -> bool:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if text in self.output():
-                return True
-            if not self.alive:
-                return False
-            time.sleep(0.05)
-        return False
-
-    def stop(self, timeout: float = 10.0) -> int | None:
-        if self.alive:
-            os.killpg(self.proc.pid, signal.SIGINT)
-            try:
-                self.proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                os.killpg(self.proc.pid, signal.SIGKILL)
-                self.proc.wait()
-        return self.proc.returncode if self.proc else None
-
-    def restart(self) -> None:
-        self.stop()
-        self.start()
+from cospeech_ros.ros.processes import NodeProcess
 
 
 @contextlib.contextmanager

@@ -12,7 +12,7 @@ import pytest
 rclpy = pytest.importorskip('rclpy', reason='rclpy is not importable: run the tests through make test')
 
 from conftest import espeak  # noqa: E402
-from node_processes import executable, running_pipeline  # noqa: E402
+from node_processes import running_pipeline  # noqa: E402
 from pipeline_checks import ROBOT, check_trajectories, play_and_collect, wait_for_arm_status  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
@@ -23,6 +23,7 @@ from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 from cospeech_ros.features.audio import encode_pcm, read_wav  # noqa: E402
 from cospeech_ros.launch_description import default_params_file  # noqa: E402
 from cospeech_ros.ros.bag import write_audio_bag  # noqa: E402
+from cospeech_ros.ros.processes import executable  # noqa: E402
 from cospeech_ros.ros.trajectory import rejection_reason, seconds  # noqa: E402
 from cospeech_ros_msgs.msg import AudioChunk, Prosody  # noqa: E402
 

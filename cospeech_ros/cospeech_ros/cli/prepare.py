@@ -5,12 +5,14 @@ from __future__ import annotations
 from pathlib import Path
 
 from cospeech_ros.cli.common import fail, parser
+from cospeech_ros.data.authors import authors_takes, split_rule, summary
 from cospeech_ros.data.prepare import find_corpus_takes, prepare_dataset, read_manifest
 
 EXAMPLES = """\
   cospeech-prepare corpus/ -o data.npz                     # corpus/speech/*.wav + corpus/motion/*.bvh
   cospeech-prepare beat.csv -o beat.npz --joint-map beat   # manifest: wav,bvh[,fps][,name]
   cospeech-prepare corpus/ -o data.npz --fps 15            # the motion's true frame rate
+  cospeech-prepare takeuchi/ -o takeuchi.npz --split authors   # the authors' corpus and split
 """
 
 
@@ -24,17 +26,29 @@ def main(argv=None) -> None:
                    'file; default: the first built-in map that fits each file')
     p.add_argument('--fps', type=float, help='true motion frame rate for every take (overrides '
                    'BVH headers; a manifest fps column wins)')
+    p.add_argument('--split', choices=['hash', 'authors'], default='hash',
+                   help="hash: by a hash of each take's name (--dev/--test-fraction); authors: "
+                   "the authors' rule on their layout (audio<ID>.wav, gesture<ID>.bvh): IDs "
+                   "20-1091 train, even 1092-1182 test, odd 1093-1181 dev")
     p.add_argument('--dev-fraction', type=float, default=0.05)
     p.add_argument('--test-fraction', type=float, default=0.1)
     p.add_argument('--no-progress', action='store_true')
     args = p.parse_args(argv)
     source = Path(args.source)
     try:
-        takes = find_corpus_takes(source) if source.is_dir() else read_manifest(source)
+        rule = None
+        if args.split == 'authors':
+            takes, report = authors_takes(source)
+            for line in summary(report):
+                print(line)
+            rule = split_rule
+        else:
+            takes = find_corpus_takes(source) if source.is_dir() else read_manifest(source)
         if not takes:
             fail(f'{source}: no takes found')
         dataset, skipped = prepare_dataset(takes, args.joint_map, args.fps, args.dev_fraction,
-                                           args.test_fraction, progress=not args.no_progress)
+                                           args.test_fraction, split_rule=rule,
+                                           progress=not args.no_progress, split_name=args.split)
     except (ValueError, OSError) as err:
         fail(str(err))
     dataset.save(args.output)

@@ -137,7 +137,8 @@ def prepare_take(take: Take, joint_map: str | None = None, fps: float | None = N
 
 def prepare_dataset(takes: list[Take], joint_map: str | None = None, fps: float | None = None,
                     dev_fraction: float = 0.05, test_fraction: float = 0.1,
-                    split_rule=None, progress: bool = True) -> tuple[Dataset, list[Skipped]]:
+                    split_rule=None, progress: bool = True,
+                    split_name: str = 'custom') -> tuple[Dataset, list[Skipped]]:
     """All takes -> Dataset (skipping bad ones) and the list of what was skipped and why."""
     rule = split_rule or (lambda name: split_of(name, dev_fraction, test_fraction))
     names, splits, feats, poses, infos, skipped = [], [], [], [], [], []
@@ -160,6 +161,6 @@ def prepare_dataset(takes: list[Take], joint_map: str | None = None, fps: float 
         'skipped': [{'name': s.name, 'reason': s.reason} for s in skipped],
         'settings': {'joint_map': joint_map, 'fps': fps, 'dev_fraction': dev_fraction,
                      'test_fraction': test_fraction,
-                     'split_rule': 'custom' if split_rule else 'sha256(name)'},
+                     'split_rule': split_name if split_rule else 'sha256(name)'},
     }
     return Dataset(names, splits, feats, poses, provenance), skipped
