@@ -145,7 +145,9 @@ def summarise(result: dict, seconds: float, rate: float, lookahead: float = 0.1)
     seqs = np.array([s for _, s in result['prosody']], dtype=np.int64)
     restarts = int(np.sum(np.diff(seqs) < 0)) if len(seqs) else 0
     unique = len(np.unique(seqs))
-    expected = int(seconds / 0.05)
+    from cospeech_ros.features.prosody import SAMPLES_PER_FRAME, sample_times
+
+    expected = len(sample_times(seconds)) // SAMPLES_PER_FRAME      # the authors' frame count
     # audio up to the end of frame k plus the lookahead completes it: when was that published?
     sent_t = np.array([t for t, _ in result['sent']])
     sent_audio = np.array([a for _, a in result['sent']])

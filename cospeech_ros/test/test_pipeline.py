@@ -126,6 +126,27 @@ def test_training_runs_resumes_and_exports(dataset, tmp_path, variant):
         torch.testing.assert_close(a['G'][key], b['G'][key], rtol=0, atol=1e-6)
 
 
+def test_label_smoothing_changes_d_and_old_checkpoints_resume(dataset, tmp_path):
+    def trainer(folder, **kw):
+        return Trainer(Dataset.load(dataset), TrainConfig(iterations=1, batch_size=4, unroll_steps=0,
+                                                          **kw), tmp_path / folder, progress=False)
+
+    plain, smooth = trainer('plain'), trainer('smooth', real_label=0.9)
+    plain.step()
+    smooth.step()
+    assert any(not torch.allclose(v, plain.D.state_dict()[k]) for k, v in smooth.D.state_dict().items())
+    with pytest.raises(ValueError, match='real_label'):
+        TrainConfig(real_label=0.4)
+    # a checkpoint written before real_label existed resumes with its default (1.0)
+    plain.save_checkpoint()
+    state = torch.load(tmp_path / 'plain' / 'checkpoint.pt', weights_only=True)
+    del state['config']['real_label']
+    torch.save(state, tmp_path / 'plain' / 'checkpoint.pt')
+    assert trainer('plain').load_checkpoint()
+    with pytest.raises(ValueError, match='other settings'):
+        trainer('plain', real_label=0.9).load_checkpoint()
+
+
 def test_unrolling_restores_the_discriminator(dataset, tmp_path):
     """After an Algorithm 2 iteration D is D after its single step: the unrolled steps are undone."""
     def trainer(name, unroll, restore=True):

@@ -28,6 +28,8 @@ def main(argv=None) -> None:
     p.add_argument('--lr-g', type=float, default=defaults.lr_g)
     p.add_argument('--lr-d', type=float, default=defaults.lr_d)
     p.add_argument('--unroll-steps', type=int, default=defaults.unroll_steps)
+    p.add_argument('--real-label', type=float, default=defaults.real_label,
+                   help="D's target for real frames (< 1: one-sided label smoothing; not in the paper)")
     p.add_argument('--no-restore', action='store_true',
                    help="don't restore D after unrolling (what the authors' train.py does)")
     p.add_argument('--seed', type=int, default=defaults.seed)
@@ -40,7 +42,7 @@ def main(argv=None) -> None:
     try:
         config = TrainConfig(variant=args.variant, iterations=args.iterations,
                              batch_size=args.batch_size, lr_g=args.lr_g, lr_d=args.lr_d,
-                             unroll_steps=args.unroll_steps,
+                             unroll_steps=args.unroll_steps, real_label=args.real_label,
                              restore_discriminator=not args.no_restore, seed=args.seed,
                              device=args.device, bf16=args.bf16,
                              checkpoint_every=args.checkpoint_every)

@@ -43,6 +43,9 @@ class TrainConfig:
     # `D.state_dict()` that aliases the live tensors, so its "restore" is a no-op and D simply
     # takes 1 + unroll_steps steps per G step; False reproduces that.
     restore_discriminator: bool = True
+    # D's target for real frames; < 1 is one-sided label smoothing (Salimans et al. 2016), which
+    # keeps an over-confident D from starving G of gradient. Not in the paper: 1.0 = Table 1.
+    real_label: float = 1.0
     noise_size: int = 10
     hidden_size: int = 128
     seed: int = 0
@@ -62,6 +65,8 @@ class TrainConfig:
         for name in ('iterations', 'batch_size', 'checkpoint_every', 'hidden_size'):
             if getattr(self, name) < 1:
                 raise ValueError(f'{name} must be >= 1, got {getattr(self, name)}')
+        if not 0.5 < self.real_label <= 1.0:
+            raise ValueError(f'real_label must be in (0.5, 1], got {self.real_label}')
         if self.unroll_steps < 0:
             raise ValueError(f'unroll_steps must be >= 0, got {self.unroll_steps}')
 
@@ -166,7 +171,7 @@ class Trainer:
             logits = self.D.logits(torch.cat([real, fake.to(real.dtype)], 1),
                                    torch.cat([speech, speech], 1), torch.cat([lengths, lengths]))
         b = cfg.batch_size
-        loss_real = masked_bce(logits[:, :b], 1.0, lengths)
+        loss_real = masked_bce(logits[:, :b], cfg.real_label, lengths)
         loss_fake = masked_bce(logits[:, b:], 0.0, lengths)
         self.opt_d.zero_grad(set_to_none=True)
         (loss_real + loss_fake).backward()
@@ -241,7 +246,9 @@ class Trainer:
         if not path.is_file():
             return False
         state = torch.load(path, map_location=self.device, weights_only=True)
-        saved = {k: v for k, v in state['config'].items() if k not in ('iterations', 'device')}
+        # settings added since a checkpoint was written take their defaults
+        saved = {k: v for k, v in (dataclasses.asdict(TrainConfig()) | state['config']).items()
+                 if k not in ('iterations', 'device')}
         current = {k: v for k, v in dataclasses.asdict(self.config).items()
                    if k not in ('iterations', 'device')}
         if saved != current:
