@@ -136,7 +136,9 @@ def check_prosody(run: Run, expected_frames: int, audio_start_ns: int, chunk_s: 
     slack = int(np.ceil(chunk_s / 0.05)) + 1
     assert expected_frames - slack <= len(frames) <= expected_frames, (len(frames), expected_frames)
     seqs = [f.seq for f in frames]
-    assert seqs == list(range(len(frames))), 'Prosody seq is not 0, 1, 2, ...'
+    breaks = [i for i, s in enumerate(seqs) if s != i]
+    assert not breaks, f'Prosody seq is not 0, 1, 2, ...: frame {breaks[0]} has seq ' \
+                       f'{seqs[breaks[0]]} (around it: {seqs[max(0, breaks[0] - 3):breaks[0] + 3]})'
     stamps = np.array([f.header.stamp.sec * 1_000_000_000 + f.header.stamp.nanosec for f in frames])
     np.testing.assert_allclose(np.diff(stamps), 50_000_000, atol=1_000)     # 20 fps, audio clock
     first_offset = (stamps[0] - audio_start_ns) / 1e9 - 0.025              # first frame's centre

@@ -36,6 +36,9 @@ AUDIO_QOS = QoSProfile(depth=100, reliability=qos_profile_sensor_data.reliabilit
                        durability=qos_profile_sensor_data.durability,
                        history=qos_profile_sensor_data.history)
 LONGEST_CHUNK_S = 30.0
+# A source that stops publishing (TTS at the end of a sentence) ends its stream after this long;
+# a microphone never stops. Shorter cuts streams when the publisher stalls for a moment.
+IDLE_FLUSH_S = 0.5
 
 
 class ProsodyNode(Node):
@@ -62,6 +65,8 @@ class ProsodyNode(Node):
         self._audio_common()
         self.add_on_set_parameters_callback(self._on_parameters)
         # When the audio stops, the last `lookahead` of it is still waiting for more: flush it.
+        # Idle counts from the end of the last chunk's processing, so that our own stall (a long
+        # chunk, a busy CPU) with chunks still queued does not cut a stream in two.
         self.last_chunk_wall = 0.0
         self.create_timer(0.05, self._flush_when_idle)
 
@@ -126,11 +131,11 @@ class ProsodyNode(Node):
             self.start_stream(chunk, frame_id)
         fmt, first, expected, fid = self.stream
         self.stream = (fmt, first, expected + chunk.duration_ns, fid)
-        self.last_chunk_wall = time.monotonic()
         self.publish(self.extractor.push(chunk.samples))
+        self.last_chunk_wall = time.monotonic()
 
     def _flush_when_idle(self) -> None:
-        idle = max(0.25, 2 * self.get_parameter('lookahead').value)
+        idle = max(IDLE_FLUSH_S, 2 * self.get_parameter('lookahead').value)
         if self.stream is not None and time.monotonic() - self.last_chunk_wall > idle:
             self.end_stream('audio stopped')
 

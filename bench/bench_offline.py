@@ -1,0 +1,71 @@
+"""Real-time factor of the offline pipeline, one thread: features + generation + retargeting.
+
+What `cospeech-generate` and the GenerateGesture service do for a whole utterance: Praat
+prosody (`extract_prosody`), the generator with Algorithm 1 noise, and retargeting to the
+robot's joints with its limits. Speech: espeak-ng sentences with pauses (bench/live.py), cut to
+each length. RTF = CPU-side wall seconds / audio seconds (best of `--repeats`; < 1 is faster
+than real time).
+
+    scripts/env.sh python bench/bench_offline.py
+    scripts/env.sh python bench/bench_offline.py --seconds 10 60 --robot nao --json out.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import report
+import torch
+from live import RATE_HZ, speech, write_json
+
+from cospeech_ros.features.audio import Audio
+from cospeech_ros.features.prosody import extract_prosody
+from cospeech_ros.model.generate import generate_poses, load_model
+from cospeech_ros.retarget.robot import Retargeter, RobotConfig
+
+
+def best_of(repeats: int, step):
+    times, result = [], None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        result = step()
+        times.append(time.perf_counter() - start)
+    return min(times), result
+
+
+def main(argv=None) -> list[dict]:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('--seconds', type=float, nargs='+', default=[10.0, 60.0])
+    p.add_argument('--repeats', type=int, default=3)
+    p.add_argument('--robot', default='sim')
+    p.add_argument('--model', help='model bundle; default: the shipped one')
+    p.add_argument('--json', help='also write the results here')
+    args = p.parse_args(argv)
+    torch.set_num_threads(1)
+    bundle = load_model(args.model)
+    robot = RobotConfig.load(args.robot)
+    samples = speech(max(args.seconds) / 60)
+    generate_poses(bundle, extract_prosody(Audio(samples[:RATE_HZ], RATE_HZ)).features, 0)  # warm-up
+    rows = []
+    for seconds in args.seconds:
+        audio = Audio(samples[:round(seconds * RATE_HZ)], RATE_HZ)
+        t_features, prosody = best_of(args.repeats, lambda a=audio: extract_prosody(a))
+        t_generate, poses = best_of(args.repeats, lambda f=prosody.features: generate_poses(bundle, f, 0))
+        t_retarget, _ = best_of(args.repeats, lambda x=poses: Retargeter(robot).retarget(x))
+        total = t_features + t_generate + t_retarget
+        rows.append({'audio_s': round(audio.duration, 2), 'frames': len(poses), 'robot': robot.name,
+                     'model_kind': bundle.kind, 'threads': torch.get_num_threads(),
+                     'seconds': {'features': round(t_features, 4), 'generation': round(t_generate, 4),
+                                 'retargeting': round(t_retarget, 4), 'total': round(total, 4)},
+                     'rtf': {'features': round(t_features / audio.duration, 5),
+                             'generation': round(t_generate / audio.duration, 5),
+                             'retargeting': round(t_retarget / audio.duration, 5),
+                             'total': round(total / audio.duration, 5)}})
+    print('\n'.join(report.offline_section(rows)))
+    write_json(args.json, rows)
+    return rows
+
+
+if __name__ == '__main__':
+    main()

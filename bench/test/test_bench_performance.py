@@ -1,0 +1,90 @@
+"""The performance benchmarks run on tiny inputs and write well-formed results (no timing asserts).
+
+One fixture runs each benchmark once into a folder, as `make bench` does; the report is then
+built from that folder.
+"""
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+pytest.importorskip('rclpy', reason='rclpy is not importable: run the tests through make test')
+
+import bench_footprint
+import bench_latency
+import bench_lookahead_quality
+import bench_offline
+import report
+
+
+@pytest.fixture(scope='module')
+def results(tmp_path_factory):
+    out = tmp_path_factory.mktemp('bench')
+    bench_offline.main(['--seconds', '2', '5', '--repeats', '1', '--json', str(out / 'offline.json')])
+    bench_lookahead_quality.main(['--utterances', '2', '--lookahead-frames', '0', '38',
+                                  '--json', str(out / 'lookahead_quality.json'),
+                                  '--plot', str(out / 'quality.png')])
+    bench_latency.main(['--minutes', '0.2', '--lookahead-frames', '6',
+                        '--json', str(out / 'latency.json')])
+    bench_footprint.main(['--repeats', '1', '--calls', '2', '--warmup', '1',
+                          '--json', str(out / 'footprint.json')])
+    return out
+
+
+def read(folder: Path, name: str):
+    return json.loads((folder / f'{name}.json').read_text())
+
+
+def test_offline_reports_every_stage_for_each_length(results):
+    rows = read(results, 'offline')
+    assert [r['audio_s'] for r in rows] == [2.0, 5.0]
+    for r in rows:
+        assert r['frames'] == round(r['audio_s'] * 20) - 1 or r['frames'] == round(r['audio_s'] * 20)
+        assert r['threads'] == 1
+        assert set(r['rtf']) == {'features', 'generation', 'retargeting', 'total'}
+        assert all(v > 0 for v in r['seconds'].values())
+
+
+def test_quality_streaming_converges_to_offline_with_lookahead(results):
+    q = read(results, 'lookahead_quality')
+    assert (results / 'quality.png').stat().st_size > 10_000
+    short, long = q['rows']
+    assert (short['lookahead_s'], long['lookahead_s']) == (0.1, 2.0)
+    # with 2 s of lookahead (most of these takes) the window sees almost what offline sees
+    assert long['error_cm_all_joints'] < short['error_cm_all_joints']
+    assert q['takes'] == 2 and q['frames'] > 0
+
+
+def test_latency_accounts_for_every_hop_and_is_causal(results):
+    [r] = read(results, 'latency')
+    assert r['is_default'] and r['lookahead_s'] == 0.4
+    assert r['nodes_alive_at_end'] == {'prosody_node': True, 'gesture_node': True}
+    assert r['prosody_stream_restarts'] == 0 and r['trajectories_invalid'] == 0
+    assert r['trajectories'] >= r['hops_expected'] > 0
+    # a trajectory cannot be published before the audio it depends on was delivered: if the
+    # hop-to-trajectory bookkeeping were off by a hop, the overhead would go negative
+    assert r['overhead']['p50_ms'] > 0
+    assert r['latency']['p50_ms'] > r['algorithmic_latency']['p50_ms'] >= 1e3 * r['lookahead_s']
+    assert set(r['cpu_percent_of_one_core']) == {'prosody_node', 'gesture_node'}
+
+
+def test_footprint_times_start_up_and_the_service(results):
+    f = read(results, 'footprint')
+    s = f['startup_s']
+    assert 0 < s['audio_subscribed_s'] < s['first_prosody_s'] < s['first_trajectory_s']
+    assert set(f['import_s']) == {'prosody_node', 'gesture_node'}
+    assert f['generate_gesture_10s']['calls'] == 2 and f['generate_gesture_10s']['frames'] == 199
+
+
+def test_report_has_a_section_per_result(results, tmp_path):
+    notes = tmp_path / 'notes.md'
+    notes.write_text('## What the numbers say\n\nanalysis')
+    text = report.main([str(results), '-o', str(tmp_path / 'performance.md'), '--notes', str(notes),
+                        '--figure', 'quality.png'])
+    for heading in ('End-to-end streaming latency', 'Quality against lookahead',
+                    'Real-time factor', 'Footprint', 'What the numbers say'):
+        assert f'## {heading}' in text
+    assert 'nan' not in text.lower().replace('nanosec', '')

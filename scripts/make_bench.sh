@@ -1,0 +1,20 @@
+#!/usr/bin/env bash
+# make bench: every benchmark of docs/performance.md, JSON in out/bench/, then the Markdown.
+# Real-time parts dominate: 4 lookahead settings x LATENCY_MINUTES (default 10) of speech.
+# Keep the machine otherwise idle: the figures are timings.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+OUT=${OUT:-out/bench}
+LATENCY_MINUTES=${LATENCY_MINUTES:-10}
+TRAINING_ITERATIONS=${TRAINING_ITERATIONS:-2}
+mkdir -p "$OUT" docs/figures
+start=$(date +%s)
+python bench/bench_offline.py --json "$OUT/offline.json"
+python bench/bench_footprint.py --json "$OUT/footprint.json"
+python bench/bench_lookahead_quality.py --json "$OUT/lookahead_quality.json" \
+  --plot docs/figures/lookahead_quality.png
+python bench/bench_training.py --iterations "$TRAINING_ITERATIONS" --no-profile --json "$OUT/training.json"
+python bench/bench_latency.py --minutes "$LATENCY_MINUTES" --json "$OUT/latency.json"
+printf '{"date": "%s", "seconds": %d}\n' "$(date -u +%Y-%m-%dT%H:%MZ)" $(( $(date +%s) - start )) > "$OUT/meta.json"
+python bench/report.py "$OUT" -o docs/performance.md --notes docs/performance-notes.md \
+  --figure figures/lookahead_quality.png
