@@ -8,8 +8,10 @@ Both use the same noise sequence (Algorithm 1 per absolute frame, same seed), so
 difference comes from the missing future. Per lookahead (0.1 s prosody + the gesture
 lookahead): mean per-joint position error against the offline output (cm, all joints and
 hands), and the KDE log-likelihood of the real motion under a density fitted on each output
-(the evaluation's Table 3 protocol, one run). Writes a plot and recommends the smallest
-lookahead within 10 % of the offline log-likelihood.
+(the evaluation's Table 3 protocol, one run; the bandwidth that the protocol's search picks
+for the offline output is used for every streaming output, so that the scores compare one
+estimator on different motions instead of also switching bandwidths). Writes a plot and
+recommends the smallest lookahead within 10 % of the offline log-likelihood.
 
 The default corpus is a fresh synthetic one (seed 1, not the training corpus of seed 0):
 
@@ -103,7 +105,8 @@ def main(argv=None) -> dict:
     for la in tqdm(args.lookahead_frames, desc='KDE per lookahead', unit='setting'):
         error = np.concatenate([np.linalg.norm(as_joints(s) - as_joints(o), axis=-1)
                                 for s, o in zip(streamed[la], offline)])       # (frames, 11) cm
-        kde = kde_log_likelihood(np.concatenate(streamed[la]), real_frames, n, seed=SEED)
+        kde = kde_log_likelihood(np.concatenate(streamed[la]), real_frames, n,
+                                 bandwidth=off_kde.bandwidth)
         rows.append({'lookahead_frames': la, 'lookahead_s': round(DEFAULT_LOOKAHEAD + la * FRAME_S, 3),
                      'error_cm_all_joints': round(float(error.mean()), 3),
                      'error_cm_hands': round(float(error[:, hands].mean()), 3),
@@ -116,6 +119,7 @@ def main(argv=None) -> dict:
               'skipped': [s.name for s in skipped], 'seed': SEED, 'chunk_frames': CHUNK_FRAMES,
               'offline_kde_log_likelihood': round(off_kde.mean, 2),
               'offline_kde_standard_error': round(off_kde.standard_error, 2),
+              'kde_bandwidth': off_kde.bandwidth,
               'rows': rows,
               'recommended_lookahead_s': min(r['lookahead_s'] for r in ok) if ok else None}
     print('\n'.join(report.quality_section(result, None)))

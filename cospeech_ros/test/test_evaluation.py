@@ -39,6 +39,18 @@ def test_kde_scores_its_own_data_above_a_shifted_copy():
     assert own.standard_error > 0 and 0.1 <= own.bandwidth <= 10
 
 
+def test_kde_with_a_given_bandwidth_is_a_gaussian_mixture_on_the_fitted_frames():
+    rng = np.random.default_rng(1)
+    fit, score = rng.normal(size=(50, 2)), rng.normal(size=(5, 2))
+    h = 0.7
+    # log mean over fitted frames of an isotropic Gaussian of std h, by hand
+    d2 = ((score[:, None, :] - fit[None]) ** 2).sum(-1)
+    expected = np.log(np.mean(np.exp(-d2 / (2 * h * h)), axis=1) / (2 * np.pi * h * h))
+    kde = metrics.kde_log_likelihood(fit, score, sequences=5, bandwidth=h)
+    assert kde.bandwidth == h
+    assert np.isclose(kde.mean, expected.mean())
+
+
 def test_velocity_apd_bc_and_jerk_on_known_cases():
     t = np.arange(100) / 20
     still = np.zeros((100, 33))

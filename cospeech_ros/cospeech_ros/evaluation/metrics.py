@@ -33,19 +33,24 @@ class KdeScore:
 
 
 def kde_log_likelihood(fit_frames: np.ndarray, score_frames: np.ndarray, sequences: int,
-                       seed: int = 0) -> KdeScore:
+                       seed: int = 0, bandwidth: float | None = None) -> KdeScore:
     """KDE log-likelihood of `score_frames` under a density fitted on `fit_frames`.
 
     Gaussian kernel, bandwidth by 3-fold CV over logspace(-1, 1, 20): the authors'
-    calculate_kde.py.
+    calculate_kde.py. A given `bandwidth` skips the search (to compare two outputs under the
+    same estimator: a switch of the chosen bandwidth moves the score more than the motion does).
     """
-    rng = np.random.default_rng(seed)
-    fit = fit_frames[rng.permutation(len(fit_frames))]   # CV folds are contiguous otherwise
-    grid = GridSearchCV(KernelDensity(), {'bandwidth': BANDWIDTHS}, cv=3)
-    grid.fit(fit)
-    scores = grid.best_estimator_.score_samples(score_frames)
+    if bandwidth is None:
+        rng = np.random.default_rng(seed)
+        fit = fit_frames[rng.permutation(len(fit_frames))]   # CV folds are contiguous otherwise
+        grid = GridSearchCV(KernelDensity(), {'bandwidth': BANDWIDTHS}, cv=3)
+        grid.fit(fit)
+        kde = grid.best_estimator_
+    else:
+        kde = KernelDensity(bandwidth=bandwidth).fit(fit_frames)
+    scores = kde.score_samples(score_frames)
     return KdeScore(float(np.mean(scores)), float(np.std(scores) / np.sqrt(sequences)),
-                    float(grid.best_estimator_.bandwidth))
+                    float(kde.bandwidth))
 
 
 def joint_speeds(poses: np.ndarray) -> np.ndarray:

@@ -41,6 +41,9 @@ from cospeech_ros_msgs.msg import Prosody, SkeletonFrame
 from cospeech_ros_msgs.srv import GenerateGesture
 
 RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+# The idle work (flush, glide to rest) runs every 100 ms, two frames at a time: each timer wake
+# costs about a millisecond of rclpy executor time, a fifth of what streaming needs.
+TICK_FRAMES = 2
 
 
 class GestureNode(Node):
@@ -101,7 +104,7 @@ class GestureNode(Node):
         self.create_subscription(Bool, '~/enable', self.on_enable, 10)
         self.create_subscription(JointState, p('joint_states_topic'), self.on_joint_states, 10)
         self.create_service(GenerateGesture, 'generate_gesture', self.on_generate)
-        self.create_timer(FRAME_PERIOD, self.on_tick)
+        self.create_timer(TICK_FRAMES * FRAME_PERIOD, self.on_tick)
         self.create_timer(1.0, self.publish_diagnostics)
         self.get_logger().info(f'model {self.bundle.path} ({self.bundle.kind}), robot '
                                f'{self.robot.name}, trajectories on /{self.controller}/joint_trajectory')
@@ -168,7 +171,7 @@ class GestureNode(Node):
         self.last_voiced_ns = None      # a new stream's clock may start anywhere (e.g. a replay)
 
     def on_tick(self) -> None:
-        """Without prosody, glide to rest (and flush the stream's tail) at 20 fps."""
+        """Without prosody, glide to rest (and flush the stream's tail)."""
         idle = time.monotonic() - self.last_prosody_wall
         if self.streamer.frames_received > self.streamer.frames_emitted and idle > 0.3:
             self.emit(self.streamer.flush())
@@ -176,7 +179,7 @@ class GestureNode(Node):
         away = np.any(np.abs(self.planner.position - self.robot.rest) > 1e-4)
         if idle > self.get_parameter('rest_after').value and self.last_pose is not None and (
                 self.activity > 0 or away):
-            self.emit([(None, self.last_pose)], voiced_recently=False)
+            self.emit([(None, self.last_pose)] * TICK_FRAMES, voiced_recently=False)
 
     # -- output --------------------------------------------------------------------------------
     def emit(self, frames: list, voiced_recently: bool | None = None, predicted: list = ()) -> None:

@@ -19,7 +19,7 @@ BONE_COLOR = ColorRGBA(r=0.2, g=0.5, b=0.9, a=1.0)
 def skeleton_frame(joints_m: np.ndarray, header: Header) -> SkeletonFrame:
     """(11, 3) metres (REP 103) -> SkeletonFrame."""
     return SkeletonFrame(header=header, joint_names=list(JOINT_NAMES),
-                         positions=[Point(x=float(x), y=float(y), z=float(z)) for x, y, z in joints_m])
+                         positions=[Point(x=x, y=y, z=z) for x, y, z in np.asarray(joints_m, float).tolist()])
 
 
 def skeleton_markers(joints_m: np.ndarray, header: Header, lifetime_s: float = 0.3) -> MarkerArray:
@@ -27,7 +27,7 @@ def skeleton_markers(joints_m: np.ndarray, header: Header, lifetime_s: float = 0
     if not np.all(np.isfinite(joints_m)):
         raise ValueError('skeleton holds NaN or Inf: no markers')
     clear = Marker(header=header, ns=NAMESPACE, id=0, action=Marker.DELETEALL)
-    points = [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in joints_m]
+    points = [Point(x=x, y=y, z=z) for x, y, z in np.asarray(joints_m, float).tolist()]
     spheres = Marker(header=header, ns=NAMESPACE, id=1, type=Marker.SPHERE_LIST,
                      action=Marker.ADD, points=points, color=JOINT_COLOR)
     spheres.scale.x = spheres.scale.y = spheres.scale.z = 0.04
