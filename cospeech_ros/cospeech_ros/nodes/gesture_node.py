@@ -41,8 +41,8 @@ from cospeech_ros_msgs.msg import Prosody, SkeletonFrame
 from cospeech_ros_msgs.srv import GenerateGesture
 
 RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
-# The idle work (flush, glide to rest) runs every 100 ms, two frames at a time: each timer wake
-# costs about a millisecond of rclpy executor time, a fifth of what streaming needs.
+# The idle work (flush, glide to rest) runs every 100 ms, two frames at a time: a timer wake
+# costs rclpy's executor more than the callback does (bench/bench_latency.py measures the CPU).
 TICK_FRAMES = 2
 
 

@@ -68,7 +68,7 @@ class ProsodyNode(Node):
         # Idle counts from the end of the last chunk's processing, so that our own stall (a long
         # chunk, a busy CPU) with chunks still queued does not cut a stream in two.
         self.last_chunk_wall = 0.0
-        self.create_timer(0.1, self._flush_when_idle)     # a wake costs ~1 ms: not faster
+        self.create_timer(0.1, self._flush_when_idle)     # each wake costs executor time
 
     def _audio_common(self) -> None:
         try:
