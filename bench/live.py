@@ -94,7 +94,7 @@ class LiveRecord:
     wall_s: float = 0.0
 
     def capture_time(self, sample: int) -> float:
-        """When the microphone captured `sample` (the chunk stamps follow the same clock)."""
+        """When the microphone captured `sample` (at rate 1 the chunk stamps are this clock)."""
         return self.started + sample / RATE_HZ / self.rate
 
 
@@ -157,8 +157,8 @@ def stream_through_nodes(samples: np.ndarray, log_dir: Path, rate: float = 1.0, 
                 time.sleep(delay)
             msg = AudioChunk(sample_rate=RATE_HZ, channels=1, encoding='S16LE',
                              data=encode_pcm(samples[i:i + chunk], 'S16LE'))
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(
-                stamp0 + round(i / RATE_HZ / rate * 1e9), 10**9)
+            # stamps follow the audio clock, also when it is played faster than real time
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp0 + round(i / RATE_HZ * 1e9), 10**9)
             publisher.publish(msg)
             record.sent.append((time.monotonic(), min(i + chunk, len(samples))))
             if k % max(1, round(5 * RATE_HZ / chunk)) == 0:         # every 5 s of audio
