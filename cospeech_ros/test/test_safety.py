@@ -63,14 +63,19 @@ def run_pipeline(bundle, robot, features, seed, chunk, activity, measured_every)
     return trajectories, np.array(committed), resyncs
 
 
-# Derandomized so that CI runs the same examples every time.
-@settings(max_examples=15, deadline=None, derandomize=True,
-          suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(model=st.sampled_from(['shipped', 'random']), robot_name=st.sampled_from(['sim', 'nao', 'pepper']),
-       features=st.integers(20, 60).flatmap(
-           lambda n: arrays(np.float64, (n, FEATURE_COUNT), elements=extreme)),
-       seed=st.integers(0, 2**31 - 1), chunk=st.one_of(st.none(), st.integers(1, 80)),
-       activity=st.floats(0, 1), measured_every=st.sampled_from([0, 0, 7]))
+# Any model, robot, prosody (extremes included), noise and arm; derandomized so that CI runs the
+# same examples every time.
+pipeline_inputs = given(
+    model=st.sampled_from(['shipped', 'random']), robot_name=st.sampled_from(['sim', 'nao', 'pepper']),
+    features=st.integers(20, 60).flatmap(lambda n: arrays(np.float64, (n, FEATURE_COUNT), elements=extreme)),
+    seed=st.integers(0, 2**31 - 1), chunk=st.one_of(st.none(), st.integers(1, 80)),
+    activity=st.floats(0, 1), measured_every=st.sampled_from([0, 0, 7]))
+pipeline_settings = settings(max_examples=15, deadline=None, derandomize=True,
+                             suppress_health_check=[HealthCheck.function_scoped_fixture])
+
+
+@pipeline_settings
+@pipeline_inputs
 def test_every_trajectory_is_within_the_limits_and_accepted(bundles, model, robot_name, features, seed,
                                                            chunk, activity, measured_every):
     robot = RobotConfig.load(robot_name)
@@ -102,18 +107,14 @@ def restarts(segments: int, resyncs: list[int]) -> np.ndarray:
 @pytest.mark.xfail(reason='known bug: with the untrained model (sim robot, replicated noise) the '
                           'committed motion can exceed the acceleration limit, up to twice, '
                           'between two hops; not yet fixed (README, Safety)', strict=False)
-@settings(max_examples=15, deadline=None, derandomize=True,
-          suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(model=st.sampled_from(['shipped', 'random']), robot_name=st.sampled_from(['sim', 'nao', 'pepper']),
-       features=st.integers(20, 60).flatmap(
-           lambda n: arrays(np.float64, (n, FEATURE_COUNT), elements=extreme)),
-       seed=st.integers(0, 2**31 - 1), chunk=st.one_of(st.none(), st.integers(1, 80)),
-       activity=st.floats(0, 1), measured_every=st.sampled_from([0, 0, 7]))
+@pipeline_settings
+@pipeline_inputs
 def test_committed_motion_is_within_the_acceleration_limit(bundles, model, robot_name, features, seed,
                                                          chunk, activity, measured_every):
-    lim = RobotConfig.load(robot_name).limits
-    _, committed, resyncs = run_pipeline(bundles[model], RobotConfig.load(robot_name), features, seed,
-                                         chunk, activity, measured_every)
+    robot = RobotConfig.load(robot_name)
+    lim = robot.limits
+    _, committed, resyncs = run_pipeline(bundles[model], robot, features, seed, chunk, activity,
+                                         measured_every)
     velocity = np.diff(committed, axis=0) / FRAME_PERIOD
     restart = restarts(len(velocity), resyncs)
     acceleration = np.diff(velocity, axis=0) / FRAME_PERIOD
