@@ -32,7 +32,9 @@ import numpy as np
 import report
 from live import NODES, RATE_HZ, cpu_percent, percentiles, speech, stream_through_nodes, write_json
 
-FRAME_S = 0.05
+from cospeech_ros.features.prosody import FRAME_PERIOD
+
+FRAME_S = FRAME_PERIOD
 DEFAULT_LOOKAHEAD_FRAMES = 6
 SETTINGS = (2, DEFAULT_LOOKAHEAD_FRAMES, 10, 20)       # gesture lookahead in 20 fps frames
 
