@@ -108,6 +108,18 @@ def test_rate_limiter_never_exceeds_any_limit(targets, dt):
     check_limits(limiter.follow(targets), start, limits, dt)
 
 
+def test_rate_limiter_brakes_for_a_limit_whatever_the_target_does():
+    """Targets jumping about inside the range: braking for a target that jumps below the arm while
+    the arm races toward a limit once overrode braking for the limit (2x the acceleration limit on
+    the sim robot; hypothesis's examples above never hit it, these seeded ones do at once)."""
+    robot = RobotConfig.load('sim')
+    lim = robot.limits
+    rng = np.random.default_rng(0)
+    for _ in range(100):
+        targets = rng.uniform(lim.lower - 1, lim.upper + 1, (60, len(lim.lower)))
+        check_limits(RateLimiter(lim, 0.05, robot.rest).follow(targets), robot.rest, lim, 0.05)
+
+
 def test_rate_limiter_stops_on_a_step_target_without_overshoot():
     limits = JointLimits([-2.0], [2.0], [4.0], [25.0])
     limiter = RateLimiter(limits, 0.01, [0.8])

@@ -70,7 +70,7 @@ pipeline_inputs = given(
     features=st.integers(20, 60).flatmap(lambda n: arrays(np.float64, (n, FEATURE_COUNT), elements=extreme)),
     seed=st.integers(0, 2**31 - 1), chunk=st.one_of(st.none(), st.integers(1, 80)),
     activity=st.floats(0, 1), measured_every=st.sampled_from([0, 0, 7]))
-pipeline_settings = settings(max_examples=15, deadline=None, derandomize=True,
+pipeline_settings = settings(max_examples=50, deadline=None, derandomize=True,
                              suppress_health_check=[HealthCheck.function_scoped_fixture])
 
 
@@ -104,9 +104,6 @@ def restarts(segments: int, resyncs: list[int]) -> np.ndarray:
     return restart
 
 
-@pytest.mark.xfail(reason='known bug: with the untrained model (sim robot, replicated noise) the '
-                          'committed motion can exceed the acceleration limit, up to twice, '
-                          'between two hops; not yet fixed (README, Safety)', strict=False)
 @pipeline_settings
 @pipeline_inputs
 def test_committed_motion_is_within_the_acceleration_limit(bundles, model, robot_name, features, seed,

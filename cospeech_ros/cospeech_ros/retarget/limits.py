@@ -61,22 +61,26 @@ class RateLimiter:
         target = np.clip(np.nan_to_num(np.asarray(target, dtype=np.float64),
                                        nan=0.0), lim.lower, lim.upper)
         wanted = (target - self.position) / dt
+        # Hard bounds: velocity, acceleration, and braking early enough to stop on a position limit.
         lo = np.maximum(-lim.velocity, self.velocity - lim.acceleration * dt)
         hi = np.minimum(lim.velocity, self.velocity + lim.acceleration * dt)
         hi = np.minimum(hi, self._stop_speed(lim.upper - self.position))
         lo = np.maximum(lo, -self._stop_speed(self.position - lim.lower))
-        # Brake for the target too (relative to the target's own motion), so that a fast
-        # approach stops on it instead of overshooting, while a moving target is followed.
+        # They conflict only in a state the limiter never enters by itself (a velocity given to
+        # the constructor): deceleration wins, the acceleration bound is the physical one.
+        hi = np.maximum(hi, self.velocity - lim.acceleration * dt)
+        lo = np.minimum(lo, self.velocity + lim.acceleration * dt)
+        hi = np.maximum(hi, lo)
+        # Soft bounds, inside the hard ones: brake for the target too (relative to the target's
+        # own motion), so that a fast approach stops on it instead of overshooting, while a
+        # moving target is followed. They must never widen the hard bounds: a target that jumps
+        # would otherwise drive the arm into a position limit faster than it can brake.
         gap = target - self.position
         moving = (target - self._last_target) / dt
         self._last_target = target
-        hi = np.where(gap >= 0, np.minimum(hi, moving + self._stop_speed(gap)), hi)
-        lo = np.where(gap < 0, np.maximum(lo, moving - self._stop_speed(-gap)), lo)
-        # When braking cannot honour both bounds (it can only happen after an external reset),
-        # deceleration wins: the acceleration bound is the physical one.
-        hi = np.maximum(hi, self.velocity - lim.acceleration * dt)
-        lo = np.minimum(lo, self.velocity + lim.acceleration * dt)
-        velocity = np.clip(wanted, lo, np.maximum(lo, hi))
+        hi = np.where(gap >= 0, np.clip(moving + self._stop_speed(gap), lo, hi), hi)
+        lo = np.where(gap < 0, np.clip(moving - self._stop_speed(-gap), lo, hi), lo)
+        velocity = np.clip(wanted, lo, hi)
         position = np.clip(self.position + velocity * dt, lim.lower, lim.upper)
         self.velocity = (position - self.position) / dt
         self.position = position
