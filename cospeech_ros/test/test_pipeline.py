@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import csv
 import subprocess
 import sys
@@ -165,6 +166,35 @@ def test_unrolling_restores_the_discriminator(dataset, tmp_path):
     # without the restore (the authors' code), D keeps all 1 + 3 steps
     assert any(not torch.allclose(v, plain.D.state_dict()[k])
                for k, v in authors.D.state_dict().items())
+
+
+def test_variety_loss_is_the_l1_of_the_closest_draw(dataset, tmp_path):
+    """G's extra term equals an independent best-of-K L1 computed from the same batch and noise."""
+    config = TrainConfig(variant='cgan', iterations=1, batch_size=4, variety_samples=3,
+                         variety_weight=0.5)
+    trainer = Trainer(Dataset.load(dataset), config, tmp_path, progress=False)
+    before = copy.deepcopy(trainer.G)
+    rng_state = copy.deepcopy(trainer.rng.bit_generator.state)
+    loss, variety = trainer._g_step()
+
+    trainer.rng.bit_generator.state = rng_state
+    speech, real, lengths = trainer.batcher.sample(4)
+    noise = trainer.batcher.replicated_noise(speech.shape[0], 12, config.noise_size)
+    with torch.no_grad():
+        fake = before(speech.repeat(1, 3, 1), noise, lengths.repeat(3)).numpy()
+    real, lengths = real.numpy(), lengths.numpy()
+    errors = np.array([[np.abs(fake[:lengths[b], j * 4 + b] - real[:lengths[b], b]).mean()
+                        for b in range(4)] for j in range(3)])
+    assert variety == pytest.approx(errors.min(0).mean(), rel=1e-5)
+    assert variety < errors.mean()          # the closest draw, not the average one
+    assert loss > 0.5 * variety             # the adversarial term is still there
+    row = trainer.step()
+    assert row['variety_l1'] > 0 and row['g_loss'] > 0.5 * row['variety_l1']
+
+    with pytest.raises(ValueError, match='needs noise'):
+        TrainConfig(variant='deterministic', variety_samples=2)
+    with pytest.raises(ValueError, match='variety'):
+        TrainConfig(variety_samples=-1)
 
 
 def test_generation_is_seeded_and_finite(dataset, tmp_path, speech_wav):

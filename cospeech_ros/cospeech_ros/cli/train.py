@@ -10,6 +10,7 @@ EXAMPLES = """\
   cospeech-train data.npz -o runs/unrolled                       # Table 1 settings
   cospeech-train data.npz -o runs/cgan --variant cgan
   cospeech-train data.npz -o runs/baseline --variant deterministic
+  cospeech-train data.npz -o runs/unrolled --variety-samples 6    # + variety loss (Social GAN)
   cospeech-train data.npz -o runs/unrolled --resume --iterations 3000   # continue a run
 """
 
@@ -30,6 +31,11 @@ def main(argv=None) -> None:
     p.add_argument('--unroll-steps', type=int, default=defaults.unroll_steps)
     p.add_argument('--real-label', type=float, default=defaults.real_label,
                    help="D's target for real frames (< 1: one-sided label smoothing; not in the paper)")
+    p.add_argument('--variety-samples', type=int, default=defaults.variety_samples,
+                   help='noise draws per take for the variety loss (Social GAN; 0 = off = the '
+                        'paper; not in the paper)')
+    p.add_argument('--variety-weight', type=float, default=defaults.variety_weight,
+                   help='weight of the variety loss (L1 of the closest draw) in G\'s loss')
     p.add_argument('--no-restore', action='store_true',
                    help="don't restore D after unrolling (what the authors' train.py does)")
     p.add_argument('--seed', type=int, default=defaults.seed)
@@ -43,6 +49,8 @@ def main(argv=None) -> None:
         config = TrainConfig(variant=args.variant, iterations=args.iterations,
                              batch_size=args.batch_size, lr_g=args.lr_g, lr_d=args.lr_d,
                              unroll_steps=args.unroll_steps, real_label=args.real_label,
+                             variety_samples=args.variety_samples,
+                             variety_weight=args.variety_weight,
                              restore_discriminator=not args.no_restore, seed=args.seed,
                              device=args.device, bf16=args.bf16,
                              checkpoint_every=args.checkpoint_every)

@@ -46,6 +46,13 @@ class TrainConfig:
     # D's target for real frames; < 1 is one-sided label smoothing (Salimans et al. 2016), which
     # keeps an over-confident D from starving G of gradient. Not in the paper: 1.0 = Table 1.
     real_label: float = 1.0
+    # Variety loss (Gupta et al. 2018, Social GAN): G draws `variety_samples` noise vectors per
+    # take and the L1 error of the closest draw to the real motion is added to G's loss with
+    # `variety_weight`. A draw is only pulled toward the real motion when it is the nearest, so
+    # the draws spread over the modes instead of collapsing onto one (docs/evaluation.md). Not
+    # in the paper: 0 = Table 1.
+    variety_samples: int = 0
+    variety_weight: float = 1.0
     noise_size: int = 10
     hidden_size: int = 128
     seed: int = 0
@@ -67,6 +74,11 @@ class TrainConfig:
                 raise ValueError(f'{name} must be >= 1, got {getattr(self, name)}')
         if not 0.5 < self.real_label <= 1.0:
             raise ValueError(f'real_label must be in (0.5, 1], got {self.real_label}')
+        if self.variety_samples < 0 or self.variety_weight < 0:
+            raise ValueError(f'variety_samples and variety_weight must be >= 0, got '
+                             f'{self.variety_samples} and {self.variety_weight}')
+        if self.variety_samples and self.variant == 'deterministic':
+            raise ValueError('the variety loss needs noise: use it with --variant unrolled or cgan')
         if self.unroll_steps < 0:
             raise ValueError(f'unroll_steps must be >= 0, got {self.unroll_steps}')
 
@@ -113,13 +125,18 @@ class SequenceBatcher:
         return z.unsqueeze(0).expand(steps, batch_size, noise_size)
 
 
-def masked_mean(per_frame: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
-    """(T, B[, D]) per-frame losses -> mean over each take's real frames, then over the batch."""
+def masked_take_mean(per_frame: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
+    """(T, B[, D]) per-frame losses -> (B,) mean over each take's real frames."""
     if per_frame.dim() == 3:
         per_frame = per_frame.mean(-1)
     steps = torch.arange(per_frame.shape[0], device=per_frame.device).unsqueeze(1)
     mask = (steps < lengths.unsqueeze(0)).to(per_frame.dtype)
-    return ((per_frame * mask).sum(0) / lengths.to(per_frame.dtype)).mean()
+    return (per_frame * mask).sum(0) / lengths.to(per_frame.dtype)
+
+
+def masked_mean(per_frame: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
+    """(T, B[, D]) per-frame losses -> mean over each take's real frames, then over the batch."""
+    return masked_take_mean(per_frame, lengths).mean()
 
 
 def masked_bce(logits: torch.Tensor, target: float, lengths: torch.Tensor) -> torch.Tensor:
@@ -178,32 +195,42 @@ class Trainer:
         self.opt_d.step()
         return loss_real.item(), loss_fake.item()
 
-    def _g_step(self) -> float:
+    def _g_step(self) -> tuple[float, float | None]:
+        """One G update; returns its loss and, with the variety loss, that term alone."""
         cfg = self.config
-        speech, real, lengths = self.batcher.sample(cfg.batch_size,
-                                                    with_poses=cfg.variant == 'deterministic')
+        draws = cfg.variety_samples
+        speech, real, lengths = self.batcher.sample(
+            cfg.batch_size, with_poses=cfg.variant == 'deterministic' or draws > 0)
         self.opt_g.zero_grad(set_to_none=True)
+        variety = None
         with self._autocast():
             if cfg.variant == 'deterministic':
                 loss = masked_mean((self.G(speech, None, lengths).float() - real).abs(), lengths)
             else:
-                noise = self.batcher.replicated_noise(speech.shape[0], cfg.batch_size,
+                if draws:   # draw j of take b sits at column j * B + b
+                    speech, lengths = speech.repeat(1, draws, 1), lengths.repeat(draws)
+                noise = self.batcher.replicated_noise(speech.shape[0], speech.shape[1],
                                                       cfg.noise_size)
+                fake = self.G(speech, noise, lengths)
                 self.D.requires_grad_(False)
-                logits = self.D.logits(self.G(speech, noise, lengths), speech, lengths)
+                logits = self.D.logits(fake, speech, lengths)
                 self.D.requires_grad_(True)
         if cfg.variant != 'deterministic':
             loss = masked_bce(logits, 1.0, lengths)
+            if draws:
+                error = masked_take_mean((fake.float() - real.repeat(1, draws, 1)).abs(), lengths)
+                variety = error.view(draws, cfg.batch_size).min(0).values.mean()
+                loss = loss + cfg.variety_weight * variety
         loss.backward()
         self.opt_g.step()
-        return loss.item()
+        return loss.item(), None if variety is None else variety.item()
 
     def step(self) -> dict:
         cfg = self.config
         start = time.perf_counter()
         row = {'iteration': self.iteration + 1}
         if cfg.variant == 'deterministic':
-            row['g_loss'] = self._g_step()
+            row['g_loss'] = self._g_step()[0]
         else:
             row['d_real'], row['d_fake'] = self._d_step()
             unroll = cfg.unroll_steps if cfg.variant == 'unrolled' else 0
@@ -212,7 +239,9 @@ class Trainer:
                 backup = (copy.deepcopy(self.D.state_dict()), copy.deepcopy(self.opt_d.state_dict()))
             for _ in range(unroll):
                 self._d_step()
-            row['g_loss'] = self._g_step()
+            row['g_loss'], variety = self._g_step()
+            if variety is not None:
+                row['variety_l1'] = variety
             if backup is not None:
                 self.D.load_state_dict(backup[0])
                 self.opt_d.load_state_dict(backup[1])
@@ -282,7 +311,7 @@ class Trainer:
 
         fig, ax = plt.subplots(figsize=(8, 4), dpi=100)
         its = [r['iteration'] for r in self.history]
-        for key in ('d_real', 'd_fake', 'g_loss'):
+        for key in ('d_real', 'd_fake', 'g_loss', 'variety_l1'):
             if key in self.history[0]:
                 ax.plot(its, [r[key] for r in self.history], label=key, lw=1)
         ax.set_xlabel('iteration')
