@@ -12,6 +12,15 @@ SEED=${SEED:-0}
 DET_ITERATIONS=${DET_ITERATIONS:-2000}
 CGAN_ITERATIONS=${CGAN_ITERATIONS:-600}
 UNROLLED_ITERATIONS=${UNROLLED_ITERATIONS:-300}
+# Both GANs add the variety loss (draws per take, its weight), with training noise re-drawn
+# every 40 frames and G's learning rate at 3e-4: the paper's objective (VARIETY=0
+# NOISE_CHUNK_FRAMES=0 LR_G=1e-4) collapses at these lengths (docs/evaluation.md).
+VARIETY=${VARIETY:-6}
+VARIETY_WEIGHT=${VARIETY_WEIGHT:-10}
+NOISE_CHUNK_FRAMES=${NOISE_CHUNK_FRAMES:-40}
+LR_G=${LR_G:-3e-4}
+GAN_FLAGS=(--bf16 --variety-samples "$VARIETY" --variety-weight "$VARIETY_WEIGHT"
+           --noise-chunk-frames "$NOISE_CHUNK_FRAMES" --lr-g "$LR_G" --resume)
 mkdir -p "$OUT"
 if [[ ! -f "$OUT/corpus/truth/meta.json" ]]; then
   cospeech-synth-corpus "$OUT/corpus" --seed "$SEED"
@@ -20,11 +29,12 @@ fi
 cospeech-train "$OUT/data.npz" -o "$OUT/runs/deterministic" --variant deterministic \
   --iterations "$DET_ITERATIONS" --seed "$SEED" --resume
 cospeech-train "$OUT/data.npz" -o "$OUT/runs/cgan" --variant cgan \
-  --iterations "$CGAN_ITERATIONS" --seed "$SEED" --bf16 --resume
+  --iterations "$CGAN_ITERATIONS" --seed "$SEED" "${GAN_FLAGS[@]}"
 cospeech-train "$OUT/data.npz" -o "$OUT/runs/unrolled" --variant unrolled \
-  --iterations "$UNROLLED_ITERATIONS" --seed "$SEED" --bf16 --resume
-# The shipped default is the deterministic baseline for now: at these iteration counts both GANs
-# collapse to one pose (docs/evaluation.md). DEFAULT=unrolled ships the proposed model instead.
+  --iterations "$UNROLLED_ITERATIONS" --seed "$SEED" "${GAN_FLAGS[@]}"
+# The shipped default is the deterministic baseline for now: at these iteration counts it is still
+# the best in the paper's metric and the only model that follows f0 (docs/evaluation.md).
+# DEFAULT=unrolled ships the proposed model instead.
 DEFAULT=${DEFAULT:-deterministic}
 cp "$OUT/runs/$DEFAULT/model.safetensors" cospeech_ros/cospeech_ros/models/default.safetensors
 echo "[model] cospeech_ros/cospeech_ros/models/default.safetensors <- $OUT/runs/$DEFAULT (rebuild: make setup)"

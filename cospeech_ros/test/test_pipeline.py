@@ -168,10 +168,11 @@ def test_unrolling_restores_the_discriminator(dataset, tmp_path):
                for k, v in authors.D.state_dict().items())
 
 
-def test_variety_loss_is_the_l1_of_the_closest_draw(dataset, tmp_path):
-    """G's extra term equals an independent best-of-K L1 computed from the same batch and noise."""
+@pytest.mark.parametrize('chunk', [0, 7])
+def test_variety_loss_is_the_l1_of_the_closest_draw(dataset, tmp_path, chunk):
+    """G's extra term equals an independent best-of-K L1 (per noise chunk) from the same batch."""
     config = TrainConfig(variant='cgan', iterations=1, batch_size=4, variety_samples=3,
-                         variety_weight=0.5)
+                         variety_weight=0.5, noise_chunk_frames=chunk)
     trainer = Trainer(Dataset.load(dataset), config, tmp_path, progress=False)
     before = copy.deepcopy(trainer.G)
     rng_state = copy.deepcopy(trainer.rng.bit_generator.state)
@@ -179,14 +180,22 @@ def test_variety_loss_is_the_l1_of_the_closest_draw(dataset, tmp_path):
 
     trainer.rng.bit_generator.state = rng_state
     speech, real, lengths = trainer.batcher.sample(4)
-    noise = trainer.batcher.replicated_noise(speech.shape[0], 12, config.noise_size)
+    noise = trainer.batcher.noise(speech.shape[0], 12, config.noise_size, chunk)
+    changes = (noise[1:] != noise[:-1]).any(-1).any(-1).nonzero().flatten() + 1
+    assert changes.tolist() == (list(range(chunk, len(noise), chunk)) if chunk else [])
     with torch.no_grad():
         fake = before(speech.repeat(1, 3, 1), noise, lengths.repeat(3)).numpy()
     real, lengths = real.numpy(), lengths.numpy()
-    errors = np.array([[np.abs(fake[:lengths[b], j * 4 + b] - real[:lengths[b], b]).mean()
-                        for b in range(4)] for j in range(3)])
-    assert variety == pytest.approx(errors.min(0).mean(), rel=1e-5)
-    assert variety < errors.mean()          # the closest draw, not the average one
+    step = chunk or len(real)
+    best, average = [], []
+    for b in range(4):
+        per_chunk = np.array([[np.abs(fake[s:min(s + step, lengths[b]), j * 4 + b]
+                                      - real[s:min(s + step, lengths[b]), b]).mean(-1).sum()
+                               for s in range(0, lengths[b], step)] for j in range(3)])
+        best.append(per_chunk.min(0).sum() / lengths[b])
+        average.append(per_chunk.mean(0).sum() / lengths[b])
+    assert variety == pytest.approx(np.mean(best), rel=1e-5)
+    assert variety < np.mean(average)       # the closest draw, not the average one
     assert loss > 0.5 * variety             # the adversarial term is still there
     row = trainer.step()
     assert row['variety_l1'] > 0 and row['g_loss'] > 0.5 * row['variety_l1']
@@ -195,6 +204,8 @@ def test_variety_loss_is_the_l1_of_the_closest_draw(dataset, tmp_path):
         TrainConfig(variant='deterministic', variety_samples=2)
     with pytest.raises(ValueError, match='variety'):
         TrainConfig(variety_samples=-1)
+    with pytest.raises(ValueError, match='noise_chunk_frames'):
+        TrainConfig(noise_chunk_frames=-1)
 
 
 def test_generation_is_seeded_and_finite(dataset, tmp_path, speech_wav):

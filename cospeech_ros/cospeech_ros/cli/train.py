@@ -36,6 +36,9 @@ def main(argv=None) -> None:
                         'paper; not in the paper)')
     p.add_argument('--variety-weight', type=float, default=defaults.variety_weight,
                    help='weight of the variety loss (L1 of the closest draw) in G\'s loss')
+    p.add_argument('--noise-chunk-frames', type=int, default=defaults.noise_chunk_frames,
+                   help='training noise re-drawn every N frames (0 = one vector per take, the '
+                        'paper); with the variety loss the closest draw is chosen per chunk')
     p.add_argument('--no-restore', action='store_true',
                    help="don't restore D after unrolling (what the authors' train.py does)")
     p.add_argument('--seed', type=int, default=defaults.seed)
@@ -51,6 +54,7 @@ def main(argv=None) -> None:
                              unroll_steps=args.unroll_steps, real_label=args.real_label,
                              variety_samples=args.variety_samples,
                              variety_weight=args.variety_weight,
+                             noise_chunk_frames=args.noise_chunk_frames,
                              restore_discriminator=not args.no_restore, seed=args.seed,
                              device=args.device, bf16=args.bf16,
                              checkpoint_every=args.checkpoint_every)

@@ -53,6 +53,11 @@ class TrainConfig:
     # in the paper: 0 = Table 1.
     variety_samples: int = 0
     variety_weight: float = 1.0
+    # Training noise: 0 = one vector per take, replicated over its frames (Algorithm 2); N > 0 =
+    # a fresh vector every N frames, as Algorithm 1 draws them at generation (there with
+    # p = 0.5 of keeping the last). With the variety loss the closest draw is then chosen per
+    # N-frame chunk, so one take's phrases can each find their own mode. Not in the paper.
+    noise_chunk_frames: int = 0
     noise_size: int = 10
     hidden_size: int = 128
     seed: int = 0
@@ -77,6 +82,8 @@ class TrainConfig:
         if self.variety_samples < 0 or self.variety_weight < 0:
             raise ValueError(f'variety_samples and variety_weight must be >= 0, got '
                              f'{self.variety_samples} and {self.variety_weight}')
+        if self.noise_chunk_frames < 0:
+            raise ValueError(f'noise_chunk_frames must be >= 0, got {self.noise_chunk_frames}')
         if self.variety_samples and self.variant == 'deterministic':
             raise ValueError('the variety loss needs noise: use it with --variant unrolled or cgan')
         if self.unroll_steps < 0:
@@ -119,24 +126,42 @@ class SequenceBatcher:
         poses = torch.nn.utils.rnn.pad_sequence([self.poses[i] for i in idx]) if with_poses else None
         return speech, poses, lengths
 
-    def replicated_noise(self, steps: int, batch_size: int, noise_size: int) -> torch.Tensor:
-        z = torch.as_tensor(self.rng.standard_normal((batch_size, noise_size)),
+    def noise(self, steps: int, batch_size: int, noise_size: int, chunk_frames: int = 0
+              ) -> torch.Tensor:
+        """(steps, batch, noise): one vector per take, or a fresh one every `chunk_frames`."""
+        chunk = chunk_frames or steps
+        chunks = -(-steps // chunk)
+        z = torch.as_tensor(self.rng.standard_normal((chunks, batch_size, noise_size)),
                             dtype=torch.float32, device=self.device)
-        return z.unsqueeze(0).expand(steps, batch_size, noise_size)
-
-
-def masked_take_mean(per_frame: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
-    """(T, B[, D]) per-frame losses -> (B,) mean over each take's real frames."""
-    if per_frame.dim() == 3:
-        per_frame = per_frame.mean(-1)
-    steps = torch.arange(per_frame.shape[0], device=per_frame.device).unsqueeze(1)
-    mask = (steps < lengths.unsqueeze(0)).to(per_frame.dtype)
-    return (per_frame * mask).sum(0) / lengths.to(per_frame.dtype)
+        return z.repeat_interleave(chunk, dim=0)[:steps]
 
 
 def masked_mean(per_frame: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
     """(T, B[, D]) per-frame losses -> mean over each take's real frames, then over the batch."""
-    return masked_take_mean(per_frame, lengths).mean()
+    if per_frame.dim() == 3:
+        per_frame = per_frame.mean(-1)
+    steps = torch.arange(per_frame.shape[0], device=per_frame.device).unsqueeze(1)
+    mask = (steps < lengths.unsqueeze(0)).to(per_frame.dtype)
+    return ((per_frame * mask).sum(0) / lengths.to(per_frame.dtype)).mean()
+
+
+def closest_draw_l1(fake: torch.Tensor, real: torch.Tensor, lengths: torch.Tensor, draws: int,
+                    chunk_frames: int = 0) -> torch.Tensor:
+    """Best-of-K L1: fake (T, K*B, D) with draw j of take b at column j * B + b, real (T, B, D).
+
+    Per chunk of `chunk_frames` (0 = the whole take) the draw nearest the real motion counts;
+    the result is the mean over each take's real frames, then over the batch.
+    """
+    steps, batch = real.shape[0], real.shape[1]
+    per_frame = (fake - real.repeat(1, draws, 1)).abs().mean(-1)                  # (T, K*B)
+    mask = torch.arange(steps, device=real.device).unsqueeze(1) < lengths.unsqueeze(0)
+    per_frame = per_frame.view(steps, draws, batch) * mask.unsqueeze(1)
+    chunk = chunk_frames or steps
+    chunks = -(-steps // chunk)
+    per_frame = F.pad(per_frame, (0, 0, 0, 0, 0, chunks * chunk - steps))
+    per_chunk = per_frame.view(chunks, chunk, draws, batch).sum(1)                # (C, K, B)
+    best = per_chunk.min(1).values.sum(0)                                         # (B,)
+    return (best / lengths.to(best.dtype)).mean()
 
 
 def masked_bce(logits: torch.Tensor, target: float, lengths: torch.Tensor) -> torch.Tensor:
@@ -181,7 +206,8 @@ class Trainer:
     def _d_step(self) -> tuple[float, float]:
         cfg = self.config
         speech, real, lengths = self.batcher.sample(cfg.batch_size)
-        noise = self.batcher.replicated_noise(speech.shape[0], cfg.batch_size, cfg.noise_size)
+        noise = self.batcher.noise(speech.shape[0], cfg.batch_size, cfg.noise_size,
+                                   cfg.noise_chunk_frames)
         with torch.no_grad(), self._autocast():
             fake = self.G(speech, noise, lengths)
         with self._autocast():
@@ -209,8 +235,8 @@ class Trainer:
             else:
                 if draws:   # draw j of take b sits at column j * B + b
                     speech, lengths = speech.repeat(1, draws, 1), lengths.repeat(draws)
-                noise = self.batcher.replicated_noise(speech.shape[0], speech.shape[1],
-                                                      cfg.noise_size)
+                noise = self.batcher.noise(speech.shape[0], speech.shape[1], cfg.noise_size,
+                                           cfg.noise_chunk_frames)
                 fake = self.G(speech, noise, lengths)
                 self.D.requires_grad_(False)
                 logits = self.D.logits(fake, speech, lengths)
@@ -218,8 +244,8 @@ class Trainer:
         if cfg.variant != 'deterministic':
             loss = masked_bce(logits, 1.0, lengths)
             if draws:
-                error = masked_take_mean((fake.float() - real.repeat(1, draws, 1)).abs(), lengths)
-                variety = error.view(draws, cfg.batch_size).min(0).values.mean()
+                variety = closest_draw_l1(fake.float(), real, lengths[:cfg.batch_size], draws,
+                                          cfg.noise_chunk_frames)
                 loss = loss + cfg.variety_weight * variety
         loss.backward()
         self.opt_g.step()
