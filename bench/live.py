@@ -167,7 +167,17 @@ def stream_through_nodes(samples: np.ndarray, log_dir: Path, rate: float = 1.0, 
                     record.cpu[name].append((time.monotonic(), cpu_seconds(process.proc.pid)))
         for name, process in nodes.items():
             record.cpu[name].append((time.monotonic(), cpu_seconds(process.proc.pid)))
-        time.sleep(3.0)                  # the last hops and the flush
+        # The last hops and the flush: wait until trajectories stop coming (a node that fell
+        # behind, e.g. on a loaded machine, is still working off its queue), at least 3 s.
+        drain_end, last_count, quiet_since = time.monotonic() + 60, -1, time.monotonic()
+        while time.monotonic() < drain_end:
+            time.sleep(0.25)
+            with lock:
+                count = len(record.trajectories)
+            if count != last_count:
+                last_count, quiet_since = count, time.monotonic()
+            elif time.monotonic() - quiet_since >= 3.0:
+                break
         record.wall_s = time.monotonic() - record.started
     finally:
         executor.shutdown()
