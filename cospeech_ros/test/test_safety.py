@@ -65,17 +65,13 @@ def run_pipeline(bundle, robot, features, seed, chunk, activity, measured_every)
 
 # Any model, robot, prosody (extremes included), noise and arm; derandomized so that CI runs the
 # same examples every time.
-pipeline_inputs = given(
-    model=st.sampled_from(['shipped', 'random']), robot_name=st.sampled_from(['sim', 'nao', 'pepper']),
-    features=st.integers(20, 60).flatmap(lambda n: arrays(np.float64, (n, FEATURE_COUNT), elements=extreme)),
-    seed=st.integers(0, 2**31 - 1), chunk=st.one_of(st.none(), st.integers(1, 80)),
-    activity=st.floats(0, 1), measured_every=st.sampled_from([0, 0, 7]))
-pipeline_settings = settings(max_examples=50, deadline=None, derandomize=True,
-                             suppress_health_check=[HealthCheck.function_scoped_fixture])
-
-
-@pipeline_settings
-@pipeline_inputs
+@settings(max_examples=50, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(model=st.sampled_from(['shipped', 'random']), robot_name=st.sampled_from(['sim', 'nao', 'pepper']),
+       features=st.integers(20, 60).flatmap(
+           lambda n: arrays(np.float64, (n, FEATURE_COUNT), elements=extreme)),
+       seed=st.integers(0, 2**31 - 1), chunk=st.one_of(st.none(), st.integers(1, 80)),
+       activity=st.floats(0, 1), measured_every=st.sampled_from([0, 0, 7]))
 def test_every_trajectory_is_within_the_limits_and_accepted(bundles, model, robot_name, features, seed,
                                                            chunk, activity, measured_every):
     robot = RobotConfig.load(robot_name)
@@ -90,11 +86,15 @@ def test_every_trajectory_is_within_the_limits_and_accepted(bundles, model, robo
         assert np.all(np.abs(np.diff(positions, axis=0)) <= lim.velocity * FRAME_PERIOD + TOLERANCE)
         msg = trajectory.make_trajectory(robot.joint_names, positions, FRAME_PERIOD, first=0.1)
         assert trajectory.rejection_reason(msg, robot.joint_names) is None
-    # the committed motion, hop after hop, respects the velocity limit, except where the plan
-    # restarted from a measured position (at rest there)
+    # the committed motion, hop after hop, respects the velocity and acceleration limits, except
+    # where the plan restarted from a measured position (at rest there)
     velocity = np.diff(committed, axis=0) / FRAME_PERIOD
     restart = restarts(len(velocity), resyncs)
     assert np.all(np.abs(velocity[~restart]) <= lim.velocity + TOLERANCE)
+    acceleration = np.diff(velocity, axis=0) / FRAME_PERIOD
+    ok = ~(restart[1:] | restart[:-1])
+    excess = np.abs(acceleration[ok]) - lim.acceleration
+    assert np.all(excess <= 1e-6), f'acceleration above the limit by up to {excess.max():.4g}'
 
 
 def restarts(segments: int, resyncs: list[int]) -> np.ndarray:
@@ -102,19 +102,3 @@ def restarts(segments: int, resyncs: list[int]) -> np.ndarray:
     for index in resyncs:
         restart[max(0, index - 1)] = True
     return restart
-
-
-@pipeline_settings
-@pipeline_inputs
-def test_committed_motion_is_within_the_acceleration_limit(bundles, model, robot_name, features, seed,
-                                                         chunk, activity, measured_every):
-    robot = RobotConfig.load(robot_name)
-    lim = robot.limits
-    _, committed, resyncs = run_pipeline(bundles[model], robot, features, seed, chunk, activity,
-                                         measured_every)
-    velocity = np.diff(committed, axis=0) / FRAME_PERIOD
-    restart = restarts(len(velocity), resyncs)
-    acceleration = np.diff(velocity, axis=0) / FRAME_PERIOD
-    ok = ~(restart[1:] | restart[:-1])
-    excess = np.abs(acceleration[ok]) - lim.acceleration
-    assert np.all(excess <= 1e-6), f'acceleration above the limit by up to {excess.max():.4g}'
