@@ -34,7 +34,6 @@ from live import NODES, RATE_HZ, cpu_percent, percentiles, speech, stream_throug
 
 from cospeech_ros.features.prosody import FRAME_PERIOD
 
-FRAME_S = FRAME_PERIOD
 DEFAULT_LOOKAHEAD_FRAMES = 6
 SETTINGS = (2, DEFAULT_LOOKAHEAD_FRAMES, 10, 20)       # gesture lookahead in 20 fps frames
 
@@ -58,7 +57,7 @@ def algorithmic_times(record, frames: np.ndarray, settings: dict) -> np.ndarray:
     hop_p, la_p = settings['prosody_hop'], settings['prosody_lookahead_s']
     trigger = (frames // hop_g + 1) * hop_g + la_g - 1          # the Prosody frame that runs the hop
     block_end = (trigger // hop_p + 1) * hop_p                  # the prosody hop publishing it
-    needed = np.ceil((block_end * FRAME_S + la_p) * RATE_HZ - 1e-6)      # samples
+    needed = np.ceil((block_end * FRAME_PERIOD + la_p) * RATE_HZ - 1e-6)      # samples
     delivered = np.ceil(needed / record.chunk) * record.chunk             # chunk carrying it
     return np.array([record.capture_time(n) for n in delivered])
 
@@ -67,8 +66,8 @@ def summarise(record, settings: dict, samples: int) -> dict:
     traj = np.array([t for t, _ in record.trajectories])
     hop = settings['gesture_hop']
     chunk_starts = np.arange(0, samples, record.chunk)
-    frames = chunk_starts // round(FRAME_S * RATE_HZ)
-    total_frames = samples // round(FRAME_S * RATE_HZ)
+    frames = chunk_starts // round(FRAME_PERIOD * RATE_HZ)
+    total_frames = samples // round(FRAME_PERIOD * RATE_HZ)
     expected_hops = max(0, (total_frames - settings['lookahead_frames']) // hop)
     # only chunks whose trajectory comes from a full-lookahead hop (not the end-of-stream flush)
     covered = (frames // hop < min(expected_hops, len(traj)))
@@ -77,7 +76,7 @@ def summarise(record, settings: dict, samples: int) -> dict:
     stamps = np.array([record.capture_time(i) for i in chunk_starts])
     algorithmic = algorithmic_times(record, frames, settings)
     seqs = np.array([s for _, s in record.prosody])
-    lookahead_s = settings['prosody_lookahead_s'] + settings['lookahead_frames'] * FRAME_S
+    lookahead_s = settings['prosody_lookahead_s'] + settings['lookahead_frames'] * FRAME_PERIOD
     latency = published - stamps
     return {
         'settings': settings, 'audio_minutes': round(samples / RATE_HZ / 60, 2),

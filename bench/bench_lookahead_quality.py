@@ -40,7 +40,6 @@ from cospeech_ros.model.generate import generate_poses, load_model
 from cospeech_ros.motion.skeleton import as_joints
 from cospeech_ros.streaming.gesture_stream import GestureStreamer, StreamSettings
 
-FRAME_S = FRAME_PERIOD
 LOOKAHEAD_FRAMES = (0, 1, 2, 4, 6, 8, 10, 14, 20, 30, 38)    # + 0.1 s prosody: 0.1 ... 2 s
 CHUNK = 512
 SEED = 0
@@ -108,7 +107,7 @@ def main(argv=None) -> dict:
                                 for s, o in zip(streamed[la], offline)])       # (frames, 11) cm
         kde = kde_log_likelihood(np.concatenate(streamed[la]), real_frames, n,
                                  bandwidth=off_kde.bandwidth)
-        rows.append({'lookahead_frames': la, 'lookahead_s': round(DEFAULT_LOOKAHEAD + la * FRAME_S, 3),
+        rows.append({'lookahead_frames': la, 'lookahead_s': round(DEFAULT_LOOKAHEAD + la * FRAME_PERIOD, 3),
                      'error_cm_all_joints': round(float(error.mean()), 3),
                      'error_cm_hands': round(float(error[:, hands].mean()), 3),
                      'error_cm_p95': round(float(np.percentile(error, 95)), 3),
