@@ -32,8 +32,8 @@ def main(argv=None) -> None:
     p.add_argument('--real-label', type=float, default=defaults.real_label,
                    help="D's target for real frames (< 1: one-sided label smoothing; not in the paper)")
     p.add_argument('--variety-samples', type=int, default=defaults.variety_samples,
-                   help='noise draws per take for the variety loss (Social GAN; 0 = off = the '
-                        'paper; not in the paper)')
+                   help='noise draws per take for the variety loss (Social GAN, not in the '
+                        'paper; 0 = off)')
     p.add_argument('--variety-weight', type=float, default=defaults.variety_weight,
                    help='weight of the variety loss (L1 of the closest draw) in G\'s loss')
     p.add_argument('--noise-chunk-frames', type=int, default=defaults.noise_chunk_frames,

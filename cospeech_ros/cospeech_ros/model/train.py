@@ -136,12 +136,16 @@ class SequenceBatcher:
         return z.repeat_interleave(chunk, dim=0)[:steps]
 
 
+def frame_mask(steps: int, lengths: torch.Tensor) -> torch.Tensor:
+    """(T, B) True on each take's real frames, False on the padding."""
+    return torch.arange(steps, device=lengths.device).unsqueeze(1) < lengths.unsqueeze(0)
+
+
 def masked_mean(per_frame: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
     """(T, B[, D]) per-frame losses -> mean over each take's real frames, then over the batch."""
     if per_frame.dim() == 3:
         per_frame = per_frame.mean(-1)
-    steps = torch.arange(per_frame.shape[0], device=per_frame.device).unsqueeze(1)
-    mask = (steps < lengths.unsqueeze(0)).to(per_frame.dtype)
+    mask = frame_mask(per_frame.shape[0], lengths).to(per_frame.dtype)
     return ((per_frame * mask).sum(0) / lengths.to(per_frame.dtype)).mean()
 
 
@@ -154,8 +158,7 @@ def closest_draw_l1(fake: torch.Tensor, real: torch.Tensor, lengths: torch.Tenso
     """
     steps, batch = real.shape[0], real.shape[1]
     per_frame = (fake - real.repeat(1, draws, 1)).abs().mean(-1)                  # (T, K*B)
-    mask = torch.arange(steps, device=real.device).unsqueeze(1) < lengths.unsqueeze(0)
-    per_frame = per_frame.view(steps, draws, batch) * mask.unsqueeze(1)
+    per_frame = per_frame.view(steps, draws, batch) * frame_mask(steps, lengths).unsqueeze(1)
     chunk = chunk_frames or steps
     chunks = -(-steps // chunk)
     per_frame = F.pad(per_frame, (0, 0, 0, 0, 0, chunks * chunk - steps))
