@@ -12,7 +12,7 @@ from cospeech_ros.data.prepare import find_corpus_takes, prepare_dataset
 from cospeech_ros.evaluation import metrics
 from cospeech_ros.evaluation.known_answer import detect_modes, known_answer_metrics, load_truth
 from cospeech_ros.evaluation.probes import hand_height_and_size, tone
-from cospeech_ros.evaluation.report import EvaluationSettings, evaluate, write_markdown
+from cospeech_ros.evaluation.report import EvaluationSettings, evaluate, fixed_bandwidth_key, write_markdown
 from cospeech_ros.features.prosody import extract_prosody
 from cospeech_ros.model.bundle import load_bundle
 from cospeech_ros.model.train import TrainConfig, Trainer
@@ -49,6 +49,25 @@ def test_kde_with_a_given_bandwidth_is_a_gaussian_mixture_on_the_fitted_frames()
     kde = metrics.kde_log_likelihood(fit, score, sequences=5, bandwidth=h)
     assert kde.bandwidth == h
     assert np.isclose(kde.mean, expected.mean())
+
+
+def test_paired_difference_finds_a_real_gap_and_not_a_take_noise_one():
+    rng = np.random.default_rng(2)
+    lengths = [int(n) for n in rng.integers(50, 150, size=15)]
+    take_effect = np.repeat(rng.normal(0, 5, size=15), lengths)   # what one take does to both
+    b = rng.normal(-10, 3, size=sum(lengths)) + take_effect
+    a = b + 2.0 + rng.normal(0, 1, size=len(b))
+    difference, low, high = metrics.paired_difference(a, b, lengths)
+    assert np.isclose(difference, np.mean(a - b))
+    assert 0 < low < 2.0 < high
+    # a gap that is one take's noise, not the model's: zero on average, the interval says so
+    noise = np.repeat(rng.normal(0, 5, size=15), lengths)
+    _, low, high = metrics.paired_difference(b + noise - noise.mean(), b, lengths)
+    assert low < 0 < high
+    with pytest.raises(ValueError, match='frames'):
+        metrics.paired_difference(a, b[:-1], lengths)
+    one_take = metrics.paired_difference(a[:50], b[:50], [50])
+    assert np.isclose(one_take[0], np.mean(a[:50] - b[:50])) and np.isnan(one_take[1:]).all()
 
 
 def test_velocity_apd_bc_and_jerk_on_known_cases():
@@ -145,9 +164,9 @@ def test_probe_tones_have_the_stated_prosody():
 
 
 def test_synth_prepare_train_generate_evaluate_end_to_end(synth, tmp_path):
-    ds, skipped = prepare_dataset(find_corpus_takes(synth), dev_fraction=0.0, test_fraction=0.3,
+    ds, skipped = prepare_dataset(find_corpus_takes(synth), dev_fraction=0.0, test_fraction=0.4,
                                   progress=False)
-    assert not skipped and ds.indices('test')
+    assert not skipped and len(ds.indices('test')) >= 2     # an interval over test takes
     path = tmp_path / 'data.npz'
     ds.save(path)
     models = {}
@@ -165,6 +184,21 @@ def test_synth_prepare_train_generate_evaluate_end_to_end(synth, tmp_path):
     truth = result['table3'][0]['log_likelihood']
     assert all(np.isfinite(r['log_likelihood']) for r in result['table3'])
     assert all(truth > r['log_likelihood'] for r in result['table3'][1:])   # barely trained models
+    test_set = Dataset.load(path)
+    real = np.concatenate([test_set.poses[i] for i in test_set.indices('test')])
+    for h in metrics.SENSITIVITY_BANDWIDTHS:     # the truth row: real frames scored on themselves
+        expected = metrics.kde_log_likelihood(real, real, sequences=1, bandwidth=h).mean
+        assert np.isclose(result['table3'][0][fixed_bandwidth_key(h)], expected)
+        assert all(np.isfinite(r[fixed_bandwidth_key(h)]) for r in result['table3'])
+    score = {r['model']: r['log_likelihood'] for r in result['table3']}
+    assert [(c['better'], c['worse']) for c in result['ordering']] == [
+        ('Ground truth', max(['Proposed (F = 20) **', 'Proposed (F = 40) **'], key=score.get)),
+        (max(['Proposed (F = 20) **', 'Proposed (F = 40) **'], key=score.get), 'Unrolled-CGAN *'),
+        ('Unrolled-CGAN *', 'CGAN *'), ('CGAN *', 'Baseline (deterministic)')]
+    for check in result['ordering']:
+        assert np.isclose(check['difference'], score[check['better']] - score[check['worse']])
+        assert check['low'] <= check['difference'] <= check['high']
+    assert result['ordering'][0]['holds'] == 'yes'          # the truth beats barely trained models
     assert set(result['known_answer']) == {'Baseline (deterministic)', 'CGAN *', 'Unrolled-CGAN *',
                                            'Proposed (F = 40) **'}
     assert result['known_answer']['Baseline (deterministic)']['model']['apd_cm'] == 0.0

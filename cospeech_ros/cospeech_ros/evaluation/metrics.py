@@ -6,16 +6,22 @@ average pairwise distance (diversity), beat consistency, jerk.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.signal
+import scipy.stats
 from sklearn.model_selection import GridSearchCV
 from sklearn.neighbors import KernelDensity
 
 from cospeech_ros.motion.skeleton import JOINT_NAMES, as_joints
 
 BANDWIDTHS = np.logspace(-1, 1, 20)
+# Table 3 again with one bandwidth for every row (cm): cross-validated on generated frames, the
+# bandwidth lands at the bottom of BANDWIDTHS for every model, where a switch of the chosen
+# bandwidth moves a score more than the motion does and a score is mostly the nearest-neighbour
+# distance; these show whether the ordering holds at coarser scales too.
+SENSITIVITY_BANDWIDTHS = (0.1, 0.3, 1.0, 3.0)
 FPS = 20.0
 JOINT_GROUPS = {
     'all joints': list(range(len(JOINT_NAMES))),
@@ -30,6 +36,7 @@ class KdeScore:
     mean: float          # mean log-likelihood per real frame
     standard_error: float  # std of the per-frame scores / sqrt(number of test sequences)
     bandwidth: float
+    per_frame: np.ndarray = field(repr=False, compare=False)   # every scored frame's
 
 
 def kde_log_likelihood(fit_frames: np.ndarray, score_frames: np.ndarray, sequences: int,
@@ -50,7 +57,28 @@ def kde_log_likelihood(fit_frames: np.ndarray, score_frames: np.ndarray, sequenc
         kde = KernelDensity(bandwidth=bandwidth).fit(fit_frames)
     scores = kde.score_samples(score_frames)
     return KdeScore(float(np.mean(scores)), float(np.std(scores) / np.sqrt(sequences)),
-                    float(kde.bandwidth))
+                    float(kde.bandwidth), scores)
+
+
+def paired_difference(a: np.ndarray, b: np.ndarray, lengths: list[int], seed: int = 0,
+                      confidence: float = 0.95) -> tuple[float, float, float]:
+    """Mean per-frame score of A minus B on the same frames, and a bootstrap interval.
+
+    `lengths` cuts the frames into their test sequences, which are resampled whole: frames of
+    one take are far from independent, so a per-frame interval would be much too narrow.
+    Returns (difference, low, high); the interval is NaN for a single sequence.
+    """
+    if len(a) != len(b) or len(a) != sum(lengths):
+        raise ValueError(f'scores of {len(a)} and {len(b)} frames for sequences of '
+                         f'{sum(lengths)} frames')
+    sums = np.array([d.sum() for d in np.split(a - b, np.cumsum(lengths)[:-1])])
+    frames = np.asarray(lengths, dtype=float)
+    if len(sums) < 2:
+        return float(sums.sum() / frames.sum()), float('nan'), float('nan')
+    interval = scipy.stats.bootstrap(
+        (sums, frames), lambda s, n: s.sum() / n.sum(), paired=True, vectorized=False,
+        confidence_level=confidence, n_resamples=2000, random_state=seed).confidence_interval
+    return float(sums.sum() / frames.sum()), float(interval.low), float(interval.high)
 
 
 def joint_speeds(poses: np.ndarray) -> np.ndarray:

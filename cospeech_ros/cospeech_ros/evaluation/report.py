@@ -7,6 +7,7 @@ turns it into docs/evaluation.md with the settings, seeds and times.
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 import time
 from dataclasses import dataclass, field
@@ -78,10 +79,10 @@ def evaluate(dataset: Dataset, models: dict[str, ModelBundle], out_dir: str | Pa
               'velocity': {}, 'settings': vars(settings) | {'chunk_frames': list(chunk_frames)}}
 
     # Table 3: KDE fitted on generated frames, scored on the real test frames, 5 runs.
-    generated_40 = {}
+    generated_40, per_frame = {}, {}
     rows = table_rows(models, chunk_frames)
     for row in tqdm(rows, desc='Table 3', unit='row', disable=not progress):
-        scores = []
+        scores, fixed = [], {h: [] for h in metrics.SENSITIVITY_BANDWIDTHS}
         for run in range(settings.runs):
             seed = settings.seed + 1000 * run
             if row.bundle is None:
@@ -92,12 +93,20 @@ def evaluate(dataset: Dataset, models: dict[str, ModelBundle], out_dir: str | Pa
                 if run == 0:
                     generated_40.setdefault(row.label, seqs)
             scores.append(metrics.kde_log_likelihood(fit, real_frames, len(test), seed))
+            for h, values in fixed.items():
+                values.append(metrics.kde_log_likelihood(fit, real_frames, len(test),
+                                                         bandwidth=h).mean)
             if row.bundle is None:
                 break              # the ground-truth row has no randomness but the CV split
+        per_frame[row.label] = np.mean([s.per_frame for s in scores], axis=0)
         result['table3'].append({
             'model': row.label, 'log_likelihood': float(np.mean([s.mean for s in scores])),
             'standard_error': float(np.mean([s.standard_error for s in scores])),
-            'bandwidth': float(np.median([s.bandwidth for s in scores])), 'runs': len(scores)})
+            'bandwidth': float(np.median([s.bandwidth for s in scores])), 'runs': len(scores)}
+            | {fixed_bandwidth_key(h): float(np.mean(v)) for h, v in fixed.items()})
+
+    result['ordering'] = ordering_checks(result['table3'], per_frame, [len(r) for r in real],
+                                         settings.seed)
 
     # Fig. 2: velocity histograms, real vs proposed (F = 40) vs baseline, Hellinger distances.
     compared = {'Ground truth': real}
@@ -139,6 +148,32 @@ def evaluate(dataset: Dataset, models: dict[str, ModelBundle], out_dir: str | Pa
     return result
 
 
+def ordering_checks(table3: list[dict], per_frame: dict[str, np.ndarray], lengths: list[int],
+                    seed: int) -> list[dict]:
+    """The paper's ordering, pair by pair, each with a bootstrap interval over the test takes.
+
+    Ground truth > proposed (its best F) > unrolled CGAN > plain CGAN > baseline, on the rows
+    present.
+    """
+    score = {r['model']: r['log_likelihood'] for r in table3}
+    proposed = [label for label in score if label.startswith('Proposed')]
+    chain = ['Ground truth', max(proposed, key=score.get) if proposed else None,
+             'Unrolled-CGAN *', 'CGAN *', 'Baseline (deterministic)']
+    chain = [label for label in chain if label in per_frame]
+    checks = []
+    for better, worse in itertools.pairwise(chain):
+        difference, low, high = metrics.paired_difference(per_frame[better], per_frame[worse],
+                                                          lengths, seed)
+        checks.append({'better': better, 'worse': worse, 'difference': difference,
+                       'low': low, 'high': high,
+                       'holds': 'yes' if low > 0 else 'no' if high < 0 else 'not decided'})
+    return checks
+
+
+def fixed_bandwidth_key(bandwidth: float) -> str:
+    return f'log_likelihood_at_{bandwidth:g}cm'
+
+
 def velocity_figure(sequences: dict[str, list[np.ndarray]], out: Path, bins: int) -> dict:
     import matplotlib
     matplotlib.use('Agg')
@@ -176,7 +211,24 @@ def write_markdown(result: dict, path: str | Path, command: str, notes: str = ''
               '| model | log-likelihood | standard error | bandwidth |', '| --- | --- | --- | --- |']
     lines += [f'| {r["model"]} | {r["log_likelihood"]:.2f} | {r["standard_error"]:.2f} | '
               f'{r["bandwidth"]:.3g} |' for r in result['table3']]
-    lines += ['', '\\* replicated noise (one vector per utterance); \\*\\* Algorithm 1 noise.', '',
+    lines += ['', '\\* replicated noise (one vector per utterance); \\*\\* Algorithm 1 noise.', '']
+    lines += ['### The paper\'s ordering, pair by pair', '',
+              '| claim | difference per frame | 95 % interval | holds |', '| --- | --- | --- | --- |']
+    lines += [f'| {c["better"]} > {c["worse"]} | {c["difference"]:.1f} | '
+              f'[{c["low"]:.1f}, {c["high"]:.1f}] | {c["holds"]} |' for c in result['ordering']]
+    lines += ['', 'Mean log-likelihood per real frame of the first minus the second, on the same '
+              'frames; the interval is a bootstrap over the test takes (whole takes resampled: '
+              'frames of one take are not independent). "not decided": the interval contains 0.',
+              '']
+    bandwidths = metrics.SENSITIVITY_BANDWIDTHS
+    lines += ['### The same with one bandwidth for every row', '',
+              '| model | ' + ' | '.join(f'h = {h:g} cm' for h in bandwidths) + ' |',
+              '| --- |' + ' --- |' * len(bandwidths)]
+    lines += [f'| {r["model"]} | ' + ' | '.join(f'{r[fixed_bandwidth_key(h)]:.2f}'
+                                                for h in bandwidths) + ' |'
+              for r in result['table3']]
+    lines += ['', 'Mean log-likelihood per real test frame under a KDE with that bandwidth, '
+              'fitted on the same generated frames as above (mean of the same runs).', '',
               '## Fig. 2: velocity histograms', '', '![velocity](figures/velocity.png)', '',
               '| model | ' + ' | '.join(metrics.JOINT_GROUPS) + ' |',
               '| --- |' + ' --- |' * len(metrics.JOINT_GROUPS)]
