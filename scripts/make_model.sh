@@ -28,10 +28,19 @@ fi
 [[ -f "$OUT/data.npz" ]] || cospeech-prepare "$OUT/corpus" -o "$OUT/data.npz"
 cospeech-train "$OUT/data.npz" -o "$OUT/runs/deterministic" --variant deterministic \
   --iterations "$DET_ITERATIONS" --seed "$SEED" --resume
-cospeech-train "$OUT/data.npz" -o "$OUT/runs/cgan" --variant cgan \
-  --iterations "$CGAN_ITERATIONS" --seed "$SEED" "${GAN_FLAGS[@]}"
-cospeech-train "$OUT/data.npz" -o "$OUT/runs/unrolled" --variant unrolled \
-  --iterations "$UNROLLED_ITERATIONS" --seed "$SEED" "${GAN_FLAGS[@]}"
+# The two GANs train side by side, each on half the cores: on this 2-core machine that is one
+# thread each, how docs/evaluation.md's runs were made (another thread count can change the float
+# rounding, so the same count reproduces them). The plain CGAN's progress goes to its log.
+THREADS=$(( $(nproc) / 2 > 1 ? $(nproc) / 2 : 1 ))
+echo "[model] plain CGAN in the background: tail -f $OUT/runs/cgan.log"
+OMP_NUM_THREADS=$THREADS cospeech-train "$OUT/data.npz" -o "$OUT/runs/cgan" --variant cgan \
+  --iterations "$CGAN_ITERATIONS" --seed "$SEED" "${GAN_FLAGS[@]}" > "$OUT/runs/cgan.log" 2>&1 &
+cgan=$!
+trap 'kill "$cgan" 2>/dev/null' EXIT
+OMP_NUM_THREADS=$THREADS cospeech-train "$OUT/data.npz" -o "$OUT/runs/unrolled" \
+  --variant unrolled --iterations "$UNROLLED_ITERATIONS" --seed "$SEED" "${GAN_FLAGS[@]}"
+wait "$cgan" || { echo "[model] the plain CGAN failed: see $OUT/runs/cgan.log" >&2; exit 1; }
+trap - EXIT
 # The shipped default is the deterministic baseline for now: at these iteration counts it is still
 # the best in the paper's metric and the only model that follows f0 (docs/evaluation.md).
 # DEFAULT=unrolled ships the proposed model instead.
