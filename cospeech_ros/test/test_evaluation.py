@@ -10,7 +10,7 @@ import pytest
 from cospeech_ros.data.dataset import Dataset
 from cospeech_ros.data.prepare import find_corpus_takes, prepare_dataset
 from cospeech_ros.evaluation import metrics
-from cospeech_ros.evaluation.known_answer import detect_modes, known_answer_metrics, load_truth
+from cospeech_ros.evaluation.known_answer import detect_modes, frame_labels, known_answer_metrics, load_truth
 from cospeech_ros.evaluation.probes import hand_height_and_size, tone
 from cospeech_ros.evaluation.report import EvaluationSettings, evaluate, fixed_bandwidth_key, write_markdown
 from cospeech_ros.features.prosody import extract_prosody
@@ -138,6 +138,16 @@ def test_truth_follows_the_stated_model(synth):
                 assert np.linalg.norm(s[-1, 3 * j:3 * j + 3] - rest) < 4
 
 
+def test_frame_labels_follow_the_drawn_phrases(synth):
+    meta = json.loads((synth / 'truth' / 'meta.json').read_text())
+    take = load_truth(synth, [meta['utterances'][0]['take']])[0]
+    labels = frame_labels(take, take.samples.shape[1])
+    for phrase, mode in zip(take.phrases, take.modes[0]):
+        middle = int((phrase['start'] + phrase['end']) / 2 / 0.05)
+        assert labels[middle] == mode
+    assert labels[-1] == 'pause' and labels[0] == 'pause'     # silence before and after speech
+
+
 def test_known_answer_metrics_detect_a_single_mode_model(synth):
     meta = json.loads((synth / 'truth' / 'meta.json').read_text())
     takes = load_truth(synth, [u['take'] for u in meta['utterances']])
@@ -202,6 +212,10 @@ def test_synth_prepare_train_generate_evaluate_end_to_end(synth, tmp_path):
     assert set(result['known_answer']) == {'Baseline (deterministic)', 'CGAN *', 'Unrolled-CGAN *',
                                            'Proposed (F = 40) **'}
     assert result['known_answer']['Baseline (deterministic)']['model']['apd_cm'] == 0.0
+    by_mode = result['score_by_mode']
+    assert np.isclose(sum(by_mode['frames'].values()), 1.0) and by_mode['frames']['pause'] > 0
+    assert set(by_mode['rows']) == set(labels)
+    assert all(np.isclose(sum(shares.values()), 1.0) for shares in by_mode['rows'].values())
     for fig in ('velocity.png', 'fig6_noise.png', 'fig8_f0.png', 'fig9_intensity.png'):
         assert (tmp_path / 'eval' / 'figures' / fig).stat().st_size > 5000
     md = write_markdown(result, tmp_path / 'eval' / 'evaluation.md', 'cospeech-evaluate ...')

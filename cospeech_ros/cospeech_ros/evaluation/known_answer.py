@@ -67,6 +67,14 @@ def detect_modes(poses: np.ndarray, phrases: list[dict]) -> list[str]:
     return modes
 
 
+def frame_labels(take: TruthTake, frames: int) -> np.ndarray:
+    """Per frame of the take's recorded motion (truth sample 0): its phrase's mode, or 'pause'."""
+    labels = np.full(frames, 'pause', dtype=object)
+    for phrase, mode in zip(take.phrases, take.modes[0]):
+        labels[int(phrase['start'] / FRAME_PERIOD):int(phrase['end'] / FRAME_PERIOD)] = mode
+    return labels
+
+
 def mode_shares(modes: list[str]) -> dict[str, float]:
     return {m: (modes.count(m) / len(modes) if modes else 0.0) for m in gestures.MODES}
 

@@ -18,9 +18,10 @@ from tqdm import tqdm
 
 from cospeech_ros.data.dataset import Dataset
 from cospeech_ros.evaluation import metrics, probes
-from cospeech_ros.evaluation.known_answer import known_answer_metrics, load_truth
+from cospeech_ros.evaluation.known_answer import frame_labels, known_answer_metrics, load_truth
 from cospeech_ros.model.bundle import ModelBundle
 from cospeech_ros.model.generate import generate_poses
+from cospeech_ros.synth import gestures
 
 CHUNK_FRAMES = (20, 30, 40, 50, 60)
 
@@ -128,6 +129,9 @@ def evaluate(dataset: Dataset, models: dict[str, ModelBundle], out_dir: str | Pa
                                                           settings.seed + k, row.chunk_frames)
                                            for k in range(settings.samples)]) for t in takes}
             result['known_answer'][row.label] = known_answer_metrics(takes, generated)
+        if [t.name for t in takes] == names:
+            labels = np.concatenate([frame_labels(t, len(r)) for t, r in zip(takes, real)])
+            result['score_by_mode'] = score_by_label(per_frame, labels)
 
     # Figs. 6, 8, 9 for the proposed model (or the best model given).
     subject = models.get('unrolled') or models.get('cgan') or models.get('deterministic')
@@ -168,6 +172,15 @@ def ordering_checks(table3: list[dict], per_frame: dict[str, np.ndarray], length
                        'low': low, 'high': high,
                        'holds': 'yes' if low > 0 else 'no' if high < 0 else 'not decided'})
     return checks
+
+
+def score_by_label(per_frame: dict[str, np.ndarray], labels: np.ndarray) -> dict:
+    """Each row's Table 3 score split by what the real frame is doing (its phrase's mode)."""
+    kinds = ['pause', *gestures.MODES]
+    out = {'frames': {k: float(np.mean(labels == k)) for k in kinds}, 'rows': {}}
+    for label, scores in per_frame.items():
+        out['rows'][label] = {k: float(scores[labels == k].sum() / scores.sum()) for k in kinds}
+    return out
 
 
 def fixed_bandwidth_key(bandwidth: float) -> str:
@@ -252,6 +265,19 @@ def write_markdown(result: dict, path: str | Path, command: str, notes: str = ''
                          f'{m["beat_consistency"]:.2f} |')
         lines += ['', f'Mode detector accuracy on the annotated truth: '
                   f'{first["detector_accuracy_on_truth"]:.1%}.', '']
+    if 'score_by_mode' in result:
+        by_mode = result['score_by_mode']
+        kinds = list(by_mode['frames'])
+        lines += ['### Where the Table 3 score is lost', '',
+                  '| model | ' + ' | '.join(kinds) + ' |', '| --- |' + ' --- |' * len(kinds),
+                  '| *share of the real frames* | ' + ' | '.join(
+                      f'{by_mode["frames"][k]:.2f}' for k in kinds) + ' |']
+        lines += [f'| {label} | ' + ' | '.join(f'{shares[k]:.2f}' for k in kinds) + ' |'
+                  for label, shares in by_mode['rows'].items()]
+        lines += ['', 'Share of each row\'s log-likelihood (summed over the real test frames) that '
+                  'comes from frames in a pause or in a phrase of that mode (as drawn for the '
+                  'recorded motion): a share well above the frames\' share is a mode the model '
+                  'does not cover.', '']
     for key, fig, title in (('probe_f0', 'fig8_f0.png', 'Fig. 8: f0'),
                             ('probe_intensity', 'fig9_intensity.png', 'Fig. 9: intensity')):
         if key in result:
