@@ -8,7 +8,7 @@ help:
 	@echo "make test    all tests, lint included (what CI runs)"
 	@echo "make demo    the main job on the bundled default"
 	@echo "make lint    ruff + xmllint only"
-	@echo "make model   rebuild the shipped default model from scratch (CPU, about an hour)"
+	@echo "make model   rebuild the shipped default model from scratch (CPU, about 2.5 h)"
 	@echo "make eval    the paper's evaluation of those models -> docs/evaluation.md"
 	@echo "make bench   latency, quality vs lookahead, RTF, footprint, training speed -> docs/performance.md"
 

@@ -1,17 +1,18 @@
 #!/usr/bin/env bash
 # make model: rebuild the shipped default model from scratch, on CPU, seeded.
 #   synthetic corpus -> dataset -> three trainings (deterministic baseline, plain CGAN, unrolled
-#   CGAN = the proposed model) -> the unrolled bundle becomes the package's default.
+#   CGAN = the proposed model) -> the package's default (the baseline for now; see the end).
 # Each training resumes from its checkpoint, so an interrupted `make model` continues.
-# The settings (scaled from Table 1 to fit about an hour per training on 2 CPU cores) are
-# explained in docs/evaluation.md.
+# The settings (scaled from Table 1: about 15 min for the baseline, then 2 h for the two GANs
+# side by side on 2 CPU cores; CGAN_ITERATIONS=600 UNROLLED_ITERATIONS=300 fit an hour but
+# have not learned the modes yet) are explained in docs/evaluation.md.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-out/model}
 SEED=${SEED:-0}
 DET_ITERATIONS=${DET_ITERATIONS:-2000}
-CGAN_ITERATIONS=${CGAN_ITERATIONS:-600}
-UNROLLED_ITERATIONS=${UNROLLED_ITERATIONS:-300}
+CGAN_ITERATIONS=${CGAN_ITERATIONS:-1600}
+UNROLLED_ITERATIONS=${UNROLLED_ITERATIONS:-700}
 # Both GANs add the variety loss (draws per take, its weight), with training noise re-drawn
 # every 40 frames and G's learning rate at 3e-4: the paper's objective (VARIETY=0
 # NOISE_CHUNK_FRAMES=0 LR_G=1e-4) collapses at these lengths (docs/evaluation.md).
