@@ -99,6 +99,7 @@ class Pipeline:
 
     def close(self):
         self.executor.shutdown()
+        self.thread.join(timeout=5)   # a timer callback still running would publish on a destroyed node
         for node in [*self.nodes, self.test]:
             node.destroy_node()
         rclpy.try_shutdown()
