@@ -42,8 +42,8 @@ OMP_NUM_THREADS=$THREADS cospeech-train "$OUT/data.npz" -o "$OUT/runs/unrolled" 
   --variant unrolled --iterations "$UNROLLED_ITERATIONS" --seed "$SEED" "${GAN_FLAGS[@]}"
 wait "$cgan" || { echo "[model] the plain CGAN failed: see $OUT/runs/cgan.log" >&2; exit 1; }
 trap - EXIT
-# The shipped default is the deterministic baseline for now: at these iteration counts it is still
-# the best in the paper's metric and the only model that follows f0 (docs/evaluation.md).
+# The shipped default is the deterministic baseline for now: at these iteration counts it is the
+# best at a common KDE bandwidth and the only model that follows f0 (docs/evaluation.md).
 # DEFAULT=unrolled ships the proposed model instead.
 DEFAULT=${DEFAULT:-deterministic}
 cp "$OUT/runs/$DEFAULT/model.safetensors" cospeech_ros/cospeech_ros/models/default.safetensors

@@ -201,9 +201,9 @@ def test_synth_prepare_train_generate_evaluate_end_to_end(synth, tmp_path):
         assert np.isclose(result['table3'][0][fixed_bandwidth_key(h)], expected)
         assert all(np.isfinite(r[fixed_bandwidth_key(h)]) for r in result['table3'])
     score = {r['model']: r['log_likelihood'] for r in result['table3']}
+    best_proposed = max(['Proposed (F = 20) **', 'Proposed (F = 40) **'], key=score.get)
     assert [(c['better'], c['worse']) for c in result['ordering']] == [
-        ('Ground truth', max(['Proposed (F = 20) **', 'Proposed (F = 40) **'], key=score.get)),
-        (max(['Proposed (F = 20) **', 'Proposed (F = 40) **'], key=score.get), 'Unrolled-CGAN *'),
+        ('Ground truth', best_proposed), (best_proposed, 'Unrolled-CGAN *'),
         ('Unrolled-CGAN *', 'CGAN *'), ('CGAN *', 'Baseline (deterministic)')]
     for check in result['ordering']:
         assert np.isclose(check['difference'], score[check['better']] - score[check['worse']])

@@ -73,12 +73,13 @@ def paired_difference(a: np.ndarray, b: np.ndarray, lengths: list[int], seed: in
                          f'{sum(lengths)} frames')
     sums = np.array([d.sum() for d in np.split(a - b, np.cumsum(lengths)[:-1])])
     frames = np.asarray(lengths, dtype=float)
+    difference = float(sums.sum() / frames.sum())
     if len(sums) < 2:
-        return float(sums.sum() / frames.sum()), float('nan'), float('nan')
+        return difference, float('nan'), float('nan')
     interval = scipy.stats.bootstrap(
         (sums, frames), lambda s, n: s.sum() / n.sum(), paired=True, vectorized=False,
         confidence_level=confidence, n_resamples=2000, random_state=seed).confidence_interval
-    return float(sums.sum() / frames.sum()), float(interval.low), float(interval.high)
+    return difference, float(interval.low), float(interval.high)
 
 
 def joint_speeds(poses: np.ndarray) -> np.ndarray:
