@@ -27,8 +27,8 @@ from pathlib import Path
 
 import numpy as np
 import report
-import torch
 from live import write_json
+from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from cospeech_ros.data.prepare import find_corpus_takes, prepare_dataset
@@ -77,7 +77,7 @@ def main(argv=None) -> dict:
     p.add_argument('--json', help='also write the results here')
     p.add_argument('--plot', help='write the trade-off plot (PNG) here')
     args = p.parse_args(argv)
-    torch.set_num_threads(1)
+    threadpool_limits(1)
     bundle = load_model(args.model)
     with tempfile.TemporaryDirectory() as tmp:
         corpus = Path(args.corpus) if args.corpus else build_corpus(Path(tmp) / 'corpus', args.utterances, 1)

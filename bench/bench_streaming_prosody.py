@@ -16,7 +16,7 @@ import tempfile
 import time
 from pathlib import Path
 
-import torch
+from threadpoolctl import threadpool_limits
 
 from cospeech_ros.features.audio import read_wav
 from cospeech_ros.features.compare import agreement
@@ -57,7 +57,7 @@ def main(argv=None) -> list[dict]:
     p.add_argument('--lookahead', type=float, nargs='+', default=[DEFAULT_LOOKAHEAD])
     p.add_argument('--chunk-ms', type=float, default=20.0)
     args = p.parse_args(argv)
-    torch.set_num_threads(1)
+    threadpool_limits(1)
     rows = []
     print('| recording | s | lookahead s | voicing | f0 within 1 st | intensity MAE dB | p95 dB | RTF |')
     print('| --- | --- | --- | --- | --- | --- | --- | --- |')

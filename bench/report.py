@@ -76,13 +76,16 @@ def quality_section(q: dict, figure: str | None) -> list[str]:
 def offline_section(rows: list[dict]) -> list[str]:
     out = ['## Real-time factor of the offline pipeline', '',
            f'`bench/bench_offline.py`: one thread, {rows[0]["model_kind"]} model, robot {rows[0]["robot"]}, '
-           'best of 3.', '',
-           '| audio s | features ms | generation ms | retargeting ms | total ms | RTF |',
-           '| --- | --- | --- | --- | --- | --- |']
+           'best of 3. Generation runs the NumPy forward pass the nodes use; the torch column is the '
+           'same weights through the training model, for comparison (not part of the total).', '',
+           '| audio s | features ms | generation ms | retargeting ms | total ms | RTF '
+           '| torch generation ms |',
+           '| --- | --- | --- | --- | --- | --- | --- |']
     for r in rows:
         s = r['seconds']
         out.append(f'| {r["audio_s"]:g} | {1e3 * s["features"]:.1f} | {1e3 * s["generation"]:.1f} | '
-                   f'{1e3 * s["retargeting"]:.1f} | {1e3 * s["total"]:.1f} | {r["rtf"]["total"]:.4f} |')
+                   f'{1e3 * s["retargeting"]:.1f} | {1e3 * s["total"]:.1f} | {r["rtf"]["total"]:.4f} | '
+                   f'{1e3 * s["generation_torch"]:.1f} |')
     return [*out, '']
 
 

@@ -85,7 +85,7 @@ touch "$VENV/COLCON_IGNORE"   # the wheels put package.xml files under .venv/sha
 
 reqs=("$REQ/python.txt")
 [[ $MODE == wheels ]] && reqs=("$REQ/ros-wheels.txt" "${reqs[@]}")
-want=$(cat "${reqs[@]}" "$REQ/constraints.txt" | sha256sum | cut -c1-16)-$MODE-$PYVER
+want=$(cat "${reqs[@]}" "$REQ/runtime.txt" "$REQ/constraints.txt" | sha256sum | cut -c1-16)-$MODE-$PYVER
 if [[ -f $STAMP && $(cat "$STAMP") == "$want" ]]; then
   log "Python dependencies up to date ($MODE)"
 else

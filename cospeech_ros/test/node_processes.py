@@ -36,14 +36,19 @@ NODES = ('prosody_node', 'gesture_node', 'sim_arm_node')
 @contextlib.contextmanager
 def running_pipeline(tmp: Path, test_node_name: str):
     """The three nodes as processes in an isolated ROS graph, and a spinning test node with a
-    TopicLog on their outputs, once they all publish: yields (node, log, {name: NodeProcess})."""
+    TopicLog on their outputs, once they all publish: yields (node, log, {name: NodeProcess}).
+
+    The nodes run where torch, scikit-learn and matplotlib cannot be imported (the runtime
+    profile, requirements/runtime.txt), so every test on them proves the runtime needs none.
+    """
     from pipeline_checks import TopicLog
-    from ros_env import isolated_ros_env
+    from ros_env import isolated_ros_env, without_packages
 
     saved = dict(os.environ)
     env = isolated_ros_env(tmp)
     os.environ.update(env)
-    nodes = {name: NodeProcess(name, env, tmp) for name in NODES}
+    node_env = without_packages(env, tmp / 'blocked')
+    nodes = {name: NodeProcess(name, node_env, tmp) for name in NODES}
     try:
         with spinning_test_node(test_node_name) as node:
             log = TopicLog(node)

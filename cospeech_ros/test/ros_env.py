@@ -17,6 +17,25 @@ def isolated_ros_env(log_dir) -> dict:
     return env
 
 
+TRAINING_ONLY = ('torch', 'sklearn', 'matplotlib')   # not in requirements/runtime.txt
+
+
+def without_packages(env: dict, folder, names=TRAINING_ONLY) -> dict:
+    """`env` in which importing any of `names` fails, as on a robot with the runtime profile.
+
+    Each name becomes a package that raises ImportError, first on PYTHONPATH (which the ROS
+    wheels' re-exec keeps).
+    """
+    from pathlib import Path
+
+    for name in names:
+        package = Path(folder) / name
+        package.mkdir(parents=True, exist_ok=True)
+        (package / '__init__.py').write_text(
+            f'raise ImportError("{name} is not installed: runtime profile (test block)")\n')
+    return dict(env, PYTHONPATH=os.pathsep.join(filter(None, [str(folder), env.get('PYTHONPATH')])))
+
+
 def start_python(code: str, env: dict) -> subprocess.Popen:
     """A child Python in its own process group (so SIGINT reaches it and only it)."""
     return subprocess.Popen([sys.executable, '-c', code], env=env, start_new_session=True,

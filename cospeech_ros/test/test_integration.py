@@ -7,6 +7,8 @@ out (pipeline_checks.py holds the assertions, shared with the launch_testing ver
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import threading
 import time
 
@@ -67,6 +69,18 @@ def replay(pipeline, name: str, audio: Audio, chunk_s: float = CHUNK_S):
     for process in nodes.values():
         assert process.alive, f'{process.name} exited:\n{process.output()}'
     return run
+
+
+def test_the_nodes_run_without_the_training_packages(pipeline):
+    """The pipeline fixture's nodes cannot import torch (node_processes.running_pipeline)."""
+    node, log, nodes, tmp = pipeline
+    env = nodes['gesture_node'].env
+    blocked = subprocess.run([sys.executable, '-c', 'import torch'], env=env, capture_output=True,
+                             text=True)
+    assert blocked.returncode == 1 and 'runtime profile' in blocked.stderr
+    run = replay(pipeline, 'runtime', read_wav(espeak(tmp / 'runtime.wav', 'Hello, I run on NumPy.')))
+    check_trajectories(run)
+    assert all('Traceback' not in p.output() for p in nodes.values())
 
 
 @pytest.mark.parametrize('name', ['english', 'japanese_long_pauses', 'very_short'])

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import csv
+import os
 import subprocess
 import sys
 
@@ -11,6 +12,7 @@ import numpy as np
 import pytest
 import torch
 from conftest import espeak, shared_path, smooth_motion, upper_body_joints
+from ros_env import without_packages
 
 from cospeech_ros.data.dataset import Dataset
 from cospeech_ros.data.prepare import (
@@ -253,6 +255,12 @@ def test_clis_end_to_end(tiny_corpus, tmp_path, speech_wav):
                             '-of', 'csv=p=0', str(tmp_path / 'preview.mp4')],
                            capture_output=True, text=True)
     assert probe.stdout.split() == ['video', 'audio']
+    without_torch = without_packages(os.environ, tmp_path / 'blocked')
+    r = subprocess.run([sys.executable, '-m', 'cospeech_ros.cli.generate', str(speech_wav), '-o',
+                        str(tmp_path / 'runtime.npy'), '--model', str(model), '--samples', '2'],
+                       capture_output=True, text=True, timeout=600, env=without_torch)
+    assert r.returncode == 0, r.stderr          # generation needs no torch (runtime profile)
+    np.testing.assert_allclose(np.load(tmp_path / 'runtime.npy'), poses, rtol=0, atol=1e-9)
     csv_out = tmp_path / 'f.csv'
     r = run_cli('cospeech_ros.cli.features', str(speech_wav), '-o', str(csv_out), '--raw',
                 '--streaming', '--chunk-ms', '7')

@@ -46,6 +46,22 @@ def random_angles(rng, t=200):
         'head_pitch': rng.uniform(-0.4, 0.4, t)}
 
 
+def test_forward_map_is_the_documented_rotation_chain():
+    """u = Ry(p) Rz(r) x and f = Ry(p) Rz(r) Rx(yaw) Rz(-+bend) x, computed by scipy's Rotation."""
+    from scipy.spatial.transform import Rotation
+
+    angles = random_angles(np.random.default_rng(1), t=50)
+    x = np.array([1.0, 0.0, 0.0])
+    for side, mirror in (('left', -1.0), ('right', 1.0)):
+        upper = Rotation.from_euler('YZ', np.column_stack([angles[f'{side}_shoulder_pitch'],
+                                                           angles[f'{side}_shoulder_roll']]))
+        elbow = Rotation.from_euler('XZ', np.column_stack([angles[f'{side}_elbow_yaw'],
+                                                           mirror * angles[f'{side}_elbow_bend']]))
+        u, f = arm_directions(angles, side)
+        np.testing.assert_allclose(u, upper.apply(x), atol=1e-12)
+        np.testing.assert_allclose(f, (upper * elbow).apply(x), atol=1e-12)
+
+
 def test_ik_recovers_the_angles_of_reachable_poses():
     angles = random_angles(np.random.default_rng(0))
     poses = skeleton_from_angles(angles)

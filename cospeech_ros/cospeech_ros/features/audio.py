@@ -10,7 +10,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import scipy.io.wavfile
 
 # encoding name -> (numpy dtype, full scale)
 PCM_ENCODINGS = {
@@ -61,6 +60,9 @@ def read_wav(path: str | Path) -> Audio:
     path = Path(path)
     if not path.is_file():
         raise AudioFormatError(f'{path}: no such file')
+    import scipy.io.wavfile  # here, not at the top: the nodes never read WAVs, and scipy.io
+    # costs their start-up ~0.1 s
+
     try:
         rate, data = scipy.io.wavfile.read(path)
     except (ValueError, OSError) as err:
@@ -75,6 +77,8 @@ def read_wav(path: str | Path) -> Audio:
 
 def write_wav(path: str | Path, audio: Audio) -> None:
     """Write 16-bit PCM (clipped to full scale)."""
+    import scipy.io.wavfile  # see read_wav
+
     pcm = np.clip(np.round(audio.samples * 32768.0), -32768, 32767).astype('<i2')
     scipy.io.wavfile.write(Path(path), audio.sample_rate, pcm)
 

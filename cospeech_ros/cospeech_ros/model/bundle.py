@@ -3,7 +3,8 @@
 The JSON (in the safetensors metadata) holds the model sizes, feature definition, skeleton,
 generation defaults, training settings and provenance. Loading checks all of it and fails with
 a `BundleError` that says what is wrong; it never executes code from the file (safetensors
-holds only tensors and strings).
+holds only tensors and strings). Loading and generating need NumPy only (model/inference.py):
+PyTorch is for training, where `save_bundle` takes a `networks.Generator`.
 """
 
 from __future__ import annotations
@@ -14,11 +15,10 @@ from pathlib import Path
 
 import numpy as np
 import safetensors
-import safetensors.torch
-import torch
+import safetensors.numpy
 
 from cospeech_ros.features.prosody import FEATURE_COUNT, FEATURE_NAMES, FRAME_RATE
-from cospeech_ros.model.networks import Generator
+from cospeech_ros.model.inference import NumpyGenerator
 from cospeech_ros.model.scaler import MinMaxScaler
 from cospeech_ros.motion.skeleton import BONES, HIPS_POSITION_CM, JOINT_NAMES, POSE_SIZE
 
@@ -34,7 +34,7 @@ class BundleError(ValueError):
 
 @dataclass
 class ModelBundle:
-    generator: Generator
+    generator: NumpyGenerator
     speech_scaler: MinMaxScaler
     pose_scaler: MinMaxScaler
     meta: dict
@@ -52,7 +52,6 @@ class ModelBundle:
     def default_chunk_frames(self) -> int | None:
         return self.meta.get('generation', {}).get('chunk_frames', 40)
 
-    @torch.no_grad()
     def generate(self, features: np.ndarray, noise: np.ndarray | None) -> np.ndarray:
         """Unscaled features (T, 6) and per-frame noise (T, noise_size) -> poses (T, 33) cm."""
         features = np.asarray(features)
@@ -60,18 +59,18 @@ class ModelBundle:
             raise ValueError(f'features must be (T, {FEATURE_COUNT}), got {features.shape}')
         if not len(features):
             return np.zeros((0, POSE_SIZE))
-        speech = torch.from_numpy(self.speech_scaler.transform(features).astype(np.float32))
+        speech = self.speech_scaler.transform(features).astype(np.float32)
         z = None
         if self.noise_size:
             if noise is None or np.shape(noise) != (len(features), self.noise_size):
                 raise ValueError(f'noise must be ({len(features)}, {self.noise_size}), got '
                                  f'{None if noise is None else np.shape(noise)}')
-            z = torch.from_numpy(np.asarray(noise, dtype=np.float32)).unsqueeze(1)
-        out = self.generator(speech.unsqueeze(1), z)[:, 0].numpy()
+            z = np.asarray(noise, dtype=np.float32)[:, None]
+        out = self.generator(speech[:, None], z)[:, 0]
         return self.pose_scaler.inverse_transform(out)
 
 
-def build_meta(kind: str, generator: Generator, training: dict, provenance: dict,
+def build_meta(kind: str, generator, training: dict, provenance: dict,
                chunk_frames: int | None = 40) -> dict:
     return {
         'format': FORMAT,
@@ -90,16 +89,17 @@ def build_meta(kind: str, generator: Generator, training: dict, provenance: dict
     }
 
 
-def save_bundle(path: str | Path, generator: Generator, speech_scaler: MinMaxScaler,
+def save_bundle(path: str | Path, generator, speech_scaler: MinMaxScaler,
                 pose_scaler: MinMaxScaler, meta: dict) -> None:
-    tensors = {f'generator.{k}': v.detach().cpu().contiguous().float()
+    """`generator` is a trained networks.Generator (torch); its weights are stored as float32."""
+    tensors = {f'generator.{k}': np.ascontiguousarray(v.detach().cpu().float().numpy())
                for k, v in generator.state_dict().items()}
     for key, values in zip(_SCALER_KEYS, (speech_scaler.data_min, speech_scaler.data_max,
                                           pose_scaler.data_min, pose_scaler.data_max)):
-        tensors[key] = torch.from_numpy(np.asarray(values, dtype=np.float64))
+        tensors[key] = np.asarray(values, dtype=np.float64)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    safetensors.torch.save_file(tensors, str(path), metadata={'cospeech_bundle': json.dumps(meta)})
+    safetensors.numpy.save_file(tensors, str(path), metadata={'cospeech_bundle': json.dumps(meta)})
 
 
 def load_bundle(path: str | Path) -> ModelBundle:
@@ -109,7 +109,7 @@ def load_bundle(path: str | Path) -> ModelBundle:
                           f'(cospeech-train writes one) or leave the parameter empty for the '
                           f'shipped default')
     try:
-        with safetensors.safe_open(str(path), framework='pt') as f:
+        with safetensors.safe_open(str(path), framework='np') as f:
             header = f.metadata() or {}
             tensors = {k: f.get_tensor(k) for k in f.keys()}
     except Exception as err:  # safetensors raises several error types for corrupt files
@@ -124,24 +124,23 @@ def load_bundle(path: str | Path) -> ModelBundle:
         raise BundleError(f'{path}: corrupt bundle metadata ({err})') from err
     _check_meta(path, meta)
     m = meta['model']
-    generator = Generator(m['speech_size'], m['noise_size'], m['pose_size'], m['hidden_size'])
-    expected = generator.state_dict()
+    sizes = (m['speech_size'], m['noise_size'], m['pose_size'], m['hidden_size'])
+    expected = NumpyGenerator.parameter_shapes(*sizes)
     weights = {k[len('generator.'):]: v for k, v in tensors.items() if k.startswith('generator.')}
     missing = sorted(set(expected) - set(weights))
     extra = sorted(set(weights) - set(expected))
-    wrong = sorted(k for k in set(expected) & set(weights) if weights[k].shape != expected[k].shape)
+    wrong = sorted(k for k in set(expected) & set(weights) if weights[k].shape != expected[k])
     if missing or extra or wrong:
         raise BundleError(f'{path}: generator weights do not fit the declared model '
                           f'(missing {missing}, unexpected {extra}, wrong shape {wrong})')
-    if not all(torch.isfinite(v).all() for v in weights.values()):
+    if not all(np.all(np.isfinite(v)) for v in weights.values()):
         raise BundleError(f'{path}: generator weights contain NaN or Inf')
-    generator.load_state_dict(weights)
-    generator.eval()
+    generator = NumpyGenerator(weights, *sizes)
     scalers = []
     for key, size in zip(_SCALER_KEYS, (m['speech_size'],) * 2 + (m['pose_size'],) * 2):
         if key not in tensors or tuple(tensors[key].shape) != (size,):
             raise BundleError(f'{path}: scaler {key} missing or not of size {size}')
-        values = tensors[key].double().numpy()
+        values = tensors[key].astype(np.float64)
         if not np.all(np.isfinite(values)):
             raise BundleError(f'{path}: scaler {key} contains NaN or Inf')
         scalers.append(values)

@@ -17,12 +17,12 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import torch
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Header
+from threadpoolctl import threadpool_limits
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
@@ -75,9 +75,9 @@ class GestureNode(Node):
             'rad beyond velocity x lead_time that a trajectory\'s first point may lie from the '
             'measured joints before it is planned again from them; 0 = never', 0.0, 3.2))
         p = lambda name: self.get_parameter(name).value  # noqa: E731
-        # One intra-op thread: the generator is tiny (2 ms a window), and torch's worker threads
-        # spinning beside the executor's threads starve the other callbacks on a small machine.
-        torch.set_num_threads(1)
+        # One BLAS thread: the generator's matrices are tiny (about 1 ms a window), and BLAS
+        # worker threads spinning beside the executor starve the other callbacks on a small machine.
+        threadpool_limits(1)
         self.bundle = load_model(p('model') or None)
         self.robot = RobotConfig.load(p('robot'))
         self.controller = p('controller') or self.robot.controller

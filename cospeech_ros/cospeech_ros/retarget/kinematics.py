@@ -15,7 +15,6 @@ cannot be seen from three collinear points and is left at 0.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from cospeech_ros.motion.skeleton import JOINT_NAMES
 
@@ -24,6 +23,21 @@ ANGLES = ('left_shoulder_pitch', 'left_shoulder_roll', 'left_elbow_yaw', 'left_e
           'right_shoulder_pitch', 'right_shoulder_roll', 'right_elbow_yaw', 'right_elbow_bend',
           'head_pitch', 'head_yaw')
 _STRAIGHT_ELBOW = 0.15     # rad: below this bend the elbow yaw is ill-defined and held
+
+
+def _rotation(axis: str, angles: np.ndarray) -> np.ndarray:
+    """(T, 3, 3) rotations about one principal axis.
+
+    Two elemental rotations per arm are all this module needs; written out instead of
+    scipy.spatial.transform because importing scipy.spatial costs gesture_node ~0.1 s and
+    ~20 MiB at start-up for them (test_retarget.py checks these against scipy's Rotation).
+    """
+    c, s = np.cos(angles), np.sin(angles)
+    one, zero = np.ones_like(c), np.zeros_like(c)
+    rows = {'x': ((one, zero, zero), (zero, c, -s), (zero, s, c)),
+            'y': ((c, zero, s), (zero, one, zero), (-s, zero, c)),
+            'z': ((c, -s, zero), (s, c, zero), (zero, zero, one))}[axis]
+    return np.stack([np.stack(row, axis=-1) for row in rows], axis=-2)
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -57,8 +71,8 @@ def skeleton_angles(joints: np.ndarray) -> dict[str, np.ndarray]:
         f = _unit(local(joints[:, J[f'{cap}Hand']] - joints[:, J[f'{cap}ForeArm']]))
         roll = np.arcsin(np.clip(u[:, 1], -1, 1))
         pitch = np.arctan2(-u[:, 2], u[:, 0])
-        upper = Rotation.from_euler('YZ', np.column_stack([pitch, roll]))
-        fl = upper.inv().apply(f)                       # forearm in the upper-arm frame
+        upper = _rotation('y', pitch) @ _rotation('z', roll)
+        fl = np.einsum('tji,tj->ti', upper, f)          # forearm in the upper-arm frame
         bend = np.arccos(np.clip(fl[:, 0], -1, 1))
         yaw = np.arctan2(mirror * fl[:, 2], mirror * fl[:, 1])
         out[f'{side}_shoulder_pitch'] = pitch
@@ -74,9 +88,8 @@ def skeleton_angles(joints: np.ndarray) -> dict[str, np.ndarray]:
 def arm_directions(angles: dict[str, np.ndarray], side: str) -> tuple[np.ndarray, np.ndarray]:
     """Forward map: canonical angles -> unit upper-arm and forearm directions (chest frame)."""
     mirror = -1.0 if side == 'left' else 1.0
-    upper = Rotation.from_euler('YZ', np.column_stack([angles[f'{side}_shoulder_pitch'],
-                                                       angles[f'{side}_shoulder_roll']]))
-    elbow = Rotation.from_euler('XZ', np.column_stack([angles[f'{side}_elbow_yaw'],
-                                                       mirror * angles[f'{side}_elbow_bend']]))
-    x = np.array([1.0, 0.0, 0.0])
-    return upper.apply(x), (upper * elbow).apply(x)
+    upper = _rotation('y', angles[f'{side}_shoulder_pitch']) @ \
+        _rotation('z', angles[f'{side}_shoulder_roll'])
+    elbow = _rotation('x', angles[f'{side}_elbow_yaw']) @ \
+        _rotation('z', mirror * angles[f'{side}_elbow_bend'])
+    return upper[:, :, 0], (upper @ elbow)[:, :, 0]        # the images of x
