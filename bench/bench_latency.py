@@ -15,15 +15,25 @@ makes frames [j * hop, (j + 1) * hop) final. The latency splits into
   wait for the chunk carrying it; no computer can beat it at these settings;
 * the overhead: analysis, generation, retargeting and DDS transport on this machine.
 
-Also reports each node's CPU % of one core and resident memory over the run.
+Also reports each node's CPU % of one core and resident memory over the run, and keeps in the
+JSON every hop's publication and algorithmic time and every Prosody frame's arrival and the
+time its audio was delivered (`hops`, `prosody_frames`, seconds from the first sample), so a
+stall shows where it happened: Prosody frames late too = prosody_node (or the bench) stalled,
+only trajectories late = gesture_node.
+
+`--load N` runs N CPU-bound processes beside the nodes for the whole run (a robot's other
+software); `--hop-frames N` sets both nodes' hop_frames (the shipped YAML has 2).
 
     scripts/env.sh python bench/bench_latency.py                        # 4 settings x 10 min
     scripts/env.sh python bench/bench_latency.py --minutes 0.3 --lookahead-frames 6 --json out.json
+    scripts/env.sh python bench/bench_latency.py --minutes 2 --lookahead-frames 6 --load 1
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -51,15 +61,20 @@ def node_defaults() -> dict:
             'gesture_hop': gesture['hop_frames'], 'lookahead_frames': gesture['lookahead_frames']}
 
 
-def algorithmic_times(record, frames: np.ndarray, settings: dict) -> np.ndarray:
-    """When the last audio sample the trajectory finalising `frames` needs was delivered."""
-    hop_g, la_g = settings['gesture_hop'], settings['lookahead_frames']
+def prosody_delivered(record, seqs: np.ndarray, settings: dict) -> np.ndarray:
+    """When the last audio sample Prosody frame `seqs` depends on was delivered."""
     hop_p, la_p = settings['prosody_hop'], settings['prosody_lookahead_s']
-    trigger = (frames // hop_g + 1) * hop_g + la_g - 1          # the Prosody frame that runs the hop
-    block_end = (trigger // hop_p + 1) * hop_p                  # the prosody hop publishing it
+    block_end = (seqs // hop_p + 1) * hop_p                     # the prosody hop publishing it
     needed = np.ceil((block_end * FRAME_PERIOD + la_p) * RATE_HZ - 1e-6)      # samples
     delivered = np.ceil(needed / record.chunk) * record.chunk             # chunk carrying it
     return np.array([record.capture_time(n) for n in delivered])
+
+
+def algorithmic_times(record, frames: np.ndarray, settings: dict) -> np.ndarray:
+    """When the last audio sample the trajectory finalising `frames` needs was delivered."""
+    hop_g, la_g = settings['gesture_hop'], settings['lookahead_frames']
+    trigger = (frames // hop_g + 1) * hop_g + la_g - 1          # the Prosody frame that runs the hop
+    return prosody_delivered(record, trigger, settings)
 
 
 def summarise(record, settings: dict, samples: int) -> dict:
@@ -78,6 +93,10 @@ def summarise(record, settings: dict, samples: int) -> dict:
     seqs = np.array([s for _, s in record.prosody])
     lookahead_s = settings['prosody_lookahead_s'] + settings['lookahead_frames'] * FRAME_PERIOD
     latency = published - stamps
+    hop_frames = np.arange(min(expected_hops, len(traj))) * hop
+    hop_algorithmic = algorithmic_times(record, hop_frames, settings) - record.started
+    prosody_arrival = np.array([t for t, _ in record.prosody]) - record.started
+    prosody_needed = prosody_delivered(record, seqs, settings) - record.started if len(seqs) else seqs
     return {
         'settings': settings, 'audio_minutes': round(samples / RATE_HZ / 60, 2),
         'chunk_samples': record.chunk,
@@ -90,10 +109,31 @@ def summarise(record, settings: dict, samples: int) -> dict:
         'latency': percentiles(latency),
         'algorithmic_latency': percentiles(algorithmic - stamps),
         'overhead': percentiles(published - algorithmic),
+        'prosody_overhead': percentiles(prosody_arrival - prosody_needed),
+        'hops_lost': max(0, int(expected_hops) - len(traj)),
+        'load_processes': record.load,
         'target_p99_ms': round(1e3 * lookahead_s + 50, 1),
         'cpu_percent_of_one_core': {name: cpu_percent(record, name) for name in NODES},
         'rss_mb_end': {name: round(record.memory[name][-1][1], 1) for name in NODES},
+        # per hop: (published, algorithmic) s from the first sample; per Prosody frame:
+        # (seq, arrived, delivered) — the raw material to locate a stall
+        'hops': [[round(float(a), 4), round(float(b), 4)]
+                 for a, b in zip(traj[:len(hop_frames)] - record.started, hop_algorithmic)],
+        'prosody_frames': [[int(q), round(float(a), 4), round(float(n), 4)]
+                           for q, a, n in zip(seqs, prosody_arrival, prosody_needed)],
     }
+
+
+@contextlib.contextmanager
+def cpu_load(processes: int):
+    """`processes` busy loops (a robot's other software) for the duration of the block."""
+    hogs = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(processes)]
+    try:
+        yield
+    finally:
+        for hog in hogs:
+            hog.kill()
+            hog.wait()
 
 
 def main(argv=None) -> list[dict]:
@@ -101,18 +141,27 @@ def main(argv=None) -> list[dict]:
     p.add_argument('--minutes', type=float, default=10.0, help='minutes of speech per setting')
     p.add_argument('--lookahead-frames', type=int, nargs='+', default=list(SETTINGS),
                    help="gesture_node's lookahead_frames settings to measure")
+    p.add_argument('--hop-frames', type=int, help="both nodes' hop_frames (default: the YAML's)")
+    p.add_argument('--load', type=int, default=0, help='CPU-bound processes running beside the nodes')
     p.add_argument('--json', help='also write the results here')
     args = p.parse_args(argv)
     samples = speech(args.minutes)
     results = []
-    default_frames = node_defaults()['lookahead_frames']
+    defaults = node_defaults()
     for frames in args.lookahead_frames:
-        settings = node_defaults() | {'lookahead_frames': frames}
-        with tempfile.TemporaryDirectory() as logs:
-            record = stream_through_nodes(samples, Path(logs), 1.0, 512,
-                                          gesture_args=(f'lookahead_frames:={frames}',),
+        settings = defaults | {'lookahead_frames': frames}
+        gesture_args, prosody_args = [f'lookahead_frames:={frames}'], []
+        if args.hop_frames:
+            settings |= {'gesture_hop': args.hop_frames, 'prosody_hop': args.hop_frames}
+            gesture_args.append(f'hop_frames:={args.hop_frames}')
+            prosody_args.append(f'hop_frames:={args.hop_frames}')
+        with tempfile.TemporaryDirectory() as logs, cpu_load(args.load):
+            record = stream_through_nodes(samples, Path(logs), 1.0, 512, gesture_args=tuple(gesture_args),
+                                          prosody_args=tuple(prosody_args),
                                           progress=f'lookahead {frames} frames')
-        results.append(summarise(record, settings, len(samples)) | {'is_default': frames == default_frames})
+            record.load = args.load
+        is_default = settings == defaults and not args.load
+        results.append(summarise(record, settings, len(samples)) | {'is_default': is_default})
         r = results[-1]
         if r['trajectories'] < r['hops_expected']:
             print(f'warning: {r["trajectories"]} trajectories for {r["hops_expected"]} hops: the '

@@ -92,6 +92,7 @@ class LiveRecord:
     cpu: dict = field(default_factory=dict)            # node -> [(monotonic, CPU s)]
     alive: dict = field(default_factory=dict)
     wall_s: float = 0.0
+    load: int = 0                        # CPU-bound processes that ran beside the nodes
 
     def capture_time(self, sample: int) -> float:
         """When the microphone captured `sample` (at rate 1 the chunk stamps are this clock)."""

@@ -69,6 +69,13 @@ def test_latency_accounts_for_every_hop_and_is_causal(results):
     assert r['overhead']['p50_ms'] > 0
     assert r['latency']['p50_ms'] > r['algorithmic_latency']['p50_ms'] >= 1e3 * r['lookahead_s']
     assert set(r['cpu_percent_of_one_core']) == {'prosody_node', 'gesture_node'}
+    # the per-hop record: one row per measured hop, each published after its audio arrived,
+    # and every Prosody frame of the one stream, in order, after its audio arrived
+    assert r['hops_lost'] == 0 and len(r['hops']) == r['hops_expected']
+    assert all(published > algorithmic for published, algorithmic in r['hops'])
+    assert [seq for seq, _, _ in r['prosody_frames']] == list(range(len(r['prosody_frames'])))
+    assert all(arrived > delivered for _, arrived, delivered in r['prosody_frames'])
+    assert r['load_processes'] == 0
 
 
 def test_footprint_times_start_up_and_the_service(results):

@@ -14,7 +14,7 @@ from cospeech_ros.features.audio import (
     encode_pcm,
     read_wav,
 )
-from cospeech_ros.features.compare import agreement
+from cospeech_ros.features.compare import agreement, column_errors
 from cospeech_ros.features.prosody import FEATURE_COUNT, ProsodyFrames, extract_prosody
 from cospeech_ros.features.streaming import StreamingProsodyExtractor
 
@@ -147,6 +147,30 @@ def test_streaming_agrees_with_offline(name, parts, speech_wav):
     assert a['intensity_p95_db'] <= 1.5, a
     assert a['energy_mae'] <= 0.01, a
     np.testing.assert_allclose(stream.features.mean(0), offline.features.mean(0), atol=0.02)
+
+
+# Frame-by-frame tolerances for the six model inputs, as mean |stream - offline| over the
+# column's standard deviation on the recording (and a correlation floor where it is
+# meaningful). Measured worst cases on these five recordings (test ids in brackets): energy
+# 0.008 [espeak, ja], d_energy 0.029 [ja], pitch 0.066 [en_us_m], d_pitch 0.088 [espeak],
+# dd_energy 0.25 [espeak], dd_pitch 0.39 [en_us_m]. Each 5 ms voicing decision that differs at
+# the edge of a voiced stretch (the Viterbi path sees only context + lookahead) moves pitch by
+# a whole step, d_pitch by that step / 5 ms and dd_pitch by twice that, so the second
+# derivatives are where streaming departs most from offline; the Praat grid offset does the
+# same to intensity at abrupt onsets. The model's output under these differences is measured
+# by bench/bench_lookahead_quality.py (streaming vs offline KDE).
+COLUMN_TOLERANCE = {'energy': (0.02, 0.999), 'd_energy': (0.05, 0.98), 'dd_energy': (0.35, 0.8),
+                    'pitch': (0.1, 0.92), 'd_pitch': (0.12, 0.9), 'dd_pitch': (0.5, None)}
+
+
+@pytest.mark.parametrize(('name', 'parts'), _streaming_cases(), ids=lambda v: v if isinstance(v, str) else '')
+def test_streaming_matches_offline_on_every_model_input(name, parts, speech_wav):
+    audio = read_wav(shared_path(*parts) if parts else speech_wav)
+    errors = column_errors(_stream(audio, chunk=int(0.02 * audio.sample_rate)), extract_prosody(audio))
+    for column, (mae_rel, corr) in COLUMN_TOLERANCE.items():
+        assert errors[column]['mae_rel'] <= mae_rel, (column, errors[column])
+        if corr is not None:
+            assert errors[column]['corr'] >= corr, (column, errors[column])
 
 
 def test_streaming_frames_do_not_depend_on_chunk_size(speech_wav):

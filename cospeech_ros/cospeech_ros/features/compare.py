@@ -9,6 +9,19 @@ import numpy as np
 from cospeech_ros.features.prosody import FEATURE_NAMES, FRAME_PERIOD, ProsodyFrames
 
 
+def column_errors(stream: ProsodyFrames, offline: ProsodyFrames) -> dict[str, dict[str, float]]:
+    """Per model input, frame by frame: mean and 95th-percentile |stream - offline| relative to
+    the offline column's standard deviation on this recording, and their correlation."""
+    out = {}
+    for k, name in enumerate(FEATURE_NAMES):
+        a, b = stream.features[:, k], offline.features[:, k]
+        scale = float(b.std()) or 1.0
+        error = np.abs(a - b) / scale
+        out[name] = {'mae_rel': float(error.mean()), 'p95_rel': float(np.percentile(error, 95)),
+                     'corr': float(np.corrcoef(a, b)[0, 1]) if a.std() and b.std() else float(np.all(a == b))}
+    return out
+
+
 def agreement(stream: ProsodyFrames, offline: ProsodyFrames) -> dict:
     """Voicing agreement, f0 error (semitones) on frames voiced in both, intensity/energy error."""
     if len(stream) != len(offline):
