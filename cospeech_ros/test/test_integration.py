@@ -73,7 +73,7 @@ def replay(pipeline, name: str, audio: Audio, chunk_s: float = CHUNK_S):
 
 def test_the_nodes_run_without_the_training_packages(pipeline):
     """The pipeline fixture's nodes cannot import torch (node_processes.running_pipeline)."""
-    node, log, nodes, tmp = pipeline
+    _, _, nodes, tmp = pipeline
     env = nodes['gesture_node'].env
     blocked = subprocess.run([sys.executable, '-c', 'import torch'], env=env, capture_output=True,
                              text=True)

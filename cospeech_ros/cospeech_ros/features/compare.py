@@ -10,8 +10,11 @@ from cospeech_ros.features.prosody import FEATURE_NAMES, FRAME_PERIOD, ProsodyFr
 
 
 def column_errors(stream: ProsodyFrames, offline: ProsodyFrames) -> dict[str, dict[str, float]]:
-    """Per model input, frame by frame: mean and 95th-percentile |stream - offline| relative to
-    the offline column's standard deviation on this recording, and their correlation."""
+    """Per model input, frame by frame: |stream - offline| relative to the column's scale.
+
+    Mean and 95th percentile of the error over the offline column's standard deviation on this
+    recording, and the two columns' correlation.
+    """
     out = {}
     for k, name in enumerate(FEATURE_NAMES):
         a, b = stream.features[:, k], offline.features[:, k]
