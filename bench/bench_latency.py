@@ -124,6 +124,16 @@ def summarise(record, settings: dict, samples: int) -> dict:
     }
 
 
+def stall_report(row: dict, worst: int = 3) -> str:
+    """Where a run was late: its latest hops and Prosody frames, with their times."""
+    hops = sorted(row['hops'], key=lambda h: h[1] - h[0])[:worst]
+    frames = sorted(row['prosody_frames'], key=lambda f: f[2] - f[1])[:worst]
+    return ('latest trajectories (s from the first sample: published, overhead ms): ' +
+            ', '.join(f'{p:.2f} {1e3 * (p - a):.0f}' for p, a in hops) +
+            '; latest Prosody frames (seq, arrived, late by ms): ' +
+            ', '.join(f'{q} {t:.2f} {1e3 * (t - n):.0f}' for q, t, n in frames))
+
+
 @contextlib.contextmanager
 def cpu_load(processes: int):
     """`processes` busy loops (a robot's other software) for the duration of the block."""
@@ -165,7 +175,7 @@ def main(argv=None) -> list[dict]:
         r = results[-1]
         if r['trajectories'] < r['hops_expected']:
             print(f'warning: {r["trajectories"]} trajectories for {r["hops_expected"]} hops: the '
-                  f'latencies of the missing ones are not counted', file=sys.stderr)
+                  f'latencies of the missing ones are not counted; {stall_report(r)}', file=sys.stderr)
     print('\n'.join(report.latency_section(results)))
     write_json(args.json, results)
     return results

@@ -69,12 +69,14 @@ def main(argv=None) -> list[dict]:
     p.add_argument('--json', help='also write the results here')
     args = p.parse_args(argv)
     torch.set_num_threads(1)
-    threadpool_limits(1)
     bundle = load_model(args.model)
     torch_generate = torch_generation(bundle)
     robot = RobotConfig.load(args.robot)
     samples = speech(max(args.seconds) / 60)
-    generate_poses(bundle, extract_prosody(Audio(samples[:RATE_HZ], RATE_HZ)).features, 0)  # warm-up
+    warmup = extract_prosody(Audio(samples[:RATE_HZ], RATE_HZ)).features
+    generate_poses(bundle, warmup, 0)
+    torch_generate(warmup)          # loads torch's kernels (and their thread pools) before the limit
+    threadpool_limits(1)
     rows = []
     for seconds in args.seconds:
         audio = Audio(samples[:round(seconds * RATE_HZ)], RATE_HZ)

@@ -37,19 +37,23 @@ def latency_section(rows: list[dict]) -> list[str]:
            "depends on was delivered (the frame's end, prosody lookahead 0.1 s and hop, gesture "
            'lookahead and hop, the chunk carrying it): the floor at these settings on any computer. '
            '*Overhead*: the rest (analysis, generation, retargeting, transport).', '',
-           '| lookahead s | latency p50 / p95 / p99 ms | algorithmic p50 / p99 ms '
-           '| overhead p50 / p95 / p99 ms | lookahead + 50 ms | CPU % of a core: prosody / gesture '
-           '| trajectories (invalid) |',
-           '| --- | --- | --- | --- | --- | --- | --- |']
+           'Rows with other hops set both nodes\' `hop_frames` (`--hop-frames`); rows with CPU load ran '
+           'that many CPU-bound processes beside the nodes (`--load`).', '',
+           '| lookahead s | hop frames | CPU load | latency p50 / p95 / p99 ms | algorithmic p50 / p99 ms '
+           '| overhead p50 / p95 / p99 ms | Prosody overhead p99 ms | CPU % of a core: prosody / gesture '
+           '| trajectories (invalid) | hops lost |',
+           '| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |']
     for r in rows:
         lat, alg, over = r['latency'], r['algorithmic_latency'], r['overhead']
         cpu = r['cpu_percent_of_one_core']
         default = ' (default)' if r.get('is_default') else ''
-        out.append(f'| {r["lookahead_s"]:g}{default} | {lat["p50_ms"]} / {lat["p95_ms"]} / '
+        hops = r['settings']
+        out.append(f'| {r["lookahead_s"]:g}{default} | {hops["prosody_hop"]} / {hops["gesture_hop"]} | '
+                   f'{r.get("load_processes", 0)} | {lat["p50_ms"]} / {lat["p95_ms"]} / '
                    f'{lat["p99_ms"]} | {alg["p50_ms"]} / {alg["p99_ms"]} | {over["p50_ms"]} / '
-                   f'{over["p95_ms"]} / {over["p99_ms"]} | {r["target_p99_ms"]} | '
+                   f'{over["p95_ms"]} / {over["p99_ms"]} | {r.get("prosody_overhead", {}).get("p99_ms")} | '
                    f'{cpu["prosody_node"]} / {cpu["gesture_node"]} | '
-                   f'{r["trajectories"]} ({r["trajectories_invalid"]}) |')
+                   f'{r["trajectories"]} ({r["trajectories_invalid"]}) | {r.get("hops_lost")} |')
     return [*out, '']
 
 
@@ -150,6 +154,9 @@ def main(argv=None) -> str:
                 'footprint': lambda r: footprint_section(r, results['latency']),
                 'training': training_section}
     results = {name: load(folder, name) for name in sections}
+    if results['latency']:      # the extra rows of make bench: both hops at 1, one CPU hog
+        results['latency'] += [row for extra in ('latency_hop1', 'latency_load')
+                               for row in load(folder, extra) or []]
     for name, section in sections.items():
         if results[name]:
             lines += section(results[name])

@@ -30,6 +30,8 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-torch</exec_depend>
+  <!-- Debian/Ubuntu package python3-threadpoolctl (a scikit-learn dependency); rosdistro has no key yet -->
+  <exec_depend>python3-threadpoolctl</exec_depend>
   <!-- pip-only: not packaged by Debian/Ubuntu -->
   <exec_depend>python3-praat-parselmouth-pip</exec_depend>
   <exec_depend>python3-safetensors-pip</exec_depend>

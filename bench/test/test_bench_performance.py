@@ -63,10 +63,10 @@ def test_latency_accounts_for_every_hop_and_is_causal(results):
     assert r['is_default'] and r['lookahead_s'] == 0.4
     assert r['nodes_alive_at_end'] == {'prosody_node': True, 'gesture_node': True}
     assert r['prosody_stream_restarts'] == 0 and r['trajectories_invalid'] == 0
-    assert r['trajectories'] >= r['hops_expected'] > 0
+    assert r['trajectories'] >= r['hops_expected'] > 0, bench_latency.stall_report(r)
     # a trajectory cannot be published before the audio it depends on was delivered: if the
     # hop-to-trajectory bookkeeping were off by a hop, the overhead would go negative
-    assert r['overhead']['p50_ms'] > 0
+    assert r['overhead']['p50_ms'] > 0, bench_latency.stall_report(r)
     assert r['latency']['p50_ms'] > r['algorithmic_latency']['p50_ms'] >= 1e3 * r['lookahead_s']
     assert set(r['cpu_percent_of_one_core']) == {'prosody_node', 'gesture_node'}
     # the per-hop record: one row per measured hop, each published after its audio arrived,

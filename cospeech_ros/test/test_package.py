@@ -21,6 +21,7 @@ IMPORT_KEYS = {
     'torch': 'python3-torch', 'parselmouth': 'python3-praat-parselmouth-pip',
     'safetensors': 'python3-safetensors-pip', 'rosbags': 'python3-rosbags-pip',
     'pytest': 'python3-pytest', 'hypothesis': 'python3-hypothesis', 'catkin_pkg': 'python3-catkin-pkg',
+    'threadpoolctl': 'python3-threadpoolctl',
 }
 # ROS packages are imported under their own names.
 ROS_PACKAGES = {'rclpy', 'std_msgs', 'sensor_msgs', 'geometry_msgs', 'trajectory_msgs',
