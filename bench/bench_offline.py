@@ -25,21 +25,14 @@ from threadpoolctl import threadpool_info, threadpool_limits
 from cospeech_ros.features.audio import Audio
 from cospeech_ros.features.prosody import extract_prosody
 from cospeech_ros.model.generate import generate_poses, load_model
-from cospeech_ros.model.networks import Generator
+from cospeech_ros.model.networks import generator_of_bundle
 from cospeech_ros.model.noise import noise_sequence
 from cospeech_ros.retarget.robot import Retargeter, RobotConfig
 
 
 def torch_generation(bundle):
     """The bundle's weights in networks.Generator: (features) -> scaled output, as torch runs it."""
-    import safetensors.numpy
-
-    g = bundle.generator
-    G = Generator(g.speech_size, g.noise_size, g.pose_size, g.hidden_size)
-    G.load_state_dict({k[len('generator.'):]: torch.from_numpy(v)
-                       for k, v in safetensors.numpy.load_file(bundle.path).items()
-                       if k.startswith('generator.')})
-    G.eval()
+    g, G = bundle.generator, generator_of_bundle(bundle.path)
 
     def run(features):
         speech = torch.from_numpy(bundle.speech_scaler.transform(features).astype(np.float32))[:, None]

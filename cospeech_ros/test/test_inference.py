@@ -17,7 +17,7 @@ from cospeech_ros.features.prosody import extract_prosody
 from cospeech_ros.model.bundle import ModelBundle, build_meta, load_bundle, save_bundle
 from cospeech_ros.model.generate import default_bundle_path
 from cospeech_ros.model.inference import NumpyGenerator
-from cospeech_ros.model.networks import Generator
+from cospeech_ros.model.networks import Generator, generator_of_bundle
 from cospeech_ros.model.noise import noise_sequence
 from cospeech_ros.model.scaler import MinMaxScaler
 from cospeech_ros.streaming.gesture_stream import GestureStreamer, StreamSettings
@@ -43,12 +43,6 @@ class TorchBacked:
         with torch.no_grad():
             z = None if noise is None else torch.from_numpy(np.asarray(noise, dtype=np.float32))
             return self.model(torch.from_numpy(np.asarray(speech, dtype=np.float32)), z).numpy()
-
-
-def bundle_weights(path) -> dict:
-    import safetensors.numpy
-    return {k[len('generator.'):]: v for k, v in safetensors.numpy.load_file(str(path)).items()
-            if k.startswith('generator.')}
 
 
 @pytest.fixture(scope='module')
@@ -106,7 +100,7 @@ def scaled(bundle: ModelBundle, poses_cm: np.ndarray) -> np.ndarray:
 def test_bundles_generate_as_their_torch_model_offline_and_streaming(which, random_cgan):
     path = default_bundle_path() if which == 'shipped' else random_cgan
     bundle = load_bundle(path)
-    twin = ModelBundle(TorchBacked(torch_twin(bundle.generator, bundle_weights(path))),
+    twin = ModelBundle(TorchBacked(generator_of_bundle(path)),
                        bundle.speech_scaler, bundle.pose_scaler, bundle.meta, bundle.path)
     wav = shared_path('reference', 'prosody', 'ja.wav')
     features = extract_prosody(read_wav(wav)).features

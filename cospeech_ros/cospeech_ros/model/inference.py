@@ -19,7 +19,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-LEAK = 1e-2          # networks.LEAK; kept here so this module never imports torch
+LEAK = 1e-2          # leaky ReLU slope of the authors' models.py (networks.py imports it from here)
 
 
 def _leaky_relu(x: np.ndarray) -> np.ndarray:

@@ -17,7 +17,7 @@ import torch.nn.functional as F
 from torch import nn
 from torch.func import functional_call
 
-LEAK = 1e-2
+from cospeech_ros.model.inference import LEAK
 
 
 def _reverse_within_length(x: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
@@ -102,3 +102,18 @@ class Discriminator(nn.Module):
 
     def forward(self, pose, speech, lengths=None):
         return torch.sigmoid(self.logits(pose, speech, lengths))
+
+
+def generator_of_bundle(path: str) -> Generator:
+    """The torch Generator holding a bundle file's weights (for comparisons with the NumPy one)."""
+    import json
+
+    import safetensors.numpy
+
+    tensors = safetensors.numpy.load_file(str(path))
+    with safetensors.safe_open(str(path), framework='np') as f:
+        m = json.loads(f.metadata()['cospeech_bundle'])['model']
+    G = Generator(m['speech_size'], m['noise_size'], m['pose_size'], m['hidden_size'])
+    G.load_state_dict({k[len('generator.'):]: torch.from_numpy(v) for k, v in tensors.items()
+                       if k.startswith('generator.')})
+    return G.eval()
