@@ -4,6 +4,7 @@ what to do), the node keeps running, and nothing invalid reaches the arm."""
 from __future__ import annotations
 
 import subprocess
+import sys
 import time
 
 import numpy as np
@@ -225,6 +226,39 @@ def test_an_invalid_parameter_at_startup_is_a_clear_fatal_error(tmp_path):
     assert result.returncode == 1
     assert 'cannot start' in result.stderr and 'lookahead' in result.stderr
     assert 'Traceback' not in result.stderr
+
+
+SPIN_NODE_CHILD = """
+import sys, rclpy
+from rclpy.node import Node
+from cospeech_ros.ros.node_tools import spin_node
+
+class Failing(Node):
+    # raises RuntimeError from a callback, after shutting the context down as rclpy's SIGINT
+    # handler does (argv[1] == 'signal') or with the context still up (a real error)
+    def __init__(self):
+        super().__init__('failing')
+        self.create_timer(0.05, self.fail)
+
+    def fail(self):
+        if sys.argv[1] == 'signal':
+            rclpy.shutdown()
+        raise RuntimeError('Unable to convert call argument')
+
+spin_node(Failing, None, 'failing')
+"""
+
+
+@pytest.mark.parametrize(('case', 'clean'), [('signal', True), ('error', False)])
+def test_spin_node_tells_a_signal_inside_rclpy_from_a_real_error(tmp_path, case, clean):
+    """SIGINT inside rclpy's C++ can surface as RuntimeError (seen in a CI run: a traceback
+    from prosody_node stopped mid-stream); after the context shut down it is a clean exit."""
+    result = subprocess.run([sys.executable, '-c', SPIN_NODE_CHILD, case], env=isolated_ros_env(tmp_path),
+                            capture_output=True, text=True, timeout=60)
+    if clean:
+        assert result.returncode == 0 and 'Traceback' not in result.stderr, result.stderr
+    else:
+        assert result.returncode == 1 and 'Unable to convert call argument' in result.stderr
 
 
 def test_the_arm_rejecting_trajectories(rig, speech, tmp_path):

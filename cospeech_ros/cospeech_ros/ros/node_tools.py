@@ -60,6 +60,12 @@ def spin_node(factory, args=None, name: str = 'node') -> None:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # A SIGINT that lands while rclpy converts arguments in C++ (take_message) comes out
+        # as pybind11's RuntimeError instead of KeyboardInterrupt; rclpy's signal handler has
+        # shut the context down by then, which is what tells it from a real error.
+        if node.context.ok():
+            raise
     finally:
         if hasattr(node, 'shutdown') and node.context.ok():
             node.shutdown()         # (after Ctrl-C rclpy has shut the context: nothing can go out)
