@@ -112,7 +112,6 @@ def summarise(record, settings: dict, samples: int) -> dict:
         'prosody_overhead': percentiles(prosody_arrival - prosody_needed),
         'hops_lost': max(0, int(expected_hops) - len(traj)),
         'load_processes': record.load,
-        'target_p99_ms': round(1e3 * lookahead_s + 50, 1),
         'cpu_percent_of_one_core': {name: cpu_percent(record, name) for name in NODES},
         'rss_mb_end': {name: round(record.memory[name][-1][1], 1) for name in NODES},
         # per hop: (published, algorithmic) s from the first sample; per Prosody frame:

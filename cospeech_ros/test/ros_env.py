@@ -7,6 +7,7 @@ import random
 import signal
 import subprocess
 import sys
+from pathlib import Path
 
 
 def isolated_ros_env(log_dir) -> dict:
@@ -26,8 +27,6 @@ def without_packages(env: dict, folder, names=TRAINING_ONLY) -> dict:
     Each name becomes a package that raises ImportError, first on PYTHONPATH (which the ROS
     wheels' re-exec keeps).
     """
-    from pathlib import Path
-
     for name in names:
         package = Path(folder) / name
         package.mkdir(parents=True, exist_ok=True)
