@@ -55,7 +55,8 @@ def best_of(repeats: int, step):
 
 def main(argv=None) -> list[dict]:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument('--seconds', type=float, nargs='+', default=[10.0, 60.0])
+    p.add_argument('--seconds', type=float, nargs='+', default=[2.4, 10.0, 60.0],
+                   help='utterance lengths (2.4 s: about one streaming window of gesture_node)')
     p.add_argument('--repeats', type=int, default=3)
     p.add_argument('--robot', default='sim')
     p.add_argument('--model', help='model bundle; default: the shipped one')
