@@ -116,3 +116,11 @@ def test_bundles_generate_as_their_torch_model_offline_and_streaming(which, rand
         streams.append(scaled(b, np.array(frames)))
     assert len(streams[0]) == len(features)
     np.testing.assert_allclose(streams[0], streams[1], rtol=0, atol=TOLERANCE)
+
+
+@pytest.mark.parametrize('noise_size', [10, 0])
+def test_bundle_shape_check_is_the_torch_models_state_dict(noise_size):
+    """load_bundle checks weights against parameter_shapes, written out for loading without
+    torch: it must stay the networks.Generator state_dict (CGAN and the deterministic baseline)."""
+    torch_shapes = {k: tuple(v.shape) for k, v in Generator(6, noise_size, 33, 128).state_dict().items()}
+    assert NumpyGenerator.parameter_shapes(6, noise_size, 33, 128) == torch_shapes
