@@ -30,21 +30,22 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-torch</exec_depend>
-  <!-- Debian/Ubuntu package python3-threadpoolctl (a scikit-learn dependency); rosdistro has no key yet -->
+  <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>ffmpeg</exec_depend>
+  <!-- Not in ros/rosdistro yet: defined in rosdep/cospeech.yaml (docs/rosdep.md says how to add it) -->
   <exec_depend>python3-threadpoolctl</exec_depend>
-  <!-- pip-only: not packaged by Debian/Ubuntu -->
   <exec_depend>python3-praat-parselmouth-pip</exec_depend>
   <exec_depend>python3-safetensors-pip</exec_depend>
-  <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>espeak-ng</exec_depend>
-  <exec_depend>ffmpeg</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-catkin-pkg</test_depend>
   <test_depend>python3-hypothesis</test_depend>
+  <test_depend>python3-pytest-timeout</test_depend>
+  <test_depend>python3-rosdep</test_depend>
   <test_depend>launch_testing</test_depend>
   <test_depend>launch_testing_ros</test_depend>
-  <test_depend>ruff</test_depend>
+  <test_depend>python3-ruff-pip</test_depend>
   <test_depend>libxml2-utils</test_depend>
 
   <export>

@@ -17,6 +17,8 @@ setup(
         ('share/' + package_name + '/config', glob('config/*')),
     ],
     install_requires=['setuptools'],
+    # colcon test runs pytest for a Python package that names it as a test dependency
+    extras_require={'test': ['pytest']},
     zip_safe=False,
     maintainer='cospeech_ros maintainers',
     maintainer_email='cospeech-ros@users.noreply.github.com',

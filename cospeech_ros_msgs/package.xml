@@ -17,6 +17,10 @@
 
   <exec_depend>rosidl_default_runtime</exec_depend>
 
+  <test_depend>ament_cmake_test</test_depend>
+  <test_depend>libxml2-utils</test_depend>
+  <test_depend>python3-catkin-pkg</test_depend>
+
   <member_of_group>rosidl_interface_packages</member_of_group>
 
   <export>

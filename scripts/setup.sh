@@ -33,6 +33,10 @@ if [[ -n "${ROS_DISTRO:-}" ]] && python3 -c 'import rclpy' >/dev/null 2>&1; then
   log "using the sourced ROS 2 $ROS_DISTRO install (${AMENT_PREFIX_PATH%%:*})"
 else
   MODE=wheels
+  if [[ -n "${ROS_DISTRO:-}" ]]; then
+    log "ROS_DISTRO=$ROS_DISTRO is set but python3 cannot import rclpy: source the install's setup.bash \
+in this shell to use it; going on with the wheels"
+  fi
   if [[ -n "${COSPEECH_PYTHON:-}" ]]; then PY=$COSPEECH_PYTHON
   elif command -v python3.11 >/dev/null 2>&1; then PY=python3.11
   else PY=python3; fi

@@ -11,12 +11,17 @@ from __future__ import annotations
 
 import shutil
 import subprocess
+import sys
 import tempfile
 import threading
 import unittest
 from pathlib import Path
 
 import pytest
+
+# pytest puts this folder on sys.path for its helpers (pipeline_checks); `launch_test FILE`
+# imports the file by path and does not, so a run outside pytest needs it here.
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 pytest.importorskip(
     'launch_testing', reason='launch_testing is not installed (it comes with a ROS 2 install, not '

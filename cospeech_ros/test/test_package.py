@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import ast
 import os
+import shutil
 import subprocess
 import sys
+import sysconfig
 import time
 from pathlib import Path
 
+import pytest
 from catkin_pkg.package import parse_package
 
 REPO = Path(__file__).resolve().parents[2]
@@ -21,7 +24,7 @@ IMPORT_KEYS = {
     'torch': 'python3-torch', 'parselmouth': 'python3-praat-parselmouth-pip',
     'safetensors': 'python3-safetensors-pip', 'rosbags': 'python3-rosbags-pip',
     'pytest': 'python3-pytest', 'hypothesis': 'python3-hypothesis', 'catkin_pkg': 'python3-catkin-pkg',
-    'threadpoolctl': 'python3-threadpoolctl',
+    'threadpoolctl': 'python3-threadpoolctl', 'rosdep2': 'python3-rosdep',
 }
 # ROS packages are imported under their own names.
 ROS_PACKAGES = {'rclpy', 'std_msgs', 'sensor_msgs', 'geometry_msgs', 'trajectory_msgs',
@@ -79,9 +82,9 @@ def test_interface_package_is_an_interface_package():
 
 def _setup(env_changes: dict, timeout: float = 600) -> subprocess.CompletedProcess:
     env = {k: v for k, v in os.environ.items() if k not in ('VIRTUAL_ENV',)}
-    mode = (REPO / 'build' / '.cospeech-install-mode').read_text().strip()
+    mode_file = REPO / 'build' / '.cospeech-install-mode'
     env.pop('COSPEECH_SYMLINK_INSTALL', None)
-    if mode == 'symlink':
+    if mode_file.is_file() and mode_file.read_text().strip() == 'symlink':
         env['COSPEECH_SYMLINK_INSTALL'] = '1'
     env.update(env_changes)
     return subprocess.run(['bash', str(REPO / 'scripts' / 'setup.sh')], env=env,
@@ -89,6 +92,9 @@ def _setup(env_changes: dict, timeout: float = 600) -> subprocess.CompletedProce
 
 
 def test_setup_is_idempotent_on_a_ready_machine():
+    if not (REPO / '.venv' / '.cospeech-setup-stamp').is_file():
+        # e.g. `colcon test` in a ROS workspace: rerunning setup.sh would build inside src/
+        pytest.skip('this checkout was not set up with scripts/setup.sh (make setup)')
     start = time.monotonic()
     result = _setup({})
     elapsed = time.monotonic() - start
@@ -119,3 +125,74 @@ def test_setup_names_missing_debian_packages(tmp_path):
     assert result.returncode == 1, result.stdout + result.stderr
     assert 'missing Debian packages: espeak-ng' in result.stderr
     assert 'sudo apt-get install espeak-ng' in result.stderr
+
+
+def sourced_ros_environment(tmp_path: Path) -> dict:
+    """What `source /opt/ros/<distro>/setup.bash` gives a shell, with this machine's ROS.
+
+    On a ROS install that is the environment the tests run in. On the PyPI wheels the wheels'
+    prefix plays /opt/ros/kilted: ROS_DISTRO, AMENT_PREFIX_PATH, PYTHONPATH and LD_LIBRARY_PATH
+    point at it as a ROS setup.bash sets them, `python3` is the plain interpreter (not the
+    .venv), and the prefix's bin/ (colcon, which a ROS install brings too) is on PATH.
+    """
+    venv_bin = str(Path(sys.prefix) / 'bin')
+    path = [p for p in os.environ['PATH'].split(os.pathsep) if p != venv_bin]
+    env = {k: v for k, v in os.environ.items() if k not in ('VIRTUAL_ENV', 'COSPEECH_SYMLINK_INSTALL')}
+    if os.environ.get('ROS_DISTRO'):
+        return {**env, 'PATH': os.pathsep.join(path)}
+    prefix = Path(sys.prefix)
+    site_packages = Path(sysconfig.get_paths()['purelib'])
+    interpreter = tmp_path / 'interpreter'
+    interpreter.mkdir()
+    (interpreter / 'python3').symlink_to(sys._base_executable)
+    libraries = [prefix / 'lib', *sorted(site_packages.glob('ros_*.libs'))]
+    return {**env, 'PATH': os.pathsep.join([str(interpreter), *path, venv_bin]),
+            'ROS_DISTRO': 'kilted', 'ROS_VERSION': '2', 'ROS_PYTHON_VERSION': '3',
+            'AMENT_PREFIX_PATH': str(prefix), 'PYTHONPATH': str(site_packages),
+            'LD_LIBRARY_PATH': os.pathsep.join(map(str, libraries)),
+            # the wheels re-exec Python to set LD_LIBRARY_PATH themselves; it is set already
+            '_ROS_WHEELS_BOOTSTRAP_COMPLETE': '1'}
+
+
+def test_setup_uses_a_sourced_ros_install(tmp_path):
+    """setup.sh's ROS branch on a copy of the repository: it uses the sourced ROS, installs no
+    second copy of it, builds against it, and a second run has nothing to do."""
+    checkout = tmp_path / 'cospeech_ros'
+    files = subprocess.run(['git', 'ls-files', '-co', '--exclude-standard', '-z'], cwd=REPO,
+                           capture_output=True, check=True).stdout.decode().split('\0')
+    for name in filter(None, files):
+        if (REPO / name).is_file():
+            (checkout / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(REPO / name, checkout / name)
+    env = sourced_ros_environment(tmp_path)
+    distro = env['ROS_DISTRO']
+    setup = ['bash', str(checkout / 'scripts' / 'setup.sh')]
+    first = subprocess.run(setup, env=env, capture_output=True, text=True, timeout=900)
+    assert first.returncode == 0, first.stdout + first.stderr
+    assert f'using the sourced ROS 2 {distro} install' in first.stdout
+    assert 'include-system-site-packages = true' in (checkout / '.venv' / 'pyvenv.cfg').read_text()
+    venv_site = next((checkout / '.venv' / 'lib').glob('python*/site-packages'))
+    reinstalled = [p.name for p in venv_site.iterdir()
+                   if p.name.startswith(('rclpy', 'ros_', 'numpy', 'yaml', 'colcon'))]
+    assert not reinstalled, f'setup installed a second copy of what the ROS install has: {reinstalled}'
+    second = subprocess.run(setup, env=env, capture_output=True, text=True, timeout=300)
+    assert second.returncode == 0, second.stdout + second.stderr
+    assert f'Python dependencies up to date (ros-{distro})' in second.stdout
+    where = subprocess.run(
+        [str(checkout / 'scripts' / 'env.sh'), 'python', '-c',
+         'import cospeech_ros, cospeech_ros_msgs.msg as m; print(cospeech_ros.__file__, m.__file__)'],
+        env=env, capture_output=True, text=True, timeout=60)
+    assert where.returncode == 0, where.stderr
+    assert all(p.startswith(str(checkout / 'install')) for p in where.stdout.split()), where.stdout
+
+
+def test_setup_says_why_it_ignores_a_ros_distro_without_rclpy(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != 'VIRTUAL_ENV'}
+    env.update(ROS_DISTRO='jazzy', PATH=os.pathsep.join(
+        p for p in env['PATH'].split(os.pathsep) if p != str(Path(sys.prefix) / 'bin')),
+        PYTHONPATH='', COSPEECH_PYTHON=str(tmp_path / 'python3.11'))
+    result = subprocess.run(['bash', str(REPO / 'scripts' / 'setup.sh')], env=env,
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1
+    assert 'ROS_DISTRO=jazzy is set but python3 cannot import rclpy' in result.stdout
+    assert 'not found' in result.stderr
