@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 from live import NODES, RATE_HZ, speech, write_json
+from ros_env import NodeProcess, isolated_ros_env
 
 MODULES = {'prosody_node': 'cospeech_ros.nodes.prosody_node',
            'gesture_node': 'cospeech_ros.nodes.gesture_node'}
@@ -49,7 +50,7 @@ class Microphone:
         from cospeech_ros_msgs.msg import AudioChunk
 
         self.publisher = node.create_publisher(AudioChunk, '/audio', qos_profile_sensor_data)
-        self.samples, self.message = samples, AudioChunk
+        self.samples = samples
         self.running, self.thread = False, None
 
     def start(self) -> None:
@@ -58,18 +59,10 @@ class Microphone:
         self.thread.start()
 
     def run(self) -> None:
-        from cospeech_ros.features.audio import encode_pcm
+        from cospeech_ros.ros.audio_stream import audio_chunks, publish_paced
 
-        start, i = time.monotonic(), 0
-        stamp0 = time.time_ns()
-        while self.running:
-            time.sleep(max(0.0, start + (i + CHUNK) / RATE_HZ - time.monotonic()))
-            j = i % (len(self.samples) - CHUNK)
-            msg = self.message(sample_rate=RATE_HZ, channels=1, encoding='S16LE',
-                               data=encode_pcm(self.samples[j:j + CHUNK], 'S16LE'))
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp0 + round(i / RATE_HZ * 1e9), 10**9)
-            self.publisher.publish(msg)
-            i += CHUNK
+        chunks = audio_chunks(self.samples, RATE_HZ, time.time_ns(), CHUNK, loop=True)
+        publish_paced(self.publisher.publish, chunks, RATE_HZ, keep_going=lambda: self.running)
 
     def stop(self) -> None:
         self.running = False
@@ -80,7 +73,6 @@ class Microphone:
 def cold_start(node, microphone: Microphone, events: dict, env: dict, log_dir: Path,
                calls: int, warmup: int) -> dict:
     from cospeech_ros.features.audio import encode_pcm
-    from cospeech_ros.ros.processes import NodeProcess
     from cospeech_ros_msgs.msg import AudioChunk
     from cospeech_ros_msgs.srv import GenerateGesture
 
@@ -143,8 +135,7 @@ def main(argv=None) -> dict:
     samples = speech(0.5)
     starts = []
     with tempfile.TemporaryDirectory() as logs:
-        env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_LOG_DIR=logs,
-                   ROS_DOMAIN_ID=str(100 + os.getpid() % 100))
+        env = isolated_ros_env(logs)
         os.environ.update(env)
         rclpy.init()
         node = rclpy.create_node('footprint')

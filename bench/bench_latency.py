@@ -42,7 +42,7 @@ import numpy as np
 import report
 from live import NODES, RATE_HZ, cpu_percent, percentiles, speech, stream_through_nodes, write_json
 
-from cospeech_ros.features.prosody import FRAME_PERIOD
+from cospeech_ros.timebase import FRAME_PERIOD
 
 DEFAULT_LOOKAHEAD_FRAMES = 6
 SETTINGS = (2, DEFAULT_LOOKAHEAD_FRAMES, 10, 20)       # gesture lookahead in 20 fps frames

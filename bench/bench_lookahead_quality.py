@@ -34,11 +34,12 @@ from tqdm import tqdm
 from cospeech_ros.data.prepare import find_corpus_takes, prepare_dataset
 from cospeech_ros.evaluation.metrics import JOINT_GROUPS, kde_log_likelihood
 from cospeech_ros.features.audio import read_wav
-from cospeech_ros.features.prosody import FRAME_PERIOD
 from cospeech_ros.features.streaming import DEFAULT_LOOKAHEAD, StreamingProsodyExtractor
 from cospeech_ros.model.generate import generate_poses, load_model
 from cospeech_ros.motion.skeleton import as_joints
+from cospeech_ros.plotting import pyplot
 from cospeech_ros.streaming.gesture_stream import GestureStreamer, StreamSettings
+from cospeech_ros.timebase import FRAME_PERIOD
 
 LOOKAHEAD_FRAMES = (0, 1, 2, 4, 6, 8, 10, 14, 20, 30, 38)    # + 0.1 s prosody: 0.1 ... 2 s
 CHUNK = 512
@@ -130,10 +131,7 @@ def main(argv=None) -> dict:
 
 
 def plot(result: dict, path: str) -> None:
-    import matplotlib
-
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     rows = result['rows']
     x = [r['lookahead_s'] for r in rows]

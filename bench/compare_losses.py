@@ -28,9 +28,10 @@ def compare(a: dict, b: dict, window: int) -> list[dict]:
         if key not in a or key not in b:
             continue
         for lo in range(0, n, window):
-            x, y = a[key][lo:lo + window], b[key][lo:lo + window]
+            hi = min(lo + window, n)           # both runs over the same iterations
+            x, y = a[key][lo:hi], b[key][lo:hi]
             pooled = np.sqrt((x.var() + y.var()) / 2) or 1e-12
-            rows.append({'loss': key, 'from': lo + 1, 'to': min(lo + window, n),
+            rows.append({'loss': key, 'from': lo + 1, 'to': hi,
                          'a_mean': float(x.mean()), 'a_std': float(x.std()),
                          'b_mean': float(y.mean()), 'b_std': float(y.std()),
                          'z': float((y.mean() - x.mean()) / pooled)})

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import os
 import subprocess
+import sys
 import tempfile
 import threading
 import time
@@ -18,6 +19,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+# the ROS isolation and node processes the tests use (cospeech_ros/test/ros_env.py)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'cospeech_ros' / 'test'))
+from ros_env import NodeProcess, isolated_ros_env
 
 SENTENCES = [('en-us', 'Hello! I am a robot, and I like to talk with my hands.'),
              ('en-gb', 'When the pitch of my voice goes up, my hands go a little higher.'),
@@ -109,14 +114,12 @@ def stream_through_nodes(samples: np.ndarray, log_dir: Path, rate: float = 1.0, 
     from tqdm import tqdm
     from trajectory_msgs.msg import JointTrajectory
 
-    from cospeech_ros.features.audio import encode_pcm
     from cospeech_ros.retarget.robot import RobotConfig
-    from cospeech_ros.ros.processes import NodeProcess
+    from cospeech_ros.ros.audio_stream import audio_chunks, publish_paced
     from cospeech_ros.ros.trajectory import rejection_reason
     from cospeech_ros_msgs.msg import AudioChunk, Prosody
 
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_LOG_DIR=str(log_dir),
-               ROS_DOMAIN_ID=str(100 + os.getpid() % 100))
+    env = isolated_ros_env(log_dir)
     os.environ.update(env)
     robot = RobotConfig.load('sim')
     record = LiveRecord(chunk=chunk, rate=rate, processes_started=time.monotonic())
@@ -149,23 +152,21 @@ def stream_through_nodes(samples: np.ndarray, log_dir: Path, rate: float = 1.0, 
         record.cpu = {name: [] for name in nodes}
         stamp0 = time.time_ns()
         record.started = time.monotonic()
-        starts = range(0, len(samples), chunk)
-        bar = tqdm(starts, desc=progress, unit='chunk', disable=progress is None, mininterval=5.0)
-        for k, i in enumerate(bar):
-            # a microphone publishes a chunk once its last sample is captured
-            delay = record.capture_time(i + chunk) - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
-            msg = AudioChunk(sample_rate=RATE_HZ, channels=1, encoding='S16LE',
-                             data=encode_pcm(samples[i:i + chunk], 'S16LE'))
-            # stamps follow the audio clock, also when it is played faster than real time
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp0 + round(i / RATE_HZ * 1e9), 10**9)
+        every = max(1, round(5 * RATE_HZ / chunk))               # bookkeeping every 5 s of audio
+
+        def publish(msg):
             publisher.publish(msg)
-            record.sent.append((time.monotonic(), min(i + chunk, len(samples))))
-            if k % max(1, round(5 * RATE_HZ / chunk)) == 0:         # every 5 s of audio
+            k = len(record.sent)
+            sent = min((k + 1) * chunk, len(samples))
+            record.sent.append((time.monotonic(), sent))
+            if k % every == 0:
                 for name, process in nodes.items():
-                    record.memory[name].append(((i + chunk) / RATE_HZ, process.rss_mb()))
+                    record.memory[name].append((sent / RATE_HZ, process.rss_mb()))
                     record.cpu[name].append((time.monotonic(), cpu_seconds(process.proc.pid)))
+
+        chunks = tqdm(audio_chunks(samples, RATE_HZ, stamp0, chunk), desc=progress, unit='chunk',
+                      total=-(-len(samples) // chunk), disable=progress is None, mininterval=5.0)
+        publish_paced(publish, chunks, RATE_HZ, rate, started=record.started)
         for name, process in nodes.items():
             record.cpu[name].append((time.monotonic(), cpu_seconds(process.proc.pid)))
         # The last hops and the flush: wait until trajectories stop coming (a node that fell

@@ -7,11 +7,12 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import bench_training
+import pytest
 
 
 def test_training_benchmark_runs_and_reports(tmp_path, capsys):
     out = tmp_path / 'bench.json'
-    results = bench_training.main(['--iterations', '1', '--batch', '3', '--frames', '20',
+    returned = bench_training.main(['--iterations', '1', '--batch', '3', '--frames', '20',
                                    '--unroll', '1', '--takes', '6', '--no-profile',
                                    '--json', str(out)])
     printed = capsys.readouterr().out
@@ -19,8 +20,17 @@ def test_training_benchmark_runs_and_reports(tmp_path, capsys):
     saved = json.loads(out.read_text())
     assert set(saved['seconds_per_iteration']) == {'one_sequence_at_a_time', 'batched_fp32',
                                                    'batched_bf16'}
-    assert all(v > 0 for v in results['seconds_per_iteration'].values())
-    assert saved['speedup']['one_sequence_at_a_time'] == 1.0
+    seconds = saved['seconds_per_iteration']
+    assert returned['seconds_per_iteration'] == seconds
+    assert all(v > 0 for v in seconds.values())
+    # the figures are the ones the timings give, and the printed table shows them
+    base = seconds['one_sequence_at_a_time']
+    flops = bench_training.iteration_flops(3 * 20, 1)
+    for mode, t in seconds.items():
+        assert saved['speedup'][mode] == pytest.approx(base / t)
+        assert saved['gflops'][mode] == pytest.approx(flops / t / 1e9)
+        row = next(line.split() for line in printed.splitlines() if line.startswith(mode + ' '))
+        assert row[1:] == [f'{t:.2f}', f'{base / t:.2f}x', f'{flops / t / 1e9:.0f}']
 
 
 def test_flop_count_matches_the_paper_scale():

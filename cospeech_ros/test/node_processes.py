@@ -9,8 +9,7 @@ from pathlib import Path
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
-
-from cospeech_ros.ros.processes import NodeProcess
+from ros_env import NodeProcess
 
 
 @contextlib.contextmanager

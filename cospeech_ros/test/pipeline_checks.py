@@ -17,10 +17,12 @@ from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import Marker, MarkerArray
+from waiting import wait_until
 
 from cospeech_ros.motion.skeleton import JOINT_COUNT
 from cospeech_ros.retarget.robot import RobotConfig
 from cospeech_ros.ros.bag import BagPlayer
+from cospeech_ros.ros.stamps import to_ns, to_seconds
 from cospeech_ros.ros.trajectory import rejection_reason
 from cospeech_ros_msgs.msg import Prosody, SkeletonFrame
 
@@ -62,14 +64,10 @@ class TopicLog:
     def wait_for_publishers(self, timeout: float = 60.0) -> None:
         """Until every output topic has a publisher this node has discovered (what is published
         before a reliable subscription matches is not delivered to it)."""
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            missing = [t for _, t in self.TOPICS.values() if not self.node.count_publishers(t)]
-            if not missing:
-                time.sleep(0.5)
-                return
-            time.sleep(0.1)
-        raise AssertionError(f'no publisher on {missing} after {timeout} s: did a node fail to start?')
+        missing = lambda: [t for _, t in self.TOPICS.values() if not self.node.count_publishers(t)]  # noqa: E731
+        wait_until(lambda: not missing(), timeout, f'a publisher on each of {missing()} (did a node '
+                   f'fail to start?)')
+        time.sleep(0.5)
 
     def clear(self) -> None:
         with self.lock:
@@ -97,18 +95,29 @@ class Run:
 
 
 def wait_for_arm_status(log: TopicLog, timeout: float = 20.0) -> dict:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        status = log.arm_status()
-        if status:
-            return status
-        time.sleep(0.05)
-    raise AssertionError('no status from sim_arm_node: is it running?')
+    return wait_until(log.arm_status, timeout, 'a status from sim_arm_node (is it running?)')
+
+
+def settled_after_speech(log: TopicLog, finished: float) -> bool:
+    """The outputs of an utterance whose last chunk went out at `finished` are complete: the
+    stream's last Prosody frames came (prosody_node flushes once the audio stops), a trajectory
+    after them brings the arm to rest, and a status message came after that motion ended, so
+    its counters include all of it."""
+    got = log.snapshot()
+    flushed = [t for t, _ in got['prosody'] if t > finished]
+    if not flushed or not got['trajectory'] or not got['status']:
+        return False
+    arrived, last = got['trajectory'][-1]
+    ends = arrived + to_seconds(last.points[-1].time_from_start)
+    at_rest = np.abs(np.array(last.points[-1].positions) - ROBOT.rest).max() <= MOVED
+    return arrived > flushed[-1] and at_rest and got['status'][-1][0] > ends
 
 
 def play_and_collect(node, log: TopicLog, bag, settle: float = 3.5, rate: float = 1.0) -> Run:
     """Replay `bag` from `node` (its executor must be spinning) and collect the outputs until
-    `settle` s after the last chunk (the flush, rest_after and the glide to rest)."""
+    the utterance has settled (`settled_after_speech`), which must happen within `settle` s
+    after the last chunk plus a margin for a loaded machine (the time bounds themselves are
+    checked on the arrival times, by the check_* functions)."""
     before = wait_for_arm_status(log)
     player = BagPlayer(node, bag, rate)
     try:
@@ -119,8 +128,9 @@ def play_and_collect(node, log: TopicLog, bag, settle: float = 3.5, rate: float 
         played = player.play()
     finally:
         player.close()
-    time.sleep(settle)
-    time.sleep(0.25)               # one more status message
+    finished = time.monotonic()
+    wait_until(lambda: settled_after_speech(log, finished), settle + 20,
+               'the last Prosody frames, the arm back at rest and a status after it')
     return Run(log.snapshot(), before, log.arm_status(), played, started)
 
 
@@ -139,7 +149,7 @@ def check_prosody(run: Run, expected_frames: int, audio_start_ns: int, chunk_s: 
     breaks = [i for i, s in enumerate(seqs) if s != i]
     assert not breaks, f'Prosody seq is not 0, 1, 2, ...: frame {breaks[0]} has seq ' \
                        f'{seqs[breaks[0]]} (around it: {seqs[max(0, breaks[0] - 3):breaks[0] + 3]})'
-    stamps = np.array([f.header.stamp.sec * 1_000_000_000 + f.header.stamp.nanosec for f in frames])
+    stamps = np.array([to_ns(f.header.stamp) for f in frames])
     np.testing.assert_allclose(np.diff(stamps), 50_000_000, atol=1_000)     # 20 fps, audio clock
     first_offset = (stamps[0] - audio_start_ns) / 1e9 - 0.025              # first frame's centre
     assert -1e-6 < first_offset < chunk_s + 1e-6, f'first frame stamped {first_offset:.4f} s late'

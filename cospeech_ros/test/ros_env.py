@@ -1,20 +1,51 @@
-"""Isolation for tests that start ROS processes: own domain, localhost discovery, temp logs."""
+"""ROS graphs of their own for the tests and benchmarks: a domain no other run on this machine
+uses, localhost discovery, temp logs, and the installed nodes as child processes (as a robot or
+`ros2 launch` runs them, on machines without `ros2 launch`)."""
 
 from __future__ import annotations
 
+import fcntl
 import os
-import random
 import signal
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
+
+from ament_index_python.packages import get_package_prefix
+
+from cospeech_ros.launch_description import default_params_file
+
+# 1..101 are the domains whose DDS ports do not overlap the Linux ephemeral range
+DOMAINS = range(1, 102)
+_held_domain: tuple | None = None
+
+
+def run_domain_id() -> int:
+    """This process's ROS domain: the first that no other test or benchmark run on this machine
+    holds (an flock on a file per domain, held until the process exits), so two runs at once
+    never see each other's nodes, as a random pick from 1-100 sometimes did."""
+    global _held_domain
+    if _held_domain is None:
+        for domain in DOMAINS:
+            lock = open(Path(tempfile.gettempdir()) / f'cospeech_ros-domain-{domain}.lock', 'w')
+            try:
+                fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                lock.close()
+                continue
+            _held_domain = (lock, domain)
+            break
+        else:
+            raise RuntimeError(f'every ROS domain in {DOMAINS.start}-{DOMAINS.stop - 1} is held by '
+                               f'another test or benchmark run on this machine: wait for them')
+    return _held_domain[1]
 
 
 def isolated_ros_env(log_dir) -> dict:
     env = dict(os.environ)
-    env.update(ROS_DOMAIN_ID=str(random.Random().randint(1, 100)),
-               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_LOG_DIR=str(log_dir),
-               PYTHONUNBUFFERED='1')
+    env.update(ROS_DOMAIN_ID=str(run_domain_id()), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               ROS_LOG_DIR=str(log_dir), PYTHONUNBUFFERED='1')
     return env
 
 
@@ -49,3 +80,56 @@ def stop(proc: subprocess.Popen, timeout: float = 10.0) -> tuple[str, str]:
         except subprocess.TimeoutExpired:
             os.killpg(proc.pid, signal.SIGKILL)
     return proc.communicate()
+
+
+def executable(name: str) -> Path:
+    """lib/cospeech_ros/<name>, where `ros2 run` and launch find it."""
+    return Path(get_package_prefix('cospeech_ros')) / 'lib' / 'cospeech_ros' / name
+
+
+class NodeProcess:
+    """One node run as a robot runs it: the executable with the shipped parameters YAML.
+
+    stdout and stderr go to `<log_dir>/<name>.log`, so a test can read what the node logged.
+    """
+
+    def __init__(self, name: str, env: dict, log_dir: Path, args: tuple[str, ...] = ()) -> None:
+        self.name, self.env, self.args = name, env, args
+        self.log_path = Path(log_dir) / f'{name}.log'
+        self.proc: subprocess.Popen | None = None
+        self.start()
+
+    def start(self) -> None:
+        command = [str(executable(self.name)), '--ros-args', '--params-file',
+                   str(default_params_file()), *self.args]
+        with self.log_path.open('a') as out:
+            self.proc = subprocess.Popen(command, env=self.env, stdout=out, stderr=subprocess.STDOUT,
+                                         start_new_session=True)
+
+    @property
+    def alive(self) -> bool:
+        return self.proc is not None and self.proc.poll() is None
+
+    def output(self) -> str:
+        return self.log_path.read_text(errors='replace') if self.log_path.exists() else ''
+
+    def stop(self, timeout: float = 10.0) -> int | None:
+        if self.alive:
+            os.killpg(self.proc.pid, signal.SIGINT)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+                self.proc.wait()
+        return self.proc.returncode if self.proc else None
+
+    def restart(self) -> None:
+        self.stop()
+        self.start()
+
+    def rss_mb(self) -> float:
+        """Resident memory (MiB) from /proc (Linux; what `ps` shows as RSS)."""
+        for line in Path(f'/proc/{self.proc.pid}/status').read_text().splitlines():
+            if line.startswith('VmRSS:'):
+                return int(line.split()[1]) / 1024
+        raise RuntimeError(f'no VmRSS for {self.name}')

@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 import torch
-from conftest import espeak, shared_path, smooth_motion, upper_body_joints
+from inputs import espeak, shared_path, smooth_motion, upper_body_joints
 from sklearn.preprocessing import MinMaxScaler as SkMinMaxScaler
 
 from cospeech_ros.data.authors import authors_split, authors_takes
@@ -19,6 +19,7 @@ from cospeech_ros.features.audio import read_wav
 from cospeech_ros.model.bundle import load_bundle
 from cospeech_ros.model.generate import generate_poses
 from cospeech_ros.model.networks import Discriminator, Generator
+from cospeech_ros.model.scaler import fit_scalers
 from cospeech_ros.motion.bvh import write_bvh
 
 IDS = [20, 21, 1091, 1092, 1093, 1182]
@@ -77,7 +78,7 @@ def test_prepare_split_authors_and_the_scalers_are_the_train_min_max(prepared):
         '20': 'train', '21': 'train', '1091': 'train', '1092': 'test', '1093': 'dev', '1182': 'test'}
     assert dataset.provenance['settings']['split_rule'] == 'authors'
     train = [i for i, n in enumerate(dataset.names) if int(n) <= 1091]     # independently
-    speech, poses = dataset.fit_scalers()
+    speech, poses = fit_scalers(dataset)
     sk_speech = SkMinMaxScaler((-1, 1)).fit(np.concatenate([dataset.features[i] for i in train]))
     sk_poses = SkMinMaxScaler((-1, 1)).fit(np.concatenate([dataset.poses[i] for i in train]))
     np.testing.assert_array_equal(speech.data_min, sk_speech.data_min_)
@@ -98,7 +99,7 @@ def check_bundle(path, checkpoint, prepared, wav):
     assert provenance['takes'] == {'train': 3, 'dev': 1, 'test': 2}
     assert provenance['corpus_files'] == 2 * 7 + 2
     dataset = Dataset.load(prepared)
-    speech, poses = dataset.fit_scalers()
+    speech, poses = fit_scalers(dataset)
     np.testing.assert_array_equal(bundle.speech_scaler.data_min, speech.data_min)
     np.testing.assert_array_equal(bundle.pose_scaler.data_max, poses.data_max)
     from cospeech_ros.features.prosody import extract_prosody
@@ -134,10 +135,12 @@ def test_the_released_checkpoint_imports_and_generates_bounded_motion(corpus, pr
     out = tmp_path / 'takeuchi.safetensors'
     result = import_model(corpus, prepared, checkpoint, out)
     assert result.returncode == 0, result.stderr
-    generated = check_bundle(out, checkpoint, prepared, corpus / 'speech' / 'audio1093.wav')
-    # The checkpoint was trained on scaled positions in [-1, 1]: its output, mapped back with the
-    # train scalers, stays near the range of the corpus it is given.
-    dataset = Dataset.load(prepared)
-    _, poses = dataset.fit_scalers()
-    span = poses.data_max - poses.data_min
-    assert np.all(generated >= poses.data_min - span) and np.all(generated <= poses.data_max + span)
+    check_bundle(out, checkpoint, prepared, corpus / 'speech' / 'audio1093.wav')
+    # The imported bundle is their generator: on the authors' own scaled inputs and noise it
+    # gives their code's output (the reference vectors), for every recording
+    bundle = load_bundle(out)
+    for name in ('ja', 'en_us_m', 'en_gb_f'):
+        ref = np.load(shared_path('reference', 'prosody', f'{name}.ref.npz'))
+        scaled = bundle.generator(ref['gen_input'][:, None].astype(np.float32),
+                                  ref['gen_noise'][:, None].astype(np.float32))[:, 0]
+        np.testing.assert_allclose(scaled, ref['gen_output'], rtol=0, atol=1e-5)

@@ -18,9 +18,11 @@ from rclpy.qos import qos_profile_sensor_data  # noqa: E402
 from rclpy.serialization import deserialize_message  # noqa: E402
 from ros_env import isolated_ros_env  # noqa: E402
 from rosbags.rosbag2 import Reader  # noqa: E402
+from waiting import wait_until  # noqa: E402
 
 from cospeech_ros.features.audio import decode_pcm, read_wav  # noqa: E402
 from cospeech_ros.ros.bag import BagPlayer, write_audio_bag  # noqa: E402
+from cospeech_ros.ros.stamps import to_ns  # noqa: E402
 from cospeech_ros_msgs.msg import AudioChunk  # noqa: E402
 
 
@@ -48,7 +50,7 @@ def test_record_writes_a_rosbag2_mcap_bag_rclpy_can_read(tmp_path, speech_wav):
     with Reader(bag) as reader:
         for _, timestamp, data in reader.messages():
             msg = deserialize_message(data, AudioChunk)         # what rclpy subscribers receive
-            stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+            stamp = to_ns(msg.header.stamp)
             assert stamp == timestamp and msg.encoding == 'S16LE' and msg.channels == 1
             samples.append(decode_pcm(bytes(msg.data), msg.encoding, msg.channels))
             stamps.append(stamp)
@@ -90,15 +92,14 @@ def test_player_publishes_the_recorded_messages_paced_by_rate(tmp_path, speech_w
         started = time.monotonic()
         assert player.play() == count
         took = time.monotonic() - started
-        time.sleep(0.5)
+        rate = read_wav(speech_wav).sample_rate
+        last = 5 * 10**9 + round((count - 1) * round(0.02 * rate) * 1e9 / rate)
+        wait_until(lambda: got and to_ns(got[-1].header.stamp) == last, 10, 'the last chunk delivered')
         executor.shutdown()
         player.close()
         duration = read_wav(speech_wav).duration
         assert duration / 4 * 0.9 < took < duration / 4 + 1.0
         assert len(got) >= count - 1            # best effort, as recorded
-        rate = read_wav(speech_wav).sample_rate
-        last = 5 * 10**9 + round((count - 1) * round(0.02 * rate) * 1e9 / rate)
-        assert got[-1].header.stamp.sec * 10**9 + got[-1].header.stamp.nanosec == last
         with pytest.raises(ValueError, match='no topic'):
             BagPlayer(node, bag, topics=['/elsewhere'])
     finally:

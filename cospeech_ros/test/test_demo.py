@@ -10,7 +10,7 @@ import pytest
 
 pytest.importorskip('rclpy', reason='rclpy is not importable: run the tests through make test')
 
-from conftest import espeak
+from inputs import espeak
 from ros_env import isolated_ros_env
 from rosbags.highlevel import AnyReader
 from test_nodes import random_bundle
@@ -20,7 +20,7 @@ def test_demo_leaves_what_a_person_wants_to_look_at(tmp_path):
     wav = espeak(tmp_path / 'hi.wav', 'Hello there, I am moving my arms while I talk.')
     model = random_bundle(tmp_path / 'm.safetensors')
     out = tmp_path / 'demo'
-    result = subprocess.run([sys.executable, '-m', 'cospeech_ros.demo', '-o', str(out), '--wav', str(wav),
+    result = subprocess.run([sys.executable, '-m', 'cospeech_ros.cli.demo', '-o', str(out), '--wav', str(wav),
                              '--model', str(model), '--realtime', '2'], env=isolated_ros_env(tmp_path),
                             capture_output=True, text=True, timeout=240)
     assert result.returncode == 0, result.stderr[-3000:]

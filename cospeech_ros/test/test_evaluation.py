@@ -215,9 +215,25 @@ def test_synth_prepare_train_generate_evaluate_end_to_end(synth, tmp_path):
     by_mode = result['score_by_mode']
     assert np.isclose(sum(by_mode['frames'].values()), 1.0) and by_mode['frames']['pause'] > 0
     assert set(by_mode['rows']) == set(labels)
-    assert all(np.isclose(sum(shares.values()), 1.0) for shares in by_mode['rows'].values())
+    # the kinds' means, weighted by their frame shares, are the row's Table 3 score
+    table3 = {r['model']: r['log_likelihood'] for r in result['table3']}
+    for label, means in by_mode['rows'].items():
+        weighted = sum(by_mode['frames'][k] * m for k, m in means.items() if by_mode['frames'][k])
+        assert np.isclose(weighted, table3[label]), (label, weighted, table3[label])
     for fig in ('velocity.png', 'fig6_noise.png', 'fig8_f0.png', 'fig9_intensity.png'):
         assert (tmp_path / 'eval' / 'figures' / fig).stat().st_size > 5000
     md = write_markdown(result, tmp_path / 'eval' / 'evaluation.md', 'cospeech-evaluate ...')
     text = md.read_text()
     assert 'Table 3' in text and 'Proposed (F = 40)' in text and 'Known-answer' in text
+
+
+def test_score_by_label_is_each_kinds_mean_whatever_the_sign():
+    from cospeech_ros.evaluation.report import score_by_label
+
+    labels = np.array(['pause', 'right', 'right', 'both', 'none', 'left', 'pause', 'both'])
+    scores = np.array([2.0, -1.0, -3.0, 1.0, 0.5, -0.5, 1.0, 0.0])    # they sum to zero
+    out = score_by_label({'model': scores}, labels)
+    assert out['frames'] == {'pause': 0.25, 'right': 0.25, 'left': 0.125, 'both': 0.25, 'none': 0.125}
+    assert out['rows']['model'] == {'pause': 1.5, 'right': -2.0, 'left': -0.5, 'both': 0.5, 'none': 0.5}
+    empty = score_by_label({'model': scores[:2]}, labels[:2])['rows']['model']
+    assert empty['right'] == -1.0 and np.isnan(empty['left'])

@@ -12,20 +12,22 @@ import pytest
 
 rclpy = pytest.importorskip('rclpy', reason='rclpy is not importable: run the tests through make test')
 
-from conftest import espeak  # noqa: E402
+from inputs import espeak  # noqa: E402
 from node_processes import running_pipeline  # noqa: E402
 from pipeline_checks import ROBOT, check_trajectories, play_and_collect, wait_for_arm_status  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import qos_profile_sensor_data  # noqa: E402
-from ros_env import isolated_ros_env  # noqa: E402
+from ros_env import executable, isolated_ros_env  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
+from waiting import logged_once, settled, wait_until  # noqa: E402
 
-from cospeech_ros.features.audio import encode_pcm, read_wav  # noqa: E402
+from cospeech_ros.features.audio import read_wav  # noqa: E402
 from cospeech_ros.launch_description import default_params_file  # noqa: E402
+from cospeech_ros.ros.audio_stream import audio_chunks, publish_paced  # noqa: E402
 from cospeech_ros.ros.bag import write_audio_bag  # noqa: E402
-from cospeech_ros.ros.processes import executable  # noqa: E402
-from cospeech_ros.ros.trajectory import rejection_reason, seconds  # noqa: E402
+from cospeech_ros.ros.stamps import to_seconds  # noqa: E402
+from cospeech_ros.ros.trajectory import rejection_reason  # noqa: E402
 from cospeech_ros_msgs.msg import AudioChunk, Prosody  # noqa: E402
 
 REPEAT = 10          # every bad input is sent this many times; its cause must be logged once
@@ -42,15 +44,19 @@ class Rig:
                    stamp_ns=None, data=None) -> None:
         """Chunks of `samples` ((n,) or (n, channels)) at real time, stamped consecutively."""
         self.stamp_ns = stamp_ns if stamp_ns is not None else self.stamp_ns
-        step = max(1, round(chunk_s * (rate or 16000)))
-        for i in range(0, max(len(samples), 1), step):
-            part = np.asarray(samples[i:i + step])
-            msg = AudioChunk(sample_rate=rate, channels=channels, encoding=encoding)
-            msg.data = data if data is not None else encode_interleaved(part, encoding)
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(self.stamp_ns, 1_000_000_000)
+        clock_rate = rate or 16000             # a rate of 0 is the bad input, not the audio clock
+        chunks = audio_chunks(samples, clock_rate, self.stamp_ns, max(1, round(chunk_s * clock_rate)),
+                              encoding if data is None else 'F32LE')
+
+        def publish(msg):
+            msg.sample_rate, msg.encoding = rate, encoding
+            if data is not None:
+                msg.data = data
             self.audio.publish(msg)
-            self.stamp_ns += round(len(part) / (rate or 16000) * 1e9)
-            time.sleep(min(chunk_s, 0.05))
+
+        # real time, but a long chunk every 50 ms at most
+        publish_paced(publish, chunks, clock_rate, rate=max(1.0, chunk_s / 0.05))
+        self.stamp_ns += round(len(samples) * 1e9 / clock_rate)
 
     def set_parameter(self, node_name: str, name: str, value):
         client = self.node.create_client(SetParameters, f'/{node_name}/set_parameters')
@@ -61,15 +67,12 @@ class Rig:
         return result
 
     def logged(self, node_name: str, text: str) -> int:
-        return self.nodes[node_name].output().count(text)
+        """How often `text` is in the node's log, once it is there and the log is quiet."""
+        return logged_once(self.nodes[node_name].output, text)
 
     def alive(self) -> None:
         for process in self.nodes.values():
             assert process.alive, f'{process.name} exited:\n{process.output()[-3000:]}'
-
-
-def encode_interleaved(samples: np.ndarray, encoding: str) -> bytes:
-    return encode_pcm(samples.reshape(-1), encoding)
 
 
 @pytest.fixture(scope='module')
@@ -77,9 +80,8 @@ def rig(tmp_path_factory):
     tmp = tmp_path_factory.mktemp('faults')
     with running_pipeline(tmp, 'faults_test') as (node, log, nodes):
         rig = Rig(node, log, nodes, tmp)
-        while rig.audio.get_subscription_count() == 0:
-            time.sleep(0.05)
-        time.sleep(1.0)
+        wait_until(rig.audio.get_subscription_count, 30, 'prosody_node subscribed to /audio')
+        time.sleep(1.0)                      # the subscriber's side of discovery settling
         yield rig
         rig.alive()
 
@@ -94,14 +96,11 @@ def frames_after(rig, action) -> list:
     """The Prosody frames that `action` produces, once they stop coming (the flush included)."""
     rig.log.clear()
     action()
-    count, quiet_since, started = 0, time.monotonic(), time.monotonic()
-    # until a second passes without a new frame (up to 15 s for the first: a long chunk is
-    # analysed as a whole before anything comes out)
-    while time.monotonic() - quiet_since < (1.0 if count else 15.0):
-        now = len(rig.log.snapshot()['prosody'])
-        if now != count:
-            count, quiet_since = now, time.monotonic()
-        time.sleep(0.05)
+    started = time.monotonic()
+    frames = lambda: len(rig.log.snapshot()['prosody'])  # noqa: E731
+    # a long chunk is analysed as a whole before anything comes out
+    wait_until(frames, 30, 'the first Prosody frame')
+    count = settled(frames, 1.0, 60, 'Prosody frames')
     print(f'{count} frames in {time.monotonic() - started:.1f} s')
     return [m for _, m in rig.log.snapshot()['prosody']]
 
@@ -126,7 +125,6 @@ def test_unusable_audio_is_dropped_with_one_message(rig, case, message):
             rig.send_audio(noise, data=b'\x00' * 641)
         else:
             rig.send_audio(noise, rate=0, data=b'\x00' * 640)
-    time.sleep(0.3)
     assert rig.logged('prosody_node', message) == 1
     rig.alive()
 
@@ -167,11 +165,10 @@ def test_stamp_jumps_back_and_a_3_second_gap_start_new_streams(rig, speech):
         rig.send_audio(speech.samples[:half], rate=speech.sample_rate)
         rig.send_audio(speech.samples[half:], rate=speech.sample_rate,
                        stamp_ns=rig.stamp_ns + 3_000_000_000)          # a 3 s gap
-    time.sleep(0.8)
     assert rig.logged('prosody_node', 'audio stamp jump back of') == 1
     assert rig.logged('prosody_node', 'audio gap of 3.000 s') == 1
-    seqs = [m.seq for _, m in rig.log.snapshot()['prosody']]
-    assert seqs.count(0) >= 6, 'every jump should start a stream at seq 0'
+    starts = lambda: [m.seq for _, m in rig.log.snapshot()['prosody']].count(0)  # noqa: E731
+    wait_until(lambda: starts() >= 6, 15, 'every jump starting a stream at seq 0')
     rig.alive()
 
 
@@ -190,10 +187,10 @@ def test_out_of_order_prosody_is_dropped_with_one_message(rig):
         if seq % 4 == 3:
             rig.prosody.publish(frame(seq - 2))
         time.sleep(0.01)
-    time.sleep(0.5)
     assert rig.logged('gesture_node', 'dropping out-of-order Prosody') == 1
-    trajectories = [m for _, m in rig.log.snapshot()['trajectory']]
-    assert trajectories and all(rejection_reason(t, ROBOT.joint_names) is None for t in trajectories)
+    trajectories = wait_until(lambda: [m for _, m in rig.log.snapshot()['trajectory']], 10,
+                              'a trajectory from the in-order frames')
+    assert all(rejection_reason(t, ROBOT.joint_names) is None for t in trajectories)
     rig.alive()
 
 
@@ -276,14 +273,14 @@ def test_the_arm_rejecting_trajectories(rig, speech, tmp_path):
         publisher.publish(invalid)
         time.sleep(0.02)
     rig.node.destroy_publisher(publisher)
-    time.sleep(0.5)
-    after = wait_for_arm_status(rig.log)
-    assert int(after['rejected']) - int(before['rejected']) > 2 * REPEAT
+    wait_until(lambda: int(wait_for_arm_status(rig.log)['rejected']) - int(before['rejected'])
+               > 2 * REPEAT, 10, 'the arm counting every refused trajectory')
     assert rig.logged('sim_arm_node', 'the controller is not active') == 1
     assert rig.logged('sim_arm_node', "unknown joints ['not_a_joint']") == 1
     assert rig.logged('gesture_node', 'going on from its measured position') == 1
     # the pipeline works again, and its first trajectory starts near where the arm really is
-    time.sleep(2.5)                      # gesture_node done with the earlier speech
+    # gesture_node done with the earlier speech: no new trajectory for rest_after + transition
+    settled(lambda: len(rig.log.snapshot()['trajectory']), 2.0, 30, 'trajectories of the earlier speech')
     bag = tmp_path / 'after_faults'
     write_audio_bag(read_wav(espeak(tmp_path / 'ok.wav', 'And everything works again.')), bag)
     run = play_and_collect(rig.node, rig.log, bag)
@@ -291,7 +288,7 @@ def test_the_arm_rejecting_trajectories(rig, speech, tmp_path):
     first_time, first = run.got['trajectory'][0]
     states = [m for t, m in run.got['joints'] if t <= first_time]
     arm = np.array(states[-1].position)
-    lead = seconds(first.points[0].time_from_start)
+    lead = to_seconds(first.points[0].time_from_start)
     reach = ROBOT.limits.velocity * lead + 0.1             # resync_threshold in config/gesture.yaml
     assert np.all(np.abs(np.array(first.points[0].positions) - arm) <= reach)
     rig.alive()

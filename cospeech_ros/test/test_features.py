@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.io.wavfile
-from conftest import espeak, shared_path
+from inputs import espeak, shared_path
 
 from cospeech_ros.features.audio import (
     Audio,

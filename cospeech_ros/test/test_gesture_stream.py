@@ -52,21 +52,49 @@ def test_long_windows_reproduce_offline_generation(bundle):
 
 @pytest.mark.parametrize(('lookahead', 'hop', 'blend'), [(6, 2, 4), (4, 1, 2), (10, 4, 6), (2, 2, 0)])
 def test_seams_respect_the_stated_speed_bound(bundle, lookahead, hop, blend):
+    """The module's bound, factor 1, on each window's raw predictions N and the previous
+    window's estimates P: at a seam |out_k - out_k-1| <= |P_k - out_k-1| + |N_k - P_k| / (B+1);
+    inside a window |out_k - out_k-1| <= max(|dN|, |dP|) + |N_k-1 - P_k-1| / (B+1)."""
     feats = features(200, seed=1)
     settings = StreamSettings(context_frames=30, lookahead_frames=lookahead, hop_frames=hop,
                               blend_frames=blend, seed=0)
     streamer = GestureStreamer(bundle, settings)
+    windows = []                          # (first emitted frame, P, N by absolute frame)
+    generate = bundle.generate
+
+    def recording(feats_window, noise):
+        poses = generate(feats_window, noise)
+        start = streamer.frames_received - len(feats_window)
+        windows.append((streamer.frames_emitted, dict(streamer._previous),
+                        {start + i: pose for i, pose in enumerate(poses)}))
+        return poses
+
     emitted = []
-    for f in feats:
-        emitted += streamer.push(f)
-    emitted += streamer.flush()
-    poses = np.array([p for _, p in emitted])
-    steps = np.linalg.norm(np.diff(poses, axis=0), axis=1)
-    # bound: the offline motion's largest step plus the largest window disagreement / (B + 1)
-    offline = generate_poses(bundle, feats, seed=0, chunk_frames=40)
-    offline_step = np.linalg.norm(np.diff(offline, axis=0), axis=1).max()
-    disagreement = max(np.linalg.norm(poses - offline, axis=1).max(), 1e-9)
-    assert steps.max() <= 3 * offline_step + 2 * disagreement / (blend + 1) + 1e-6
+    try:
+        bundle.generate = recording
+        for f in feats:
+            emitted += streamer.push(f)
+        emitted += streamer.flush()
+    finally:
+        bundle.generate = generate
+    out = dict(emitted)
+    assert sorted(out) == list(range(200))
+    norm = np.linalg.norm
+    checked = 0
+    stops = [w[0] for w in windows[1:]] + [len(out)]      # a window emits up to the next one's first
+    for (first, previous, raw), stop in zip(windows, stops):
+        for k in range(max(first, 1), stop):
+            step = norm(out[k] - out[k - 1])
+            if k == first:
+                bound = norm(previous[k] - out[k - 1]) + norm(raw[k] - previous[k]) / (blend + 1)
+            elif k in previous and k - 1 in previous:
+                bound = max(norm(raw[k] - raw[k - 1]), norm(previous[k] - previous[k - 1])) + \
+                    norm(raw[k - 1] - previous[k - 1]) / (blend + 1)
+            else:
+                bound = norm(raw[k] - raw[k - 1])
+            assert step <= bound + 1e-5, (k, first, step, bound)
+            checked += 1
+    assert checked >= 150
 
 
 def test_streaming_settings_are_validated():

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from conftest import shared_path
+from inputs import shared_path
 
 from cospeech_ros.features.audio import read_wav
 from cospeech_ros.features.prosody import extract_prosody

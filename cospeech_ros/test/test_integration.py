@@ -17,14 +17,15 @@ import pytest
 
 rclpy = pytest.importorskip('rclpy', reason='rclpy is not importable: run the tests through make test')
 
-from builtin_interfaces.msg import Time  # noqa: E402
-from conftest import espeak, shared_path  # noqa: E402
+from inputs import espeak, shared_path  # noqa: E402
 from node_processes import running_pipeline  # noqa: E402
 from pipeline_checks import ROBOT, check_all, check_trajectories, play_and_collect  # noqa: E402
+from waiting import wait_until  # noqa: E402
 
 from cospeech_ros.features.audio import Audio, encode_pcm, read_wav  # noqa: E402
 from cospeech_ros.features.prosody import extract_prosody  # noqa: E402
 from cospeech_ros.ros.bag import write_audio_bag  # noqa: E402
+from cospeech_ros.ros.stamps import time_msg, to_ns, to_seconds  # noqa: E402
 from cospeech_ros.ros.trajectory import rejection_reason  # noqa: E402
 from cospeech_ros_msgs.msg import AudioChunk  # noqa: E402
 from cospeech_ros_msgs.srv import GenerateGesture  # noqa: E402
@@ -116,8 +117,7 @@ def test_prosody_node_restarted_mid_stream(pipeline, utterances):
     restarter.join()
     assert all(p.alive for p in nodes.values())
     # a stream's frames share one start: stamp - (seq + 0.5) * 50 ms (the first chunk's stamp)
-    starts = {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec - (m.seq * 2 + 1) * 25_000_000
-              for _, m in run.got['prosody']}
+    starts = {to_ns(m.header.stamp) - (m.seq * 2 + 1) * 25_000_000 for _, m in run.got['prosody']}
     assert len(starts) >= 2, 'no new Prosody stream after the restart'
     check_trajectories(run)
     last = np.array(run.got['trajectory'][-1][1].points[-1].positions)
@@ -134,15 +134,17 @@ def test_generate_gesture_at_a_future_stamp(pipeline, utterances):
     request.audio = AudioChunk(sample_rate=audio.sample_rate, channels=1, encoding='S16LE',
                                data=encode_pcm(audio.samples, 'S16LE'))
     start_ns = node.get_clock().now().nanoseconds + 1_500_000_000
-    request.start_stamp = Time(sec=start_ns // 1_000_000_000, nanosec=start_ns % 1_000_000_000)
+    request.start_stamp = time_msg(start_ns)
     log.clear()
     response = client.call(request, timeout_sec=30)
     assert response.success, response.message
     assert len(response.trajectory.points) == len(extract_prosody(audio)) == len(response.frames)
-    time.sleep(1.0)                         # before the start stamp the arm holds its pose
-    early = [np.array(m.position) for _, m in log.snapshot()['joints']]
-    time.sleep(2.0)
+    # judged on the joint states' own stamps: before the start stamp the arm holds its pose
+    ends_ns = start_ns + round(to_seconds(response.trajectory.points[-1].time_from_start) * 1e9)
+    wait_until(lambda: any(to_ns(m.header.stamp) > ends_ns for _, m in log.snapshot()['joints']), 30,
+               'joint states past the end of the requested gesture')
     got = log.snapshot()
+    early = [np.array(m.position) for _, m in got['joints'] if to_ns(m.header.stamp) < start_ns]
     published = [m for _, m in got['trajectory'] if len(m.points) == len(response.trajectory.points)]
     assert published and published[0].header.stamp == request.start_stamp
     assert rejection_reason(published[0], ROBOT.joint_names) is None

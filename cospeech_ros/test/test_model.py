@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 import safetensors.torch
 import torch
-from conftest import shared_path
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from inputs import shared_path
 from sklearn.preprocessing import MinMaxScaler as SkMinMaxScaler
 
 from cospeech_ros.model.bundle import BundleError, build_meta, load_bundle, save_bundle

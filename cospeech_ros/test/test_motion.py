@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import same_rotations_in_order, shared_path, smooth_motion, upper_body_joints
+from inputs import same_rotations_in_order, shared_path, smooth_motion, upper_body_joints
 
 from cospeech_ros.motion.bvh import (
     BvhError,

@@ -12,15 +12,15 @@ import pytest
 
 rclpy = pytest.importorskip('rclpy', reason='rclpy is not importable: run the tests through make test')
 
-from builtin_interfaces.msg import Time  # noqa: E402
-from conftest import espeak  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from inputs import espeak  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import qos_profile_sensor_data  # noqa: E402
 from ros_env import isolated_ros_env  # noqa: E402
 from std_msgs.msg import Bool  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
+from waiting import wait_until  # noqa: E402
 
 from cospeech_ros.features.audio import encode_pcm, read_wav  # noqa: E402
 from cospeech_ros.features.prosody import extract_prosody  # noqa: E402
@@ -29,6 +29,8 @@ from cospeech_ros.model.networks import Generator  # noqa: E402
 from cospeech_ros.model.scaler import MinMaxScaler  # noqa: E402
 from cospeech_ros.nodes.bringup import build_nodes  # noqa: E402
 from cospeech_ros.retarget.robot import RobotConfig  # noqa: E402
+from cospeech_ros.ros.audio_stream import audio_chunks, publish_paced  # noqa: E402
+from cospeech_ros.ros.stamps import time_msg, to_seconds  # noqa: E402
 from cospeech_ros.ros.trajectory import rejection_reason  # noqa: E402
 from cospeech_ros_msgs.msg import AudioChunk, Prosody, SkeletonFrame  # noqa: E402
 from cospeech_ros_msgs.srv import GenerateGesture  # noqa: E402
@@ -70,10 +72,8 @@ class Pipeline:
         self.enable = self.test.create_publisher(Bool, '/gesture_node/enable', 10)
         self.thread = threading.Thread(target=self.executor.spin, daemon=True)
         self.thread.start()
-        deadline = time.monotonic() + 30
-        while self.audio.get_subscription_count() == 0 and time.monotonic() < deadline:
-            time.sleep(0.05)
-        time.sleep(0.5)
+        wait_until(self.audio.get_subscription_count, 30, 'prosody_node subscribed to audio')
+        time.sleep(0.5)                  # the subscriber's side of discovery settling
 
     def _keep(self, key):
         def keep(msg):
@@ -83,19 +83,31 @@ class Pipeline:
 
     def stream(self, wav, chunk_s=0.02, realtime=1.0, start_ns=None, encoding='S16LE'):
         audio = read_wav(wav)
-        step = int(chunk_s * audio.sample_rate)
         start_ns = start_ns if start_ns is not None else self.test.get_clock().now().nanoseconds
-        for i in range(0, len(audio.samples), step):
-            msg = AudioChunk(sample_rate=audio.sample_rate, channels=1, encoding=encoding,
-                             data=encode_pcm(audio.samples[i:i + step], encoding))
-            ns = start_ns + round(i / audio.sample_rate * 1e9)
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
-            self.audio.publish(msg)
-            time.sleep(chunk_s / realtime)
+        chunks = audio_chunks(audio.samples, audio.sample_rate, start_ns,
+                              int(chunk_s * audio.sample_rate), encoding)
+        publish_paced(self.audio.publish, chunks, audio.sample_rate, realtime)
         return audio, start_ns
 
-    def wait(self, seconds):
-        time.sleep(seconds)
+    def snapshot(self) -> dict[str, list]:
+        with self.lock:
+            return {k: list(v) for k, v in self.got.items()}
+
+    def back_at_rest(self) -> bool:
+        """The last trajectory ends at rest, nothing new came for a second, and a status came
+        after it (so the arm's counters include every trajectory)."""
+        got = self.snapshot()
+        if not got['trajectory'] or not got['status']:
+            return False
+        arrived, last = got['trajectory'][-1]
+        rest = RobotConfig.load('sim').rest
+        return (np.abs(np.array(last.points[-1].positions) - rest).max() < 1e-3
+                and time.monotonic() - arrived > 1.0 and got['status'][-1][0] > arrived)
+
+    def set_enabled(self, enabled: bool) -> None:
+        self.enable.publish(Bool(data=enabled))
+        gesture = self.nodes[1]
+        wait_until(lambda: gesture.enabled == enabled, 10, f'gesture_node enabled={enabled}')
 
     def close(self):
         self.executor.shutdown()
@@ -122,15 +134,14 @@ def pipeline(tmp_path):
 
 def test_stream_to_trajectories_markers_and_rest(pipeline, speech):
     audio, start_ns = pipeline.stream(speech)
-    pipeline.wait(3.0)                             # flush, then rest_after (1 s) + transition
-    with pipeline.lock:
-        got = {k: list(v) for k, v in pipeline.got.items()}
+    wait_until(pipeline.back_at_rest, 20, 'the arm back at rest after the speech')
+    got = pipeline.snapshot()
     frames = [m for _, m in got['prosody']]
     expected = len(extract_prosody(audio))
     # the very first sensor-data chunk may be lost before discovery settles: one frame of slack
     assert expected - 1 <= len(frames) <= expected
     assert [f.seq for f in frames] == list(range(len(frames)))
-    stamps = np.array([f.header.stamp.sec + f.header.stamp.nanosec * 1e-9 for f in frames])
+    stamps = np.array([to_seconds(f.header.stamp) for f in frames])
     np.testing.assert_allclose(np.diff(stamps), 0.05, atol=1e-6)     # 20 fps on the audio clock
     first = start_ns / 1e9 + 0.025
     assert abs(stamps[0] - first) < 0.03 or abs(stamps[0] - first - 0.02) < 0.03
@@ -160,18 +171,14 @@ def test_stream_to_trajectories_markers_and_rest(pipeline, speech):
 
 
 def test_mute_glides_to_rest_and_unmute_resumes(pipeline, speech):
-    pipeline.enable.publish(Bool(data=False))
-    pipeline.wait(0.3)
+    pipeline.set_enabled(False)
     pipeline.stream(speech)
-    pipeline.wait(0.5)
+    wait_until(pipeline.back_at_rest, 20, 'the muted arm at rest after the speech')
     rest = RobotConfig.load('sim').rest
-    with pipeline.lock:
-        muted = [m for _, m in pipeline.got['trajectory']]
-    assert muted, 'no trajectories while muted'
+    muted = [m for _, m in pipeline.snapshot()['trajectory']]
     tail = np.array([p.positions for t in muted[-5:] for p in t.points])
     np.testing.assert_allclose(tail, np.broadcast_to(rest, tail.shape), atol=1e-3)
-    pipeline.enable.publish(Bool(data=True))
-    pipeline.wait(0.3)
+    pipeline.set_enabled(True)
     with pipeline.lock:
         pipeline.got['trajectory'].clear()
     pipeline.stream(speech, start_ns=pipeline.test.get_clock().now().nanoseconds)
@@ -201,7 +208,7 @@ def test_generate_gesture_service(pipeline, speech):
     request.audio = AudioChunk(sample_rate=audio.sample_rate, channels=1, encoding='F32LE',
                                data=encode_pcm(audio.samples, 'F32LE'))
     start = pipeline.test.get_clock().now().nanoseconds + 2_000_000_000   # 2 s from now
-    request.start_stamp = Time(sec=start // 1_000_000_000, nanosec=start % 1_000_000_000)
+    request.start_stamp = time_msg(start)
     response = client.call(request, timeout_sec=30)
     assert response.success, response.message
     frames = len(extract_prosody(audio))
@@ -209,10 +216,9 @@ def test_generate_gesture_service(pipeline, speech):
     assert rejection_reason(response.trajectory, RobotConfig.load('sim').joint_names,
                             pipeline.test.get_clock().now().nanoseconds / 1e9) is None
     assert response.trajectory.header.stamp == request.start_stamp
-    pipeline.wait(1.0)
-    with pipeline.lock:
-        published = [t for _, t in pipeline.got['trajectory'] if len(t.points) == frames]
-    assert published and published[-1].header.stamp == request.start_stamp
+    published = wait_until(lambda: [t for _, t in pipeline.snapshot()['trajectory']
+                                    if len(t.points) == frames], 10, 'the service\'s trajectory published')
+    assert published[-1].header.stamp == request.start_stamp
     again = client.call(request, timeout_sec=30)
     np.testing.assert_array_equal([p.positions for p in again.trajectory.points],
                                   [p.positions for p in response.trajectory.points])

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ast
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -35,6 +36,10 @@ ROS_PACKAGES = {'rclpy', 'std_msgs', 'sensor_msgs', 'geometry_msgs', 'trajectory
 LOCAL = {'cospeech_ros'} | {p.stem for p in (PACKAGE / 'test').glob('*.py')}
 # Used when present, never required (prosody_node listens to audio_common only if installed).
 OPTIONAL = {'audio_common_msgs'}
+
+
+# the command-line tools setup.py installs (the three nodes aside)
+TOOLS = re.findall(r"'(cospeech-[a-z-]+) = ", (PACKAGE / 'setup.py').read_text())
 
 
 def imported_modules(folder: Path) -> set[str]:
@@ -181,7 +186,7 @@ def test_setup_uses_a_sourced_ros_install(tmp_path):
     where = subprocess.run(
         [str(checkout / 'scripts' / 'env.sh'), 'python', '-c',
          'import cospeech_ros, cospeech_ros_msgs.msg as m; print(cospeech_ros.__file__, m.__file__)'],
-        env=env, capture_output=True, text=True, timeout=60)
+        env=env, cwd=tmp_path, capture_output=True, text=True, timeout=60)   # not a source tree
     assert where.returncode == 0, where.stderr
     assert all(p.startswith(str(checkout / 'install')) for p in where.stdout.split()), where.stdout
 
@@ -196,3 +201,20 @@ def test_setup_says_why_it_ignores_a_ros_distro_without_rclpy(tmp_path):
     assert result.returncode == 1
     assert 'ROS_DISTRO=jazzy is set but python3 cannot import rclpy' in result.stdout
     assert 'not found' in result.stderr
+
+
+def test_there_are_ten_tools():
+    assert len(TOOLS) == 10, TOOLS
+
+
+@pytest.mark.parametrize('tool', TOOLS)
+def test_every_tool_help_has_examples(tool):
+    """`<tool> --help` of the installed console script ends with examples of that tool."""
+    from ros_env import executable
+
+    result = subprocess.run([str(executable(tool)), '--help'], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert 'examples:' in result.stdout, result.stdout
+    examples = result.stdout.split('examples:', 1)[1].splitlines()
+    assert sum(line.strip().startswith(tool + ' ') or line.strip() == tool for line in examples) >= 2, \
+        f'{tool} --help shows fewer than two examples:\n{result.stdout}'

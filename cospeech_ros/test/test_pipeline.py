@@ -11,7 +11,7 @@ import sys
 import numpy as np
 import pytest
 import torch
-from conftest import espeak, shared_path, smooth_motion, upper_body_joints
+from inputs import espeak, shared_path, smooth_motion, upper_body_joints
 from ros_env import without_packages
 
 from cospeech_ros.data.dataset import Dataset
@@ -26,10 +26,10 @@ from cospeech_ros.features.audio import read_wav
 from cospeech_ros.features.prosody import extract_prosody
 from cospeech_ros.model.bundle import load_bundle
 from cospeech_ros.model.generate import generate_from_audio
+from cospeech_ros.model.scaler import fit_scalers
 from cospeech_ros.model.train import TrainConfig, Trainer
 from cospeech_ros.motion.bvh import read_bvh, write_bvh
 from cospeech_ros.motion.joint_maps import bvh_to_poses
-from cospeech_ros.motion.skeleton import bone_lengths
 
 ALL_TRAIN = {'dev_fraction': 0.0, 'test_fraction': 0.0}
 
@@ -55,7 +55,7 @@ def test_prepare_aligns_features_and_poses(tiny_corpus, dataset):
         assert len(feats) == len(poses) == n
         np.testing.assert_allclose(feats, expected[:n])
         np.testing.assert_allclose(poses, bvh_poses[:n])
-    _, pose = ds.fit_scalers()
+    _, pose = fit_scalers(ds)
     np.testing.assert_allclose(pose.data_min, np.concatenate(ds.poses).min(0))
     prov = ds.provenance
     assert len(prov['takes']) == 6 and len(prov['takes'][0]['wav_sha256']) == 64
@@ -70,7 +70,7 @@ def test_split_is_deterministic_by_take_and_scalers_use_train_only(tiny_corpus):
     takes = find_corpus_takes(tiny_corpus)
     rule = {t.name: ('test' if t.name == '20' else 'train') for t in takes}
     ds, _ = prepare_dataset(takes, split_rule=rule.get, progress=False)
-    speech, _ = ds.fit_scalers()
+    speech, _ = fit_scalers(ds)
     train = np.concatenate([ds.features[i] for i in ds.indices('train')])
     np.testing.assert_allclose(speech.data_max, train.max(0))
     assert ds.indices('test') == [0]
@@ -221,18 +221,17 @@ def test_generation_is_seeded_and_finite(dataset, tmp_path, speech_wav):
     assert a.shape[0] == 3 and a.shape[2] == 33 and np.all(np.isfinite(a))
     np.testing.assert_array_equal(a, b)
     assert not np.allclose(a[0], a[1])
-    assert np.all(bone_lengths(a[0]) < 200)
+    # in the training poses' units and frame: each coordinate's mean over the utterance lies
+    # inside that coordinate's range over the train split (a 2-iteration model still sits near
+    # the middle of the scaled range; unscaled output or the wrong scaler lands far outside)
+    lo, hi = bundle.pose_scaler.data_min, bundle.pose_scaler.data_max
+    means = a.mean(axis=1)
+    assert np.all((means >= lo) & (means <= hi)), np.flatnonzero((means < lo) | (means > hi))
 
 
 def run_cli(*args):
     return subprocess.run([sys.executable, '-m', *args], capture_output=True, text=True,
                           timeout=600)
-
-
-@pytest.mark.parametrize('tool', ['features', 'prepare', 'train', 'generate'])
-def test_cli_help_has_examples(tool):
-    result = run_cli(f'cospeech_ros.cli.{tool}', '--help')
-    assert result.returncode == 0 and 'examples:' in result.stdout
 
 
 def test_clis_end_to_end(tiny_corpus, tmp_path, speech_wav):

@@ -12,7 +12,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from cospeech_ros.features.prosody import FEATURE_COUNT, FRAME_PERIOD
+from cospeech_ros.features.prosody import FEATURE_COUNT
 from cospeech_ros.model.bundle import ModelBundle, build_meta, load_bundle, save_bundle
 from cospeech_ros.model.generate import load_model
 from cospeech_ros.model.networks import Generator
@@ -20,6 +20,7 @@ from cospeech_ros.model.scaler import MinMaxScaler
 from cospeech_ros.retarget.planner import TrajectoryPlanner
 from cospeech_ros.retarget.robot import RobotConfig
 from cospeech_ros.streaming.gesture_stream import GestureStreamer, StreamSettings
+from cospeech_ros.timebase import FRAME_PERIOD
 
 trajectory = pytest.importorskip('cospeech_ros.ros.trajectory', reason='trajectory_msgs is not importable')
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import os
 import threading
-import time
 
 import numpy as np
 import pytest
@@ -19,11 +18,13 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from ros_env import isolated_ros_env  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
+from waiting import wait_until  # noqa: E402
 
 from cospeech_ros.launch_description import default_params_file, node_specs  # noqa: E402
 from cospeech_ros.nodes.bringup import ros_arguments  # noqa: E402
 from cospeech_ros.nodes.sim_arm_node import SimArmNode  # noqa: E402
 from cospeech_ros.retarget.robot import RobotConfig  # noqa: E402
+from cospeech_ros.ros.stamps import time_msg, to_ns  # noqa: E402
 from cospeech_ros.ros.trajectory import make_trajectory  # noqa: E402
 
 
@@ -43,9 +44,7 @@ def arm(tmp_path):
     executor.add_node(test)
     thread = threading.Thread(target=executor.spin, daemon=True)
     thread.start()
-    deadline = time.monotonic() + 20
-    while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
-        time.sleep(0.05)
+    wait_until(pub.get_subscription_count, 20, 'sim_arm_node subscribed to the trajectory topic')
     yield node, test, pub, got
     executor.shutdown()
     node.destroy_node()
@@ -70,22 +69,27 @@ def test_accepts_follows_and_rejects_like_the_controller(arm):
     late = make_trajectory(robot.joint_names, np.tile(robot.rest, (2, 1)), 0.1)
     late.header.stamp = Time(sec=1)                      # long past
     pub.publish(late)
-    time.sleep(1.6)
+    # the first trajectory lasts 1 s; a status after it counts all three messages
+    wait_until(lambda: got['states'] and np.abs(np.array(got['states'][-1].position) - target).max() < 1e-3,
+               10, 'the arm at the first trajectory\'s last point')
+    arrived = len(got['status'])
+    wait_until(lambda: len(got['status']) > arrived, 10, 'a status after the motion')
     s = status(got)
     assert s['accepted'] == '1' and s['rejected'] == '2' and s['limit_violations'] == '0'
     assert 'in the past' in s['last_rejection']
-    final = np.array(got['states'][-1].position)
-    np.testing.assert_allclose(final, target, atol=1e-3)    # arrived and holds the last point
     assert float(s['tracking_error_max']) < 0.2
     # a future stamp is honoured: nothing moves before it
     future = test.get_clock().now().nanoseconds + 1_000_000_000
     back = make_trajectory(robot.joint_names, np.tile(robot.rest, (3, 1)), 0.1)
-    back.header.stamp = Time(sec=future // 1_000_000_000, nanosec=future % 1_000_000_000)
+    back.header.stamp = time_msg(future)
     pub.publish(back)
-    time.sleep(0.6)
-    np.testing.assert_allclose(np.array(got['states'][-1].position)[2], 0.8, atol=0.05)
-    time.sleep(1.5)
-    np.testing.assert_allclose(np.array(got['states'][-1].position), robot.rest, atol=1e-3)
+    # judged on the joint states' own stamps: every state before the stamp still at 0.8
+    wait_until(lambda: to_ns(got['states'][-1].header.stamp) > future + 1_000_000_000, 10,
+               'joint states a second past the stamp')
+    before = [s.position[2] for s in got['states'] if to_ns(s.header.stamp) < future - 50_000_000]
+    np.testing.assert_allclose(before[-5:], 0.8, atol=0.05)
+    wait_until(lambda: np.abs(np.array(got['states'][-1].position) - robot.rest).max() < 1e-3, 10,
+               'the arm back at rest after the stamped trajectory')
 
 
 def test_a_request_beyond_the_limits_is_counted(arm):
@@ -95,8 +99,8 @@ def test_a_request_beyond_the_limits_is_counted(arm):
     wild[1, 2] = 1.9
     wild[2, 2] = -1.9                                     # 3.8 rad in 50 ms
     pub.publish(make_trajectory(robot.joint_names, wild, 0.05))
-    time.sleep(0.5)
-    assert int(status(got)['limit_violations']) >= 1
+    wait_until(lambda: got['status'] and int(status(got)['limit_violations']) >= 1, 10,
+               'the violation counted')
     position = np.array(got['states'][-1].position)
     assert np.all(position >= robot.limits.lower - 1e-9) and np.all(position <= robot.limits.upper + 1e-9)
 

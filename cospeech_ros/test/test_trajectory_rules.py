@@ -14,7 +14,8 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from cospeech_ros.features.audio import AudioFormatError, encode_pcm
 from cospeech_ros.ros.audio import decode_audio_data, format_from_audio_info
-from cospeech_ros.ros.trajectory import make_trajectory, rejection_reason, to_duration
+from cospeech_ros.ros.stamps import duration_msg, time_msg, to_ns, to_seconds
+from cospeech_ros.ros.trajectory import make_trajectory, rejection_reason
 
 JOINTS = ['a', 'b']
 
@@ -34,7 +35,7 @@ def test_a_well_formed_trajectory_is_accepted():
     (lambda m: setattr(m, 'joint_names', ['a', 'x']), 'unknown joints'),
     (lambda m: setattr(m, 'joint_names', ['a']), 'joints missing'),
     (lambda m: setattr(m, 'points', []), 'points is empty'),
-    (lambda m: setattr(m.points[1], 'time_from_start', to_duration(0.05)), 'not strictly increasing'),
+    (lambda m: setattr(m.points[1], 'time_from_start', duration_msg(0.05)), 'not strictly increasing'),
     (lambda m: setattr(m.points[0], 'positions', [0.0]), 'positions for 2 joints'),
     (lambda m: setattr(m.points[0], 'velocities', [0.0]), 'velocities for 2 joints'),
     (lambda m: setattr(m.points[0], 'effort', [1.0, 1.0]), 'effort'),
@@ -55,7 +56,7 @@ def test_a_future_stamp_and_zero_final_velocity_are_fine():
     msg.points[0].velocities = [0.3, 0.3]
     assert rejection_reason(msg, JOINTS, now_s=100.0) is None
     partial = JointTrajectory(joint_names=['a'], points=[JointTrajectoryPoint(
-        positions=[0.0], time_from_start=to_duration(0.1))])
+        positions=[0.0], time_from_start=duration_msg(0.1))])
     assert rejection_reason(partial, JOINTS, allow_partial=True) is None
 
 
@@ -75,3 +76,18 @@ def test_audio_common_adapter():
         format_from_audio_info(SimpleNamespace(**{**vars(info), 'coding_format': 'mp3'}))
     with pytest.raises(AudioFormatError, match='unknown encoding'):
         format_from_audio_info(SimpleNamespace(**{**vars(info), 'sample_format': 'U8'}))
+
+
+@pytest.mark.parametrize('seconds, sec, nanosec', [
+    (1.9999999996, 2, 0), (0.05, 0, 50_000_000), (2.5, 2, 500_000_000), (0.0, 0, 0),
+    (-0.25, -1, 750_000_000), (1e-10, 0, 0)])
+def test_durations_round_to_the_nearest_nanosecond(seconds, sec, nanosec):
+    # floor-then-round gave Duration(1, 0) for 1.9999999996 s: a point 1 s early
+    msg = duration_msg(seconds)
+    assert (msg.sec, msg.nanosec) == (sec, nanosec)
+    assert abs(to_seconds(msg) - seconds) <= 1e-9
+
+
+def test_time_messages_round_trip_nanoseconds():
+    for ns in (0, 1, 999_999_999, 1_000_000_000, 1_750_000_000_123_456_789):
+        assert to_ns(time_msg(ns)) == ns

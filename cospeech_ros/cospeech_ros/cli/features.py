@@ -16,6 +16,7 @@ from cospeech_ros.features.streaming import (
     DEFAULT_LOOKAHEAD,
     StreamingProsodyExtractor,
 )
+from cospeech_ros.timebase import FRAME_RATE
 
 EXAMPLES = """\
   cospeech-features speech.wav -o features.npy
@@ -67,7 +68,8 @@ def main(argv=None) -> None:
             print(f'streaming vs offline: voicing agreement {a["voicing"]:.1%}, f0 within 1 '
                   f'semitone on {a["f0_within_1st"]:.1%} of voiced frames, intensity error '
                   f'{a["intensity_mae_db"]:.2f} dB mean / {a["intensity_p95_db"]:.2f} dB p95')
-    print(f'{args.output}: {len(frames)} frames ({len(frames) / 20:.2f} s at 20 fps) from '
+    print(f'{args.output}: {len(frames)} frames ({len(frames) / FRAME_RATE:.2f} s at '
+          f'{FRAME_RATE:g} fps) from '
           f'{audio.duration:.2f} s of audio, '
           f'{"streaming" if args.streaming else "offline"}')
 

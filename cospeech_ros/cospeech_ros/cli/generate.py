@@ -12,6 +12,7 @@ from cospeech_ros.model.bundle import BundleError
 from cospeech_ros.model.generate import generate_from_audio, load_model
 from cospeech_ros.motion.preview import render_preview
 from cospeech_ros.motion.skeleton import JOINT_NAMES
+from cospeech_ros.timebase import FRAME_RATE
 
 EXAMPLES = """\
   cospeech-generate speech.wav -o poses.npy --model runs/unrolled/model.safetensors
@@ -56,7 +57,7 @@ def main(argv=None) -> None:
         save_table(args.output, poses[0] if args.samples == 1 else poses, header)
         outputs = [args.output]
     print(f'{", ".join(outputs)}: {args.samples} x {poses.shape[1]} frames '
-          f'({poses.shape[1] / 20:.2f} s) from {bundle.path}')
+          f'({poses.shape[1] / FRAME_RATE:.2f} s) from {bundle.path}')
     if args.preview:
         render_preview(poses[0], args.preview, wav=args.wav, title=Path(args.wav).stem)
         print(f'{args.preview}: preview video')

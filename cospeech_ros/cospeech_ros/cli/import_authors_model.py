@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from cospeech_ros.cli.common import fail, parser
+from cospeech_ros.timebase import FRAME_RATE
 
 EXAMPLES = """\
   cospeech-import-authors-model --corpus takeuchi/ --checkpoint unroll_1000.pt -o takeuchi.safetensors
@@ -27,16 +28,10 @@ def main(argv=None) -> None:
                    '`cospeech-prepare --split authors` (skips the feature extraction)')
     p.add_argument('--no-progress', action='store_true')
     args = p.parse_args(argv)
-    from cospeech_ros.data.authors import (
-        authors_takes,
-        corpus_file_count,
-        import_authors_model,
-        load_authors_checkpoint,
-        split_rule,
-        summary,
-    )
+    from cospeech_ros.data.authors import authors_takes, corpus_file_count, split_rule, summary
     from cospeech_ros.data.dataset import Dataset
     from cospeech_ros.data.prepare import prepare_dataset
+    from cospeech_ros.model.authors import import_authors_model, load_authors_checkpoint
 
     try:
         load_authors_checkpoint(args.checkpoint)          # refuse a wrong file before the long part
@@ -59,7 +54,7 @@ def main(argv=None) -> None:
     except (ValueError, OSError) as err:
         fail(str(err))
     print(f'{args.output}: the authors\' generator with scalers from {provenance["takes"]["train"]} '
-          f'train takes ({provenance["train_frames"] / 20 / 60:.1f} min); '
+          f'train takes ({provenance["train_frames"] / FRAME_RATE / 60:.1f} min); '
           f'checkpoint sha256 {provenance["checkpoint_sha256"][:16]}...')
     print(f'use it: gesture_node model:={Path(args.output).resolve()}  or  '
           f'cospeech-generate speech.wav -o poses.npy --model {args.output}')

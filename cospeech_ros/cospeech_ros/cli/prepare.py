@@ -7,6 +7,7 @@ from pathlib import Path
 from cospeech_ros.cli.common import fail, parser
 from cospeech_ros.data.authors import authors_takes, split_rule, summary
 from cospeech_ros.data.prepare import find_corpus_takes, prepare_dataset, read_manifest
+from cospeech_ros.timebase import FRAME_RATE
 
 EXAMPLES = """\
   cospeech-prepare corpus/ -o data.npz                     # corpus/speech/*.wav + corpus/motion/*.bvh
@@ -54,7 +55,8 @@ def main(argv=None) -> None:
     dataset.save(args.output)
     counts = {s: len(dataset.indices(s)) for s in ('train', 'dev', 'test')}
     frames = sum(len(f) for f in dataset.features)
-    print(f'{args.output}: {len(dataset.names)} takes ({frames / 20 / 60:.1f} min at 20 fps), '
+    print(f'{args.output}: {len(dataset.names)} takes ({frames / FRAME_RATE / 60:.1f} min at '
+          f'{FRAME_RATE:g} fps), '
           f'split {counts}, {len(skipped)} skipped')
     for s in skipped:
         print(f'  skipped {s.name}: {s.reason}')

@@ -12,10 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from cospeech_ros.features.prosody import FEATURE_COUNT
-from cospeech_ros.model.scaler import MinMaxScaler
 from cospeech_ros.motion.skeleton import POSE_SIZE
-
-SPLITS = ('train', 'dev', 'test')
 
 
 @dataclass
@@ -29,16 +26,8 @@ class Dataset:
     def indices(self, split: str) -> list[int]:
         return [i for i, s in enumerate(self.splits) if s == split]
 
-    def fit_scalers(self) -> tuple[MinMaxScaler, MinMaxScaler]:
-        train = self.indices('train')
-        if not train:
-            raise ValueError('the dataset has no training takes')
-        return (MinMaxScaler.fit(np.concatenate([self.features[i] for i in train])),
-                MinMaxScaler.fit(np.concatenate([self.poses[i] for i in train])))
-
     def save(self, path: str | Path) -> None:
         lengths = np.array([len(f) for f in self.features], dtype=np.int64)
-        speech, pose = self.fit_scalers()
         np.savez_compressed(
             Path(path),
             features=np.concatenate(self.features).astype(np.float64),
@@ -46,8 +35,6 @@ class Dataset:
             lengths=lengths,
             names=np.array(self.names, dtype=str),
             splits=np.array(self.splits, dtype=str),
-            speech_min=speech.data_min, speech_max=speech.data_max,
-            pose_min=pose.data_min, pose_max=pose.data_max,
             provenance=np.array(json.dumps(self.provenance)),
         )
 

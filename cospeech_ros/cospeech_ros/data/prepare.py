@@ -20,6 +20,7 @@ from cospeech_ros.features.audio import AudioFormatError, read_wav
 from cospeech_ros.features.prosody import extract_prosody
 from cospeech_ros.motion.bvh import BvhError, read_bvh
 from cospeech_ros.motion.joint_maps import bvh_to_poses, resolve_map
+from cospeech_ros.timebase import FRAME_RATE
 
 # Speech and motion lengths may differ by 1 s + 5 % of the longer (the shorter one is kept, as
 # the authors do); more means another take or a wrong motion frame rate.
@@ -120,10 +121,11 @@ def prepare_take(take: Take, joint_map: str | None = None, fps: float | None = N
     jm = resolve_map(bvh, joint_map)
     features = extract_prosody(audio).features
     poses = bvh_to_poses(bvh, jm)
-    diff = abs(len(features) - len(poses)) / 20.0
-    if diff > MAX_LENGTH_MISMATCH_S + MAX_LENGTH_MISMATCH_FRACTION * max(len(features), len(poses)) / 20:
-        raise ValueError(f'speech gives {len(features) / 20:.1f} s but motion '
-                         f'{len(poses) / 20:.1f} s at {bvh.fps:g} fps: not the same take, or '
+    diff = abs(len(features) - len(poses)) / FRAME_RATE
+    longest_s = max(len(features), len(poses)) / FRAME_RATE
+    if diff > MAX_LENGTH_MISMATCH_S + MAX_LENGTH_MISMATCH_FRACTION * longest_s:
+        raise ValueError(f'speech gives {len(features) / FRAME_RATE:.1f} s but motion '
+                         f'{len(poses) / FRAME_RATE:.1f} s at {bvh.fps:g} fps: not the same take, or '
                          f'the motion frame rate is wrong (give fps)')
     n = min(len(features), len(poses))
     if n == 0:

@@ -16,9 +16,10 @@ import numpy as np
 
 from cospeech_ros.evaluation.metrics import average_pairwise_distance, beat_consistency, motion_beats
 from cospeech_ros.features.audio import read_wav
-from cospeech_ros.features.prosody import FRAME_PERIOD, ProsodyFrames, extract_prosody
+from cospeech_ros.features.prosody import ProsodyFrames, extract_prosody
 from cospeech_ros.motion.skeleton import JOINT_NAMES, as_joints
 from cospeech_ros.synth import gestures
+from cospeech_ros.timebase import FRAME_PERIOD
 
 HANDS = {'right': JOINT_NAMES.index('RightHand'), 'left': JOINT_NAMES.index('LeftHand')}
 RAISED_ABOVE_REST_CM = 8.0      # a hand whose median height is this far above rest is gesturing

@@ -15,6 +15,7 @@ from sklearn.model_selection import GridSearchCV
 from sklearn.neighbors import KernelDensity
 
 from cospeech_ros.motion.skeleton import JOINT_NAMES, as_joints
+from cospeech_ros.timebase import FRAME_RATE
 
 BANDWIDTHS = np.logspace(-1, 1, 20)
 # Table 3 again with one bandwidth for every row (cm): cross-validated on generated frames, the
@@ -22,7 +23,6 @@ BANDWIDTHS = np.logspace(-1, 1, 20)
 # bandwidth moves a score more than the motion does and a score is mostly the nearest-neighbour
 # distance; these show whether the ordering holds at coarser scales too.
 SENSITIVITY_BANDWIDTHS = (0.1, 0.3, 1.0, 3.0)
-FPS = 20.0
 JOINT_GROUPS = {
     'all joints': list(range(len(JOINT_NAMES))),
     'shoulders': [JOINT_NAMES.index('LeftArm'), JOINT_NAMES.index('RightArm')],
@@ -85,7 +85,7 @@ def paired_difference(a: np.ndarray, b: np.ndarray, lengths: list[int], seed: in
 def joint_speeds(poses: np.ndarray) -> np.ndarray:
     """(T, 33) cm -> (T-1, 11) speed of every joint in cm/s."""
     joints = as_joints(poses)
-    return np.linalg.norm(np.diff(joints, axis=0), axis=-1) * FPS
+    return np.linalg.norm(np.diff(joints, axis=0), axis=-1) * FRAME_RATE
 
 
 def group_speeds(sequences: list[np.ndarray], group: str) -> np.ndarray:
@@ -123,7 +123,7 @@ def motion_beats(poses: np.ndarray, group: str = 'hands') -> np.ndarray:
     """Times (s) of local minima of the group's speed (moments of stillness between moves)."""
     speed = np.concatenate([[0.0], np.mean(joint_speeds(poses)[:, JOINT_GROUPS[group]], axis=1)])
     minima, _ = scipy.signal.find_peaks(-speed, prominence=max(1e-6, 0.1 * speed.std()))
-    return minima / FPS
+    return minima / FRAME_RATE
 
 
 def beat_consistency(audio_beats: np.ndarray, motion_beat_times: np.ndarray,
@@ -142,4 +142,4 @@ def jerk(poses: np.ndarray) -> float:
     joints = as_joints(poses)
     if len(joints) < 4:
         return 0.0
-    return float(np.mean(np.linalg.norm(np.diff(joints, 3, axis=0), axis=-1)) * FPS**3)
+    return float(np.mean(np.linalg.norm(np.diff(joints, 3, axis=0), axis=-1)) * FRAME_RATE**3)

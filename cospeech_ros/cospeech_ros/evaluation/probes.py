@@ -16,6 +16,7 @@ from cospeech_ros.model.bundle import ModelBundle
 from cospeech_ros.model.generate import generate_poses
 from cospeech_ros.motion.preview import draw_skeleton
 from cospeech_ros.motion.skeleton import JOINT_NAMES, as_joints
+from cospeech_ros.plotting import pyplot
 
 F0_LEVELS_HZ = (100, 150, 200, 250)
 INTENSITY_LEVELS_DB = (40, 60, 75, 90)
@@ -55,9 +56,7 @@ def probe(bundle: ModelBundle, kind: str, seeds: int = 10, chunk_frames: int | N
 
 
 def plot_probe(result: dict, kind: str, out: str | Path, title: str) -> Path:
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     unit = 'Hz' if kind == 'f0' else 'dB'
     fig = plt.figure(figsize=(12, 7), dpi=90)
@@ -89,9 +88,7 @@ def plot_probe(result: dict, kind: str, out: str | Path, title: str) -> Path:
 def plot_noise_effect(bundle: ModelBundle, features: np.ndarray, out: str | Path, title: str,
                       vectors: int = 5) -> Path:
     """The same utterance with `vectors` replicated noise vectors (the paper's Fig. 6)."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     step = max(1, len(features) // 8)
     frames = list(range(0, len(features), step))[:8]

@@ -21,6 +21,7 @@ from cospeech_ros.evaluation import metrics, probes
 from cospeech_ros.evaluation.known_answer import frame_labels, known_answer_metrics, load_truth
 from cospeech_ros.model.bundle import ModelBundle
 from cospeech_ros.model.generate import generate_poses
+from cospeech_ros.plotting import pyplot
 from cospeech_ros.synth import gestures
 
 CHUNK_FRAMES = (20, 30, 40, 50, 60)
@@ -175,11 +176,18 @@ def ordering_checks(table3: list[dict], per_frame: dict[str, np.ndarray], length
 
 
 def score_by_label(per_frame: dict[str, np.ndarray], labels: np.ndarray) -> dict:
-    """Each row's Table 3 score split by what the real frame is doing (its phrase's mode)."""
+    """Each row's Table 3 score split by what the real frame is doing (its phrase's mode).
+
+    Per kind, the mean log-likelihood of the real frames of that kind (NaN for a kind with none).
+
+    Means, not shares of the row's sum: log-likelihoods are positive or negative, and a share of
+    a sum that is near zero or changes sign between rows says nothing.
+    """
     kinds = ['pause', *gestures.MODES]
     out = {'frames': {k: float(np.mean(labels == k)) for k in kinds}, 'rows': {}}
     for label, scores in per_frame.items():
-        out['rows'][label] = {k: float(scores[labels == k].sum() / scores.sum()) for k in kinds}
+        out['rows'][label] = {k: float(scores[labels == k].mean()) if np.any(labels == k)
+                              else float('nan') for k in kinds}
     return out
 
 
@@ -188,9 +196,7 @@ def fixed_bandwidth_key(bandwidth: float) -> str:
 
 
 def velocity_figure(sequences: dict[str, list[np.ndarray]], out: Path, bins: int) -> dict:
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axes = plt.subplots(1, 4, figsize=(16, 3.6), dpi=90)
     distances = {}
@@ -272,12 +278,13 @@ def write_markdown(result: dict, path: str | Path, command: str, notes: str = ''
                   '| model | ' + ' | '.join(kinds) + ' |', '| --- |' + ' --- |' * len(kinds),
                   '| *share of the real frames* | ' + ' | '.join(
                       f'{by_mode["frames"][k]:.2f}' for k in kinds) + ' |']
-        lines += [f'| {label} | ' + ' | '.join(f'{shares[k]:.2f}' for k in kinds) + ' |'
-                  for label, shares in by_mode['rows'].items()]
-        lines += ['', 'Share of each row\'s log-likelihood (summed over the real test frames) that '
-                  'comes from frames in a pause or in a phrase of that mode (as drawn for the '
-                  'recorded motion): a share well above the frames\' share is a mode the model '
-                  'does not cover.', '']
+        lines += [f'| {label} | ' + ' | '.join(f'{means[k]:.2f}' for k in kinds) + ' |'
+                  for label, means in by_mode['rows'].items()]
+        lines += ['', 'First row: the share of the real test frames in a pause or in a phrase of '
+                  'that mode (as drawn for the recorded motion). Then, per row, the mean '
+                  'log-likelihood of those frames (nats per frame, the Table 3 score restricted '
+                  'to them): a kind far below the row\'s Table 3 score is a mode the model does '
+                  'not cover.', '']
     for key, fig, title in (('probe_f0', 'fig8_f0.png', 'Fig. 8: f0'),
                             ('probe_intensity', 'fig9_intensity.png', 'Fig. 9: intensity')):
         if key in result:

@@ -6,7 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
-from cospeech_ros.features.prosody import FEATURE_NAMES, FRAME_PERIOD, ProsodyFrames
+from cospeech_ros.features.prosody import FEATURE_NAMES, ProsodyFrames
+from cospeech_ros.plotting import pyplot
+from cospeech_ros.timebase import FRAME_PERIOD
 
 
 def column_errors(stream: ProsodyFrames, offline: ProsodyFrames) -> dict[str, dict[str, float]]:
@@ -47,9 +49,7 @@ def agreement(stream: ProsodyFrames, offline: ProsodyFrames) -> dict:
 def plot_prosody(out: str | Path, frames: ProsodyFrames, reference: ProsodyFrames | None = None,
                  title: str = '', labels: tuple[str, str] = ('streaming', 'offline')) -> Path:
     """f0, intensity and the six features against time; `reference` drawn underneath."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     t = (np.arange(len(frames)) + 0.5) * FRAME_PERIOD
     fig, axes = plt.subplots(4, 2, figsize=(12, 9), dpi=90, sharex=True)

@@ -24,8 +24,6 @@ from cospeech_ros.features.audio import Audio
 STEP = 0.005                 # s, Praat analysis time step and feature sample spacing
 STEP_MS = 5.0                # the derivatives are per millisecond
 SAMPLES_PER_FRAME = 10       # 5 ms samples averaged into one 20 fps frame
-FRAME_RATE = 20.0            # frames per second
-FRAME_PERIOD = 1.0 / FRAME_RATE
 FEATURE_NAMES = ('energy', 'd_energy', 'dd_energy', 'pitch', 'd_pitch', 'dd_pitch')
 FEATURE_COUNT = len(FEATURE_NAMES)
 _EPS = np.finfo(np.float64).eps

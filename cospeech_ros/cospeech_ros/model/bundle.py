@@ -17,10 +17,11 @@ import numpy as np
 import safetensors
 import safetensors.numpy
 
-from cospeech_ros.features.prosody import FEATURE_COUNT, FEATURE_NAMES, FRAME_RATE
+from cospeech_ros.features.prosody import FEATURE_COUNT, FEATURE_NAMES
 from cospeech_ros.model.inference import NumpyGenerator
 from cospeech_ros.model.scaler import MinMaxScaler
 from cospeech_ros.motion.skeleton import BONES, HIPS_POSITION_CM, JOINT_NAMES, POSE_SIZE
+from cospeech_ros.timebase import FRAME_RATE
 
 FORMAT = 'cospeech_ros.bundle'
 VERSION = 1
@@ -48,10 +49,6 @@ class ModelBundle:
     def noise_size(self) -> int:
         return self.generator.noise_size
 
-    @property
-    def default_chunk_frames(self) -> int | None:
-        return self.meta.get('generation', {}).get('chunk_frames', 40)
-
     def generate(self, features: np.ndarray, noise: np.ndarray | None) -> np.ndarray:
         """Unscaled features (T, 6) and per-frame noise (T, noise_size) -> poses (T, 33) cm."""
         features = np.asarray(features)
@@ -70,8 +67,7 @@ class ModelBundle:
         return self.pose_scaler.inverse_transform(out)
 
 
-def build_meta(kind: str, generator, training: dict, provenance: dict,
-               chunk_frames: int | None = 40) -> dict:
+def build_meta(kind: str, generator, training: dict, provenance: dict) -> dict:
     return {
         'format': FORMAT,
         'version': VERSION,
@@ -83,7 +79,6 @@ def build_meta(kind: str, generator, training: dict, provenance: dict,
         'skeleton': {'joints': list(JOINT_NAMES), 'bones': [list(b) for b in BONES],
                      'units': 'cm', 'hips': HIPS_POSITION_CM.tolist(),
                      'frame': 'y up, facing -z, left -x'},
-        'generation': {'chunk_frames': chunk_frames},
         'training': training,
         'provenance': provenance,
     }

@@ -7,8 +7,12 @@ as two arrays so that a bundle stores plain tensors and loading never unpickles 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from cospeech_ros.data.dataset import Dataset
 
 
 @dataclass(frozen=True)
@@ -34,3 +38,12 @@ class MinMaxScaler:
 
     def inverse_transform(self, scaled: np.ndarray) -> np.ndarray:
         return (np.asarray(scaled, dtype=np.float64) + 1.0) / self._scale + self.data_min
+
+
+def fit_scalers(dataset: Dataset) -> tuple[MinMaxScaler, MinMaxScaler]:
+    """(speech, pose) scalers fitted on the dataset's train split only, as the authors do."""
+    train = dataset.indices('train')
+    if not train:
+        raise ValueError('the dataset has no training takes')
+    return (MinMaxScaler.fit(np.concatenate([dataset.features[i] for i in train])),
+            MinMaxScaler.fit(np.concatenate([dataset.poses[i] for i in train])))

@@ -23,6 +23,8 @@ from tqdm import tqdm
 from cospeech_ros.data.dataset import Dataset
 from cospeech_ros.model.bundle import build_meta, save_bundle
 from cospeech_ros.model.networks import Discriminator, Generator
+from cospeech_ros.model.scaler import fit_scalers
+from cospeech_ros.plotting import pyplot
 
 VARIANTS = ('unrolled', 'cgan', 'deterministic')
 
@@ -183,7 +185,7 @@ class Trainer:
         self.progress = progress
         self.device = resolve_device(config.device)
         self.dataset = dataset
-        self.speech_scaler, self.pose_scaler = dataset.fit_scalers()
+        self.speech_scaler, self.pose_scaler = fit_scalers(dataset)
         train = dataset.indices('train')
         torch.manual_seed(config.seed)
         self.rng = np.random.default_rng(config.seed)
@@ -334,9 +336,7 @@ class Trainer:
             writer.writerows(self.history)
 
     def plot_losses(self) -> Path:
-        import matplotlib
-        matplotlib.use('Agg')
-        import matplotlib.pyplot as plt
+        plt = pyplot()
 
         fig, ax = plt.subplots(figsize=(8, 4), dpi=100)
         its = [r['iteration'] for r in self.history]

@@ -17,7 +17,8 @@ import numpy as np
 import scipy.signal
 from scipy.spatial.transform import Rotation
 
-TARGET_FPS = 20.0
+from cospeech_ros.timebase import FRAME_RATE
+
 _ROTATION_CHANNELS = {'Xrotation': 'X', 'Yrotation': 'Y', 'Zrotation': 'Z'}
 _POSITION_CHANNELS = ('Xposition', 'Yposition', 'Zposition')
 
@@ -172,7 +173,7 @@ def local_quaternions(bvh: Bvh) -> np.ndarray:
     return out
 
 
-def resample_quaternions(quats: np.ndarray, fps: float, target_fps: float = TARGET_FPS) -> np.ndarray:
+def resample_quaternions(quats: np.ndarray, fps: float, target_fps: float = FRAME_RATE) -> np.ndarray:
     """Anti-aliased resampling of (frames, joints, 4) rotations along time.
 
     Rotations, not positions, are resampled so that bone lengths stay exact: each joint's
@@ -222,7 +223,7 @@ def authors_frame_rule(frames: np.ndarray, header_frame_time: float) -> np.ndarr
     return None
 
 
-def resample(frames: np.ndarray, fps: float, target_fps: float = TARGET_FPS) -> np.ndarray:
+def resample(frames: np.ndarray, fps: float, target_fps: float = FRAME_RATE) -> np.ndarray:
     """Polyphase resampling along axis 0 with an anti-aliasing filter (line-padded edges)."""
     ratio = Fraction(target_fps / fps).limit_denominator(1000)
     if ratio == 1:

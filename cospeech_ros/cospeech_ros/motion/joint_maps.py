@@ -13,7 +13,6 @@ import numpy as np
 import yaml
 
 from cospeech_ros.motion.bvh import (
-    TARGET_FPS,
     Bvh,
     BvhError,
     authors_frame_rule,
@@ -22,6 +21,7 @@ from cospeech_ros.motion.bvh import (
     resample_quaternions,
 )
 from cospeech_ros.motion.skeleton import HIPS_POSITION_CM, JOINT_NAMES
+from cospeech_ros.timebase import FRAME_RATE
 
 MAPS_DIR = Path(__file__).parent / 'maps'
 
@@ -92,7 +92,7 @@ def resolve_map(bvh: Bvh, spec: str | None = None) -> JointMap:
 
 
 def bvh_to_poses(bvh: Bvh, joint_map: JointMap | None = None,
-                 target_fps: float = TARGET_FPS) -> np.ndarray:
+                 target_fps: float = FRAME_RATE) -> np.ndarray:
     """(T, 33) canonical poses in cm at target_fps: FK, joint selection, units, axes, rate."""
     jm = joint_map or resolve_map(bvh)
     idx = [bvh.index(jm.joints[j]) for j in JOINT_NAMES]

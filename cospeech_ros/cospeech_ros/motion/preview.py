@@ -9,6 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from cospeech_ros.motion.skeleton import BONES, HIPS_POSITION_CM, as_joints
+from cospeech_ros.plotting import pyplot
+from cospeech_ros.timebase import FRAME_RATE
 
 
 def draw_skeleton(ax, frame: np.ndarray, view: str = 'front', color='tab:blue', lw=2.0,
@@ -22,12 +24,10 @@ def draw_skeleton(ax, frame: np.ndarray, view: str = 'front', color='tab:blue', 
 
 
 def render_preview(poses: np.ndarray, out: str | Path, wav: str | Path | None = None,
-                   fps: float = 20.0, title: str = '', size_px: int = 480,
+                   fps: float = FRAME_RATE, title: str = '', size_px: int = 480,
                    progress: bool = True) -> Path:
     """Front and side views of (T, 33) cm poses -> MP4 (H.264, audio AAC when wav is given)."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     from tqdm import tqdm
 
     ffmpeg = shutil.which('ffmpeg')

@@ -6,13 +6,19 @@ The same nodes, YAML and overrides as launch/gesture.launch.py, for machines wit
 
 from __future__ import annotations
 
-import argparse
-
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
+from cospeech_ros.cli.common import parser
 from cospeech_ros.launch_description import default_params_file, node_specs
 from cospeech_ros.model.bundle import BundleError
+
+EXAMPLES = '''\
+  cospeech-bringup                                # the nodes on the sim robot, audio on /audio
+  cospeech-bringup --sim-arm                      # + the simulated arm that plays the trajectories
+  cospeech-bringup --robot nao --controller joint_trajectory_controller
+  cospeech-bringup --params my.yaml --ros-args -r audio:=/tts/audio   # ROS arguments after --ros-args
+'''
 
 
 def node_class(executable: str):
@@ -46,8 +52,7 @@ def build_nodes(params_file=None, **options):
 
 
 def main(argv=None) -> None:
-    p = argparse.ArgumentParser(prog='cospeech-bringup', description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = parser('cospeech-bringup', __doc__, EXAMPLES)
     p.add_argument('--params', help='parameters YAML (default: the package\'s config/gesture.yaml)')
     p.add_argument('--robot', default='sim')
     p.add_argument('--controller', default='')

@@ -27,16 +27,18 @@ from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from cospeech_ros.features.audio import Audio, AudioFormatError
-from cospeech_ros.features.prosody import FEATURE_COUNT, FRAME_PERIOD, extract_prosody
+from cospeech_ros.features.prosody import FEATURE_COUNT, extract_prosody
 from cospeech_ros.model.generate import generate_poses, load_model
 from cospeech_ros.motion.skeleton import to_rep103_metres
 from cospeech_ros.retarget.planner import TrajectoryPlanner
 from cospeech_ros.retarget.robot import Retargeter, RobotConfig
-from cospeech_ros.ros.audio import decode_chunk, stamp_ns
+from cospeech_ros.ros.audio import decode_chunk
 from cospeech_ros.ros.markers import skeleton_frame, skeleton_markers
 from cospeech_ros.ros.node_tools import OncePerCause, float_param, int_param, plain_param, spin_node
+from cospeech_ros.ros.stamps import time_msg, to_ns
 from cospeech_ros.ros.trajectory import make_trajectory, rejection_reason
 from cospeech_ros.streaming.gesture_stream import GestureStreamer, StreamSettings
+from cospeech_ros.timebase import FRAME_PERIOD
 from cospeech_ros_msgs.msg import Prosody, SkeletonFrame
 from cospeech_ros_msgs.srv import GenerateGesture
 
@@ -152,7 +154,7 @@ class GestureNode(Node):
             self._new_stream(msg)
         self.expected_seq = msg.seq + 1
         if msg.voiced:
-            self.last_voiced_ns = stamp_ns(msg.header.stamp)
+            self.last_voiced_ns = to_ns(msg.header.stamp)
         frames = self.streamer.push(features)
         if frames:
             self.emit(frames, predicted=self.streamer.predicted())
@@ -167,7 +169,7 @@ class GestureNode(Node):
         if self.streamer.frames_received > self.streamer.frames_emitted:
             self.emit(self.streamer.flush())
         self.streamer = GestureStreamer(self.bundle, self._stream_settings())
-        self.stream_start_ns = stamp_ns(msg.header.stamp) - round((msg.seq + 0.5) * FRAME_PERIOD * 1e9)
+        self.stream_start_ns = to_ns(msg.header.stamp) - round((msg.seq + 0.5) * FRAME_PERIOD * 1e9)
         self.last_voiced_ns = None      # a new stream's clock may start anywhere (e.g. a replay)
 
     def on_tick(self) -> None:
@@ -259,12 +261,11 @@ class GestureNode(Node):
         positions = Retargeter(self.robot, FRAME_PERIOD).retarget(poses)
         response.trajectory = make_trajectory(self.robot.joint_names, positions, FRAME_PERIOD)
         response.trajectory.header.stamp = request.start_stamp
-        start = request.start_stamp.sec + request.start_stamp.nanosec * 1e-9
+        start_ns = to_ns(request.start_stamp)
         frame_id = self.get_parameter('frame_id').value
         for i, joints_m in enumerate(to_rep103_metres(poses)):
-            stamp_s = start + (i + 1) * FRAME_PERIOD
-            header = Header(frame_id=frame_id)
-            header.stamp.sec, header.stamp.nanosec = int(stamp_s), round((stamp_s % 1) * 1e9)
+            stamp = time_msg(start_ns + round((i + 1) * FRAME_PERIOD * 1e9))
+            header = Header(frame_id=frame_id, stamp=stamp)
             response.frames.append(skeleton_frame(joints_m, header))
         reason = rejection_reason(response.trajectory, self.robot.joint_names,
                                   self.get_clock().now().nanoseconds / 1e9)
@@ -273,9 +274,8 @@ class GestureNode(Node):
             return response
         if request.publish:
             self.trajectory_pub.publish(response.trajectory)
-            now = self.get_clock().now().nanoseconds / 1e9
-            self.suppressed_until = time.monotonic() + max(0.0, start - now if start else 0.0) + \
-                len(poses) * FRAME_PERIOD
+            ahead_ns = start_ns - self.get_clock().now().nanoseconds if start_ns else 0
+            self.suppressed_until = time.monotonic() + max(0.0, ahead_ns / 1e9) + len(poses) * FRAME_PERIOD
         response.success = True
         response.message = f'{len(poses)} frames ({len(poses) * FRAME_PERIOD:.2f} s)' + \
             (' published' if request.publish else '')

@@ -18,7 +18,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.qos_overriding_options import QoSOverridingOptions
 
 from cospeech_ros.features.audio import AudioFormatError
-from cospeech_ros.features.prosody import FRAME_PERIOD, ProsodyFrames
+from cospeech_ros.features.prosody import ProsodyFrames
 from cospeech_ros.features.streaming import (
     DEFAULT_CONTEXT,
     DEFAULT_HOP_FRAMES,
@@ -27,6 +27,8 @@ from cospeech_ros.features.streaming import (
 )
 from cospeech_ros.ros.audio import DecodedChunk, decode_audio_data, decode_chunk, format_from_audio_info
 from cospeech_ros.ros.node_tools import OncePerCause, float_param, int_param, plain_param, spin_node
+from cospeech_ros.ros.stamps import time_msg
+from cospeech_ros.timebase import FRAME_PERIOD
 from cospeech_ros_msgs.msg import AudioChunk, Prosody
 
 PROSODY_QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
@@ -164,7 +166,7 @@ class ProsodyNode(Node):
         for i in range(len(frames)):
             msg = Prosody()
             centre = first + round((self.seq + 0.5) * FRAME_PERIOD * 1e9)
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(centre, 1_000_000_000)
+            msg.header.stamp = time_msg(centre)
             msg.header.frame_id = frame_id
             msg.seq = self.seq
             msg.f0 = float(frames.f0[i])

@@ -22,7 +22,8 @@ from trajectory_msgs.msg import JointTrajectory
 from cospeech_ros.retarget.limits import RateLimiter
 from cospeech_ros.retarget.robot import RobotConfig
 from cospeech_ros.ros.node_tools import OncePerCause, float_param, plain_param, spin_node
-from cospeech_ros.ros.trajectory import rejection_reason, seconds
+from cospeech_ros.ros.stamps import to_seconds
+from cospeech_ros.ros.trajectory import rejection_reason
 
 VELOCITY_TOLERANCE = 1.02      # a requested segment may be 2 % over the limit (float noise)
 
@@ -70,9 +71,9 @@ class SimArmNode(Node):
         order = [self.index[name] for name in msg.joint_names]
         positions = np.zeros((len(msg.points), len(order)))
         positions[:, order] = np.array([p.positions for p in msg.points])
-        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        stamp = to_seconds(msg.header.stamp)
         start = stamp if stamp else now
-        times = start + np.array([seconds(p.time_from_start) for p in msg.points])
+        times = start + np.array([to_seconds(p.time_from_start) for p in msg.points])
         self.counts['limit_violations'] += self._violations(times, positions, now)
         # Until its start time the controller holds; then it goes from where it is to point 0.
         self.trajectory = (times, positions, max(now, start), self.limiter.position.copy())

@@ -14,6 +14,7 @@ import copy
 import numpy as np
 
 from cospeech_ros.retarget.robot import Retargeter, RobotConfig
+from cospeech_ros.timebase import FRAME_PERIOD
 
 
 class TrajectoryPlanner:
@@ -28,7 +29,8 @@ class TrajectoryPlanner:
         return self.retargeter.limiter.position
 
     def plan(self, poses: np.ndarray, activity, predicted: np.ndarray | None = None,
-             measured: np.ndarray | None = None, first: float = 0.05) -> tuple[np.ndarray, float | None]:
+             measured: np.ndarray | None = None,
+             first: float = FRAME_PERIOD) -> tuple[np.ndarray, float | None]:
         """(positions (len(poses) + len(predicted), joints), resync gap in rad or None).
 
         `first` is the time_from_start of the first point; `measured` the joints now, if known.

@@ -11,6 +11,7 @@ import yaml
 from cospeech_ros.motion.skeleton import to_rep103_metres
 from cospeech_ros.retarget.kinematics import ANGLES, skeleton_angles
 from cospeech_ros.retarget.limits import JointLimits, RateLimiter
+from cospeech_ros.timebase import FRAME_PERIOD
 
 ROBOTS_DIR = Path(__file__).parent / 'robots'
 _FIELDS = ('angle', 'lower', 'upper', 'velocity', 'acceleration', 'rest')
@@ -94,7 +95,7 @@ class Retargeter:
     blends between the robot's rest pose (0) and the retargeted gesture (1).
     """
 
-    def __init__(self, robot: RobotConfig, dt: float = 0.05) -> None:
+    def __init__(self, robot: RobotConfig, dt: float = FRAME_PERIOD) -> None:
         self.robot = robot
         self.dt = dt
         self.limiter = RateLimiter(robot.limits, dt, robot.rest)

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cospeech_ros.features.audio import PCM_ENCODINGS, AudioFormatError, decode_pcm
+from cospeech_ros.ros.stamps import to_ns
 
 
 @dataclass(frozen=True)
@@ -27,10 +28,6 @@ class DecodedChunk:
         return round(len(self.samples) * 1e9 / self.format.sample_rate)
 
 
-def stamp_ns(stamp) -> int:
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
-
-
 def check_format(fmt: AudioFormat) -> None:
     if fmt.sample_rate <= 0:
         raise AudioFormatError(f'sample_rate must be > 0, got {fmt.sample_rate}')
@@ -45,7 +42,7 @@ def decode_chunk(msg) -> DecodedChunk:
     """cospeech_ros_msgs/AudioChunk -> samples; AudioFormatError says what is wrong."""
     fmt = AudioFormat(int(msg.sample_rate), int(msg.channels), str(msg.encoding))
     check_format(fmt)
-    return DecodedChunk(stamp_ns(msg.header.stamp), fmt, decode_pcm(bytes(msg.data), fmt.encoding,
+    return DecodedChunk(to_ns(msg.header.stamp), fmt, decode_pcm(bytes(msg.data), fmt.encoding,
                                                                    fmt.channels))
 
 
@@ -62,5 +59,5 @@ def format_from_audio_info(info) -> AudioFormat:
 
 def decode_audio_data(stamped, fmt: AudioFormat) -> DecodedChunk:
     """audio_common_msgs/AudioDataStamped with a known AudioInfo format -> samples."""
-    return DecodedChunk(stamp_ns(stamped.header.stamp), fmt,
+    return DecodedChunk(to_ns(stamped.header.stamp), fmt,
                         decode_pcm(bytes(stamped.audio.data), fmt.encoding, fmt.channels))

@@ -28,6 +28,7 @@ from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from cospeech_ros.features.audio import Audio, encode_pcm
+from cospeech_ros.ros.stamps import NS_PER_S
 
 AUDIO_MSGTYPE = 'cospeech_ros_msgs/msg/AudioChunk'
 
@@ -53,7 +54,7 @@ def typestore_with_ours():
 
 # -- QoS between rclpy and the bag's metadata ---------------------------------------------------
 def _qos_time(duration: Duration) -> QosTime:
-    sec, nsec = divmod(duration.nanoseconds, 1_000_000_000)
+    sec, nsec = divmod(duration.nanoseconds, NS_PER_S)
     return QosTime(sec=sec, nsec=nsec)
 
 
@@ -114,9 +115,9 @@ def write_audio_bag(audio: Audio, path: str | Path, topic: str = '/audio', chunk
                                            offered_qos_profiles=[qos_to_bag(qos_profile_sensor_data)])
         for i in range(0, len(audio.samples), step):
             ns = start_ns + round(i * 1e9 / audio.sample_rate)
-            sec, nanosec = divmod(ns, 1_000_000_000)
             data = np.frombuffer(encode_pcm(audio.samples[i:i + step], encoding), dtype=np.uint8)
-            msg = AudioChunk(header=Header(stamp=Time(sec=sec, nanosec=nanosec), frame_id=frame_id),
+            stamp = Time(sec=ns // NS_PER_S, nanosec=ns % NS_PER_S)
+            msg = AudioChunk(header=Header(stamp=stamp, frame_id=frame_id),
                              sample_rate=audio.sample_rate, channels=1, encoding=encoding, data=data)
             writer.write(connection, ns, store.serialize_cdr(msg, AUDIO_MSGTYPE))
             count += 1

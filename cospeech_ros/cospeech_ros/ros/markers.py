@@ -8,7 +8,7 @@ from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
 from cospeech_ros.motion.skeleton import BONES, JOINT_NAMES
-from cospeech_ros.ros.trajectory import to_duration
+from cospeech_ros.ros.stamps import duration_msg
 from cospeech_ros_msgs.msg import SkeletonFrame
 
 NAMESPACE = 'cospeech_skeleton'
@@ -36,5 +36,5 @@ def skeleton_markers(joints_m: np.ndarray, header: Header, lifetime_s: float = 0
     bones.scale.x = 0.015
     for marker in (spheres, bones):
         marker.pose.orientation.w = 1.0
-        marker.lifetime = to_duration(lifetime_s)
+        marker.lifetime = duration_msg(lifetime_s)
     return MarkerArray(markers=[clear, spheres, bones])

@@ -9,17 +9,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from builtin_interfaces.msg import Duration
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-
-def seconds(duration) -> float:
-    return duration.sec + duration.nanosec * 1e-9
-
-
-def to_duration(value: float) -> Duration:
-    sec = math.floor(value)
-    return Duration(sec=int(sec), nanosec=round((value - sec) * 1e9) % 1_000_000_000)
+from cospeech_ros.ros.stamps import duration_msg, to_seconds
 
 
 def rejection_reason(msg: JointTrajectory, joints: list[str], now_s: float | None = None,
@@ -40,7 +32,7 @@ def rejection_reason(msg: JointTrajectory, joints: list[str], now_s: float | Non
     n = len(msg.joint_names)
     previous = -math.inf
     for i, point in enumerate(msg.points):
-        t = seconds(point.time_from_start)
+        t = to_seconds(point.time_from_start)
         if not t > previous:
             return f'time_from_start not strictly increasing at point {i}'
         previous = t
@@ -58,7 +50,7 @@ def rejection_reason(msg: JointTrajectory, joints: list[str], now_s: float | Non
     last = msg.points[-1]
     if len(last.velocities) and any(v != 0.0 for v in last.velocities):
         return 'the last point has non-zero velocity (allow_nonzero_velocity_at_trajectory_end is false)'
-    stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+    stamp = to_seconds(msg.header.stamp)
     if stamp and now_s is not None and stamp + previous < now_s:
         return (f'the trajectory ended {now_s - stamp - previous:.3f} s ago (header.stamp + last '
                 f'time_from_start is in the past)')
@@ -77,6 +69,6 @@ def make_trajectory(joint_names: list[str], positions: np.ndarray, dt: float,
     for i, row in enumerate(np.asarray(positions, dtype=np.float64)):
         point = JointTrajectoryPoint()
         point.positions = [float(v) for v in row]
-        point.time_from_start = to_duration(start + i * dt)
+        point.time_from_start = duration_msg(start + i * dt)
         msg.points.append(point)
     return msg

@@ -23,7 +23,8 @@ import numpy as np
 import scipy.ndimage
 import scipy.signal
 
-from cospeech_ros.features.prosody import FRAME_PERIOD, ProsodyFrames
+from cospeech_ros.features.prosody import ProsodyFrames
+from cospeech_ros.timebase import FRAME_PERIOD
 
 MODES = ('right', 'left', 'both', 'none')
 MODE_PROBABILITIES = (0.35, 0.25, 0.25, 0.15)

@@ -12,7 +12,6 @@ records every topic into a rosbag2 (MCAP) bag, and leaves in the output folder:
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import subprocess
@@ -21,6 +20,16 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from cospeech_ros.cli.common import parser
+from cospeech_ros.plotting import pyplot
+from cospeech_ros.timebase import FRAME_PERIOD
+
+EXAMPLES = '''\
+  cospeech-demo                                   # an espeak-ng sentence, the shipped model, out/demo
+  cospeech-demo --wav speech.wav -o out/mine      # your own speech
+  cospeech-demo --model out/models/cgan.safetensors --realtime 2   # another model, twice as fast
+'''
 
 TEXT = ('Hello! I am a robot. When I speak, my arms move with the rhythm of my voice: a little '
         'higher when my pitch goes up, and bigger when I speak louder.')
@@ -44,8 +53,9 @@ def run(out: Path, wav: str | None, model: str, realtime: float) -> dict:
     from trajectory_msgs.msg import JointTrajectory
     from visualization_msgs.msg import MarkerArray
 
-    from cospeech_ros.features.audio import encode_pcm, read_wav
+    from cospeech_ros.features.audio import read_wav
     from cospeech_ros.nodes.bringup import build_nodes
+    from cospeech_ros.ros.audio_stream import audio_chunks, publish_paced
     from cospeech_ros.ros.bag import BagRecorder
     from cospeech_ros_msgs.msg import AudioChunk, Prosody, SkeletonFrame
 
@@ -91,16 +101,10 @@ def run(out: Path, wav: str | None, model: str, realtime: float) -> dict:
     time.sleep(0.5)
     step = int(0.02 * audio.sample_rate)
     start_ns = demo.get_clock().now().nanoseconds
-    started = time.monotonic()
-    for i in tqdm(range(0, len(audio.samples), step), desc='streaming speech', unit='chunk'):
-        msg = AudioChunk(sample_rate=audio.sample_rate, channels=1, encoding='S16LE',
-                         data=encode_pcm(audio.samples[i:i + step], 'S16LE'))
-        ns = start_ns + round(i / audio.sample_rate * 1e9)
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
-        publisher.publish(msg)
-        delay = started + (i + step) / audio.sample_rate / realtime - time.monotonic()
-        if delay > 0:
-            time.sleep(delay)
+    chunks = audio_chunks(audio.samples, audio.sample_rate, start_ns, step)
+    started = publish_paced(publisher.publish, tqdm(chunks, desc='streaming speech', unit='chunk',
+                                          total=-(-len(audio.samples) // step)),
+                  audio.sample_rate, realtime)
     time.sleep(2.5)                       # the tail of the speech, then the glide to rest
     executor.shutdown()
     recorder.close()
@@ -133,9 +137,7 @@ def summarise(result: dict, out: Path) -> dict:
 
 
 def plot_joints(result: dict, out: Path) -> Path:
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     log, robot = result['log'], result['robot']
     t0 = result['start_wall']
@@ -168,9 +170,7 @@ def render_video(result: dict, out: Path) -> Path:
     """Left: the generated skeleton (SkeletonFrame); right: the simulated robot (joint states)."""
     import shutil
 
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     from tqdm import tqdm
 
     from cospeech_ros.motion.skeleton import BONES
@@ -178,7 +178,7 @@ def render_video(result: dict, out: Path) -> Path:
 
     log, robot, t0 = result['log'], result['robot'], result['start_wall']
     duration = result['audio'].duration + 2.0
-    times = np.arange(0, duration, 0.05)
+    times = np.arange(0, duration, FRAME_PERIOD)
     sk_t = np.array([t - t0 for t, _ in log['skeleton']])
     sk = np.array([[(p.x, p.y, p.z) for p in m.positions] for _, m in log['skeleton']])
     jt = np.array([t - t0 for t, _ in log['joints']])
@@ -216,8 +216,7 @@ def render_video(result: dict, out: Path) -> Path:
 
 
 def main(argv=None) -> None:
-    p = argparse.ArgumentParser(prog='cospeech-demo', description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = parser('cospeech-demo', __doc__, EXAMPLES)
     p.add_argument('-o', '--output', default='out/demo')
     p.add_argument('--wav', help='speech to use (default: an espeak-ng sentence)')
     p.add_argument('--model', default='', help='model bundle (default: the shipped one)')

@@ -1,0 +1,46 @@
+"""Waiting on ROS processes in tests: on the condition itself, always with a deadline.
+
+A fixed sleep followed by an exact count fails on a loaded machine (the count is not there yet)
+and proves less on a fast one; these wait for what the test needs and say what never came.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import TypeVar
+
+T = TypeVar('T')
+POLL_S = 0.02
+
+
+def wait_until(condition: Callable[[], T], timeout: float, what: str) -> T:
+    """condition()'s first truthy value; AssertionError naming `what` after `timeout` s."""
+    deadline = time.monotonic() + timeout
+    while True:
+        value = condition()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            raise AssertionError(f'{what}: not within {timeout:g} s')
+        time.sleep(POLL_S)
+
+
+def settled(read: Callable[[], T], quiet: float, timeout: float, what: str) -> T:
+    """read()'s value once it has stayed the same for `quiet` s (a count that stops growing)."""
+    deadline = time.monotonic() + timeout
+    value, since = read(), time.monotonic()
+    while time.monotonic() - since < quiet:
+        if time.monotonic() > deadline:
+            raise AssertionError(f'{what}: still changing after {timeout:g} s (last {value!r})')
+        time.sleep(POLL_S)
+        now = read()
+        if now != value:
+            value, since = now, time.monotonic()
+    return value
+
+
+def logged_once(read_log: Callable[[], str], text: str, timeout: float = 15.0) -> int:
+    """How often `text` is in a node's log once it has appeared and the log has gone quiet."""
+    wait_until(lambda: text in read_log(), timeout, f'{text!r} in the log')
+    return settled(lambda: read_log().count(text), 0.5, timeout, f'count of {text!r}')
