@@ -43,15 +43,17 @@ def main(argv=None) -> int:
     try:
         for k in range(args.runs):
             started = time.monotonic()
-            command = [sys.executable, '-m', 'pytest', '--ros-only', '-q', '-p', 'no:cacheprovider',
+            command = [sys.executable, '-m', 'pytest', '--ros-only', '-q', '-rf', '-p', 'no:cacheprovider',
                        'cospeech_ros/test', *args.pytest_args]
             result = subprocess.run(command, cwd=REPO, capture_output=True, text=True)
             summary = (result.stdout.strip().splitlines() or [''])[-1]
             counts = {kind: int(n) for n, kind in re.findall(r'(\d+) (passed|failed|error|skipped)', summary)}
             runs.append({'run': k + 1, 'returncode': result.returncode,
                          'seconds': round(time.monotonic() - started, 1), **counts,
-                         'failures': re.findall(r'^FAILED (\S+)', result.stdout, re.M)})
+                         'failures': re.findall(r'^FAILED (.+)$', result.stdout, re.M)})
             print(f'run {k + 1}/{args.runs}: {summary} (exit {result.returncode})', flush=True)
+            for failure in runs[-1]['failures']:
+                print(f'  failed: {failure}', flush=True)
     finally:
         for b in burners:
             b.terminate()

@@ -32,10 +32,13 @@ TRAJECTORY_TOPIC = f'/{ROBOT.controller}/joint_trajectory'
 # rad, sim arm's worst |desired - actual| over a run. Trajectories start on arrival (stamp 0),
 # so a hop published late by j seconds shifts the desired path by j: on a loaded 2-core machine
 # (j up to ~0.1 s) at gesture speeds (3 rad/s) that alone is 0.3 rad.
-TRACKING_ERROR_BOUND = 0.4
+# With one of the two cores kept busy (bench/ros_tests_under_load.py) j reached ~0.14 s: 0.41 rad.
+TRACKING_ERROR_BOUND = 0.5
 MOTION_ONSET_BOUND = 1.0           # s, first voiced Prosody -> first trajectory leaving rest
 REST_RETURN_BOUND = 3.5            # s, last voiced Prosody -> the trajectory that reaches rest
-RATE_TOLERANCE = 0.5               # fps around 20 over the voiced span
+# s: how far the frames' arrival may drift from a steady 20 fps (a 1 s idle flush, scheduling
+# stalls); a node that held the frames back and sent them in a burst drifts by the utterance.
+STREAMING_DRIFT_BOUND = 1.2
 MOVED = 0.02                       # rad away from rest counts as motion
 
 
@@ -140,7 +143,9 @@ def _delta(run: Run, key: str) -> int:
 
 # -- checks -------------------------------------------------------------------------------------
 def check_prosody(run: Run, expected_frames: int, audio_start_ns: int, chunk_s: float) -> dict:
-    """Every frame once, in order, 20 fps on the audio clock and 20 +- 0.5 fps as it arrives."""
+    """Every frame once, in order, 20 fps on the audio clock, and streamed: each frame arrives
+    within STREAMING_DRIFT_BOUND of a steady 20 fps schedule (judged on arrival order, not a
+    measured rate, which one stall on a loaded machine moves more than any tolerance)."""
     frames = [m for _, m in run.got['prosody']]
     # a best-effort first chunk may be lost before the subscription settles: one chunk of slack
     slack = int(np.ceil(chunk_s / 0.05)) + 1
@@ -157,11 +162,12 @@ def check_prosody(run: Run, expected_frames: int, audio_start_ns: int, chunk_s: 
     assert voiced, 'no voiced frame in the speech'
     arrival = np.array([t for t, _ in run.got['prosody']])
     span = slice(voiced[0], voiced[-1] + 1)
-    if voiced[-1] - voiced[0] < 20:             # under a second: too short to measure a rate on
+    if voiced[-1] - voiced[0] < 40:             # under 2 s: a burst would not stand out
         return {'frames': len(frames)}
-    fps = 1 / np.polyfit(np.arange(len(frames))[span], arrival[span], 1)[0]
-    assert abs(fps - 20) <= RATE_TOLERANCE, f'{fps:.2f} fps'
-    return {'frames': len(frames), 'fps': round(float(fps), 3)}
+    behind = arrival[span] - 0.05 * np.arange(len(frames))[span]      # arrival less schedule
+    drift = float(behind.max() - behind.min())
+    assert drift <= STREAMING_DRIFT_BOUND, f'frames arrived {drift:.2f} s off a steady 20 fps'
+    return {'frames': len(frames), 'drift_s': round(drift, 3)}
 
 
 def check_trajectories(run: Run, tracking: bool = True) -> dict:

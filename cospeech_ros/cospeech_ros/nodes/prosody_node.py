@@ -39,8 +39,10 @@ AUDIO_QOS = QoSProfile(depth=100, reliability=qos_profile_sensor_data.reliabilit
                        history=qos_profile_sensor_data.history)
 LONGEST_CHUNK_S = 30.0
 # A source that stops publishing (TTS at the end of a sentence) ends its stream after this long;
-# a microphone never stops. Shorter cuts streams when the publisher stalls for a moment.
-IDLE_FLUSH_S = 0.5
+# a microphone never stops. Shorter cuts streams when the publisher stalls for a moment: with
+# 0.5 s, one of the two cores kept busy split a stream in about one integration run in five
+# (bench/ros_tests_under_load.py); gesture_node's rest_after (1 s of no voice) hides the wait.
+IDLE_FLUSH_S = 1.0
 
 
 class ProsodyNode(Node):
