@@ -20,6 +20,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from waiting import wait_until
 
 from cospeech_ros.motion.skeleton import JOINT_COUNT
+from cospeech_ros.nodes.prosody_node import IDLE_FLUSH_S
 from cospeech_ros.retarget.robot import RobotConfig
 from cospeech_ros.ros.bag import BagPlayer
 from cospeech_ros.ros.stamps import to_ns, to_seconds
@@ -107,7 +108,9 @@ def settled_after_speech(log: TopicLog, finished: float) -> bool:
     after them brings the arm to rest, and a status message came after that motion ended, so
     its counters include all of it."""
     got = log.snapshot()
-    flushed = [t for t, _ in got['prosody'] if t > finished]
+    # the flush: prosody_node emits the frames still waiting for lookahead IDLE_FLUSH_S after the
+    # last chunk (frames arriving sooner are the stream's own)
+    flushed = [t for t, _ in got['prosody'] if t > finished + IDLE_FLUSH_S]
     if not flushed or not got['trajectory'] or not got['status']:
         return False
     arrived, last = got['trajectory'][-1]

@@ -24,6 +24,7 @@ from waiting import logged_once, settled, wait_until  # noqa: E402
 
 from cospeech_ros.features.audio import read_wav  # noqa: E402
 from cospeech_ros.launch_description import default_params_file  # noqa: E402
+from cospeech_ros.nodes.prosody_node import IDLE_FLUSH_S  # noqa: E402
 from cospeech_ros.ros.audio_stream import audio_chunks, publish_paced  # noqa: E402
 from cospeech_ros.ros.bag import write_audio_bag  # noqa: E402
 from cospeech_ros.ros.stamps import to_seconds  # noqa: E402
@@ -100,7 +101,9 @@ def frames_after(rig, action) -> list:
     frames = lambda: len(rig.log.snapshot()['prosody'])  # noqa: E731
     # a long chunk is analysed as a whole before anything comes out
     wait_until(frames, 30, 'the first Prosody frame')
-    count = settled(frames, 1.0, 60, 'Prosody frames')
+    # quiet for longer than prosody_node waits before it flushes a stream whose audio stopped,
+    # so the flush belongs to this action and not to the next one
+    count = settled(frames, IDLE_FLUSH_S + 0.5, 60, 'Prosody frames')
     print(f'{count} frames in {time.monotonic() - started:.1f} s')
     return [m for _, m in rig.log.snapshot()['prosody']]
 
