@@ -45,7 +45,9 @@ def main(argv=None) -> int:
             started = time.monotonic()
             command = [sys.executable, '-m', 'pytest', '--ros-only', '-q', '-rf', '-p', 'no:cacheprovider',
                        'cospeech_ros/test', *args.pytest_args]
-            result = subprocess.run(command, cwd=REPO, capture_output=True, text=True)
+            # wide enough that pytest's summary keeps each failure's message whole
+            result = subprocess.run(command, cwd=REPO, capture_output=True, text=True,
+                                    env=dict(os.environ, COLUMNS='400'))
             summary = (result.stdout.strip().splitlines() or [''])[-1]
             counts = {kind: int(n) for n, kind in re.findall(r'(\d+) (passed|failed|error|skipped)', summary)}
             runs.append({'run': k + 1, 'returncode': result.returncode,

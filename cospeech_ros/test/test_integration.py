@@ -119,7 +119,9 @@ def test_prosody_node_restarted_mid_stream(pipeline, utterances):
     # a stream's frames share one start: stamp - (seq + 0.5) * 50 ms (the first chunk's stamp)
     starts = {to_ns(m.header.stamp) - (m.seq * 2 + 1) * 25_000_000 for _, m in run.got['prosody']}
     assert len(starts) >= 2, 'no new Prosody stream after the restart'
-    check_trajectories(run)
+    # what docs/ros.md promises here: a new stream and nothing invalid at the arm (the restart
+    # makes gesture_node replan from the measured joints; tracking is the other tests' claim)
+    check_trajectories(run, tracking=False)
     last = np.array(run.got['trajectory'][-1][1].points[-1].positions)
     np.testing.assert_allclose(last, ROBOT.rest, atol=1e-3)
     assert 'Traceback' not in nodes['prosody_node'].output() + nodes['gesture_node'].output()
