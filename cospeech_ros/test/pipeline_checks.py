@@ -17,7 +17,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import Marker, MarkerArray
-from waiting import wait_until
+from waiting import steady_publishing, wait_until
 
 from cospeech_ros.motion.skeleton import JOINT_COUNT
 from cospeech_ros.nodes.prosody_node import IDLE_FLUSH_S
@@ -131,7 +131,8 @@ def play_and_collect(node, log: TopicLog, bag, settle: float = 3.5, rate: float 
         time.sleep(1.0)            # the subscriber's side of discovery may still be settling
         log.clear()
         started = time.monotonic()
-        played = player.play()
+        with steady_publishing():
+            played = player.play()
     finally:
         player.close()
     finished = time.monotonic()

@@ -20,7 +20,7 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import qos_profile_sensor_data  # noqa: E402
 from ros_env import executable, isolated_ros_env  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
-from waiting import logged_once, settled, wait_until  # noqa: E402
+from waiting import logged_once, settled, steady_publishing, wait_until  # noqa: E402
 
 from cospeech_ros.features.audio import read_wav  # noqa: E402
 from cospeech_ros.launch_description import default_params_file  # noqa: E402
@@ -56,7 +56,8 @@ class Rig:
             self.audio.publish(msg)
 
         # real time, but a long chunk every 50 ms at most
-        publish_paced(publish, chunks, clock_rate, rate=max(1.0, chunk_s / 0.05))
+        with steady_publishing():
+            publish_paced(publish, chunks, clock_rate, rate=max(1.0, chunk_s / 0.05))
         self.stamp_ns += round(len(samples) * 1e9 / clock_rate)
 
     def set_parameter(self, node_name: str, name: str, value):

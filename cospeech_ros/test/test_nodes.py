@@ -20,7 +20,7 @@ from ros_env import isolated_ros_env  # noqa: E402
 from std_msgs.msg import Bool  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
-from waiting import wait_until  # noqa: E402
+from waiting import steady_publishing, wait_until  # noqa: E402
 
 from cospeech_ros.features.audio import encode_pcm, read_wav  # noqa: E402
 from cospeech_ros.features.prosody import extract_prosody  # noqa: E402
@@ -86,7 +86,8 @@ class Pipeline:
         start_ns = start_ns if start_ns is not None else self.test.get_clock().now().nanoseconds
         chunks = audio_chunks(audio.samples, audio.sample_rate, start_ns,
                               int(chunk_s * audio.sample_rate), encoding)
-        publish_paced(self.audio.publish, chunks, audio.sample_rate, realtime)
+        with steady_publishing():
+            publish_paced(self.audio.publish, chunks, audio.sample_rate, realtime)
         return audio, start_ns
 
     def snapshot(self) -> dict[str, list]:

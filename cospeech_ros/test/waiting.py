@@ -6,6 +6,8 @@ and proves less on a fast one; these wait for what the test needs and say what n
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import time
 from collections.abc import Callable
 from typing import TypeVar
@@ -44,3 +46,22 @@ def logged_once(read_log: Callable[[], str], text: str, timeout: float = 15.0) -
     """How often `text` is in a node's log once it has appeared and the log has gone quiet."""
     wait_until(lambda: text in read_log(), timeout, f'{text!r} in the log')
     return settled(lambda: read_log().count(text), 0.5, timeout, f'count of {text!r}')
+
+
+@contextlib.contextmanager
+def steady_publishing():
+    """No garbage collection while the test streams audio in real time.
+
+    After the suite has imported torch and logged thousands of messages, one full collection in
+    the test process paused the audio for over a second, at the same point of the same
+    utterance each run, and prosody_node rightly ended the stream (it flushes a stream whose
+    audio stopped); a TTS does not pause like that, so the test must not either.
+    """
+    gc.collect()
+    gc.freeze()
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.enable()
+        gc.unfreeze()
