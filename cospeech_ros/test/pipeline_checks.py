@@ -104,19 +104,20 @@ def wait_for_arm_status(log: TopicLog, timeout: float = 20.0) -> dict:
 
 def settled_after_speech(log: TopicLog, finished: float) -> bool:
     """The outputs of an utterance whose last chunk went out at `finished` are complete: the
-    stream's last Prosody frames came (prosody_node flushes once the audio stops), a trajectory
-    after them brings the arm to rest, and a status message came after that motion ended, so
-    its counters include all of it."""
+    stream's last Prosody frames came (prosody_node flushes once the audio stops), the last
+    trajectory brings the arm to rest and nothing new came for a second after both, and a
+    status message came after that motion ended, so its counters include all of it."""
     got = log.snapshot()
-    # the flush: prosody_node emits the frames still waiting for lookahead IDLE_FLUSH_S after the
-    # last chunk (frames arriving sooner are the stream's own)
-    flushed = [t for t, _ in got['prosody'] if t > finished + IDLE_FLUSH_S]
-    if not flushed or not got['trajectory'] or not got['status']:
+    # prosody_node flushes a stream IDLE_FLUSH_S after its last chunk (by its own rule)
+    if time.monotonic() < finished + IDLE_FLUSH_S + 0.5 or not got['trajectory'] or not got['status']:
         return False
+    flushed = [t for t, _ in got['prosody']][-1:] or [finished]
     arrived, last = got['trajectory'][-1]
     ends = arrived + to_seconds(last.points[-1].time_from_start)
     at_rest = np.abs(np.array(last.points[-1].positions) - ROBOT.rest).max() <= MOVED
-    return arrived > flushed[-1] and at_rest and got['status'][-1][0] > ends
+    # quiet for a second after the flush (an arm already at rest gets no new trajectory)
+    quiet = time.monotonic() - max(arrived, flushed[-1]) > 1.0
+    return quiet and at_rest and got['status'][-1][0] > ends
 
 
 def play_and_collect(node, log: TopicLog, bag, settle: float = 3.5, rate: float = 1.0) -> Run:
