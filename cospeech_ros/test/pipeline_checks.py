@@ -111,12 +111,12 @@ def settled_after_speech(log: TopicLog, finished: float) -> bool:
     # prosody_node flushes a stream IDLE_FLUSH_S after its last chunk (by its own rule)
     if time.monotonic() < finished + IDLE_FLUSH_S + 0.5 or not got['trajectory'] or not got['status']:
         return False
-    flushed = [t for t, _ in got['prosody']][-1:] or [finished]
+    last_frame = got['prosody'][-1][0] if got['prosody'] else finished
     arrived, last = got['trajectory'][-1]
     ends = arrived + to_seconds(last.points[-1].time_from_start)
     at_rest = np.abs(np.array(last.points[-1].positions) - ROBOT.rest).max() <= MOVED
     # quiet for a second after the flush (an arm already at rest gets no new trajectory)
-    quiet = time.monotonic() - max(arrived, flushed[-1]) > 1.0
+    quiet = time.monotonic() - max(arrived, last_frame) > 1.0
     return quiet and at_rest and got['status'][-1][0] > ends
 
 
