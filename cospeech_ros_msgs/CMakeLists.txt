@@ -13,6 +13,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Prosody.msg"
   "msg/SkeletonFrame.msg"
   "srv/GenerateGesture.srv"
+  "action/Say.action"
   DEPENDENCIES builtin_interfaces geometry_msgs std_msgs trajectory_msgs
 )
 

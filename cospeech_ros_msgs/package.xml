@@ -3,13 +3,14 @@
 <package format="3">
   <name>cospeech_ros_msgs</name>
   <version>0.1.0</version>
-  <description>Messages and services of cospeech_ros: audio chunks, 20 fps prosody, skeleton frames and whole-utterance gesture generation.</description>
+  <description>Messages and services of cospeech_ros: audio chunks, 20 fps prosody, skeleton frames, whole-utterance gesture generation and the Say action (speech with gestures).</description>
   <maintainer email="cospeech-ros@users.noreply.github.com">cospeech_ros maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <buildtool_depend>ament_cmake</buildtool_depend>
   <buildtool_depend>rosidl_default_generators</buildtool_depend>
 
+  <depend>action_msgs</depend>
   <depend>builtin_interfaces</depend>
   <depend>geometry_msgs</depend>
   <depend>std_msgs</depend>

@@ -8,7 +8,7 @@ import pytest
 from cospeech_ros.model.generate import generate_poses, load_model
 from cospeech_ros.retarget.limits import JointLimits, RateLimiter
 from cospeech_ros.retarget.robot import Retargeter, RobotConfig
-from cospeech_ros.streaming.session import FRAME_NS, TICK_FRAMES, GestureSession
+from cospeech_ros.streaming.session import FRAME_NS, LATE_S, TICK_FRAMES, GestureSession
 from cospeech_ros.timebase import FRAME_PERIOD
 
 
@@ -148,3 +148,88 @@ def test_shutdown_glides_to_rest_within_the_limits_in_one_trajectory(bundle):
     # already at rest: nothing to send
     clock.send([hop])
     assert session.to_rest(now + round(len(hop.positions) * FRAME_PERIOD * 1e9) + FRAME_NS) is None
+
+
+UPSTREAM_NS = 150_000_000     # Prosody arrives 150 ms after its stamp (prosody lookahead, hop)
+
+
+def synchronised(bundle, latency: float, seconds: float = 4.0):
+    """A session with `latency` fed real-time Prosody: (session, [(sent ns, hop)])."""
+    from cospeech_ros.streaming.session import SessionSettings
+
+    session = GestureSession(bundle, RobotConfig.load('sim'), SessionSettings(latency=latency))
+    sent = []
+    features = speech_features(round(seconds / FRAME_PERIOD))
+    for seq, frame in enumerate(features):
+        stamp = 10 ** 9 + round((seq + 0.5) * FRAME_NS)
+        now = stamp + UPSTREAM_NS
+        for hop in session.prosody(frame, seq, stamp, True, now) + \
+                (session.tick(now) if seq % TICK_FRAMES == 0 else []):
+            session.sent(hop, now)
+            sent.append((now, hop))
+    return session, sent
+
+
+def plays_at(hop, point: int) -> int:
+    return hop.stamp_ns + round(hop.first * 1e9) + point * FRAME_NS
+
+
+def test_with_a_latency_each_frame_plays_at_its_audio_stamp_plus_latency(bundle):
+    session, sent = synchronised(bundle, 0.6)
+    frames = [(hop, point, audio) for _, hop in sent for audio, point, _ in hop.frames]
+    assert len(frames) > 60
+    behind = np.array([plays_at(hop, point) - (audio + 600_000_000) for hop, point, audio in frames])
+    # on time to the nanosecond's rounding, but where a join needs a few ms more than the
+    # velocity limit allows from where the controller may be (it is reported beyond LATE_S)
+    assert np.mean(np.abs(behind) <= 1_000) >= 0.9
+    assert behind.min() >= -1_000 and behind.max() <= LATE_S * 1e9
+    assert 'late' not in {cause for cause, _ in session.report.warnings}
+    assert session.behind_s <= LATE_S
+    # a hop replaces the running trajectory on arrival: every final point sent before that has
+    # not played yet leads the new one, at the same time and position
+    final = {}
+    for now, hop in sent:
+        times = {plays_at(hop, i): hop.positions[i] for i in range(len(hop.positions))}
+        for t, q in final.items():
+            if t >= now + 60_000_000 and hop.frames:
+                assert t in times and np.allclose(times[t], q), (now, t)
+        final.update({plays_at(hop, point): hop.positions[point] for _, point, _ in hop.frames})
+
+
+def test_a_latency_the_pipeline_cannot_meet_is_reported_with_how_late(bundle):
+    session, sent = synchronised(bundle, 0.2, seconds=2.0)
+    late = [message for cause, message in session.report.warnings if cause == 'late']
+    assert late and 'raise it' in late[0]
+    # the frames play as soon as the join allows, not at audio + 0.2 s
+    assert session.behind_s > 0.1
+
+
+def test_stop_glides_to_rest_from_where_the_controller_is_and_drops_the_rest(bundle):
+    session, sent = synchronised(bundle, 0.6)
+    robot, lim = session.robot, session.robot.limits
+    now = sent[-1][0] + 10_000_000
+    arm = session.playback.sample(now / 1e9)
+    assert np.abs(arm - robot.rest).max() > 0.05, 'not gesturing: nothing to stop'
+    hops = session.stop(now, now)
+    assert len(hops) == 1
+    hop = hops[0]
+    assert np.all(np.abs(hop.positions[0] - arm) <= lim.velocity * hop.first + 1e-9)
+    session.sent(hop, now)
+    # the stopped utterance's Prosody, still arriving, is dropped
+    assert session.prosody(speech_features(1)[0], 999, now - FRAME_NS, True, now) == []
+    # the glide goes on without waiting rest_after, and reaches rest within the limits
+    glide = [hop]
+    for _ in range(round(1.5 / (TICK_FRAMES * FRAME_PERIOD))):
+        now += TICK_FRAMES * FRAME_NS
+        for hop in session.tick(now):
+            session.sent(hop, now)
+            glide.append(hop)
+    assert np.abs(session.playback.sample(now / 1e9) - robot.rest).max() <= 1e-3
+    for hop in glide:
+        assert np.all(np.abs(np.diff(hop.positions, axis=0)) <= lim.velocity * FRAME_PERIOD + 1e-9)
+    # new speech after the stop starts a new stream and gestures again
+    stamp = now
+    out = []
+    for seq, frame in enumerate(speech_features(40)):
+        out += session.prosody(frame, seq, stamp + seq * FRAME_NS, True, now + seq * FRAME_NS + UPSTREAM_NS)
+    assert out and out[-1].frames

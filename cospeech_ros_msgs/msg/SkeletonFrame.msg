@@ -1,8 +1,13 @@
 # One pose of the generated upper-body skeleton.
 
-# stamp: the time this pose is meant for (audio clock). frame_id: the frame the positions are
-# expressed in (a torso-fixed frame, x forward, y left, z up, as REP 103; see docs/skeleton.md).
+# stamp: when this pose plays on the robot (ROS clock: the time of the trajectory point it was
+# retargeted to). frame_id: the frame the positions are expressed in (a torso-fixed frame,
+# x forward, y left, z up, as REP 103; see docs/skeleton.md).
 std_msgs/Header header
+
+# The centre of the 50 ms audio frame this pose was generated from (the audio clock). With
+# gesture_node's `latency` > 0, header.stamp is audio_stamp + latency unless the pipeline ran late.
+builtin_interfaces/Time audio_stamp
 
 # Joint names, in the order of `positions` (the model's 11 joints: Spine, Spine1, Neck, Head,
 # HeadEnd, LeftArm, LeftForeArm, LeftHand, RightArm, RightForeArm, RightHand).

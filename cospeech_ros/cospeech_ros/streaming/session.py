@@ -8,6 +8,13 @@ Prosody stops; whole utterances (the GenerateGesture service) that start from wh
 controller is and hand the plan back to the stream when they end. The node only converts
 messages; the tests drive this class directly (test_safety.py, test_session.py).
 
+With `latency` > 0 the motion of the audio frame stamped t plays at t + latency (a speech node
+that plays its sound `latency` after the stamps then hears and sees them together): each hop is
+stamped now, its first point set to that time, and the final points of the previous hops that
+have not played yet lead it, so that the replacement on arrival loses none of them. With
+latency 0 a hop plays `lead_time` after it arrives, as soon as possible. `stop()` ends an
+utterance at once (barge-in): its remaining Prosody is dropped and the arm glides to rest.
+
 Every time is a ROS-clock time in integer nanoseconds, passed in (so simulated time works). The
 session also keeps what the controller is executing (retarget/playback.py, the released
 joint_trajectory_controller's rules), so that no trajectory's first point asks for more than
@@ -38,6 +45,8 @@ SLACK = 1e-9             # rad: float noise allowed on a velocity bound
 # lands, which moves on meanwhile (and the previous one may have landed late as well); joins
 # are checked, and planned, for any such delay up to this
 DELIVERY_S = 0.03
+DELIVERY_NS = round(DELIVERY_S * 1e9)
+LATE_S = 0.01            # a synchronised hop later than this behind its sound is reported
 
 
 @dataclass(frozen=True)
@@ -48,6 +57,7 @@ class SessionSettings:
     lead_time: float = 0.1        # time_from_start of a hop's first point (0 = one frame)
     resync_threshold: float = 0.1  # rad beyond velocity x lead_time; 0 = never
     flush_after: float = 0.3      # s without Prosody before the stream's tail is emitted
+    latency: float = 0.0          # s from a frame's audio stamp to its motion; 0 = lead_time after arrival
 
 
 @dataclass
@@ -55,13 +65,15 @@ class Hop:
     """One trajectory to publish.
 
     header.stamp `stamp_ns` (0 = on arrival), a point every frame from `first` seconds, and the
-    last final skeleton pose (cm) for the skeleton topics.
+    last final skeleton pose (cm) for the markers. `frames`: the new final frames, (audio stamp ns,
+    index of their point in `positions`, pose cm), for the skeleton topic.
     """
 
     positions: np.ndarray
     first: float
     stamp_ns: int = 0
     pose: np.ndarray | None = None
+    frames: list = field(default_factory=list)
 
 
 class Reporter:
@@ -98,6 +110,10 @@ class GestureSession:
         self.last_pose: np.ndarray | None = None
         self.utterance_until_ns = 0       # a service utterance is playing until then
         self.measured: tuple[int, np.ndarray] | None = None
+        self.pending: list[tuple[int, int, np.ndarray]] = []   # (frame index, play ns, point) not played yet
+        self.behind_s = 0.0              # how late the last synchronised hop was (0 = on time)
+        self.drop_before_ns = 0          # Prosody stamped before this belongs to a stopped utterance
+        self.stopping = False            # stopped: gliding to rest until voice comes again
 
     def configure(self, settings: SessionSettings) -> None:
         """New settings; the stream settings apply from the next stream."""
@@ -113,6 +129,8 @@ class GestureSession:
 
     def prosody(self, features, seq: int, stamp_ns: int, voiced: bool, now_ns: int) -> list[Hop]:
         """One Prosody frame; the hops it completes (usually none or one)."""
+        if stamp_ns < self.drop_before_ns:
+            return []          # the tail of a stopped utterance
         self.last_prosody_ns = now_ns
         features = np.asarray(features, dtype=np.float64)
         if features.shape != (FEATURE_COUNT,):
@@ -140,6 +158,7 @@ class GestureSession:
         self.expected_seq = seq + 1
         if voiced:
             self.last_voiced_ns = stamp_ns
+            self.stopping = False
         frames = self.streamer.push(features)
         if frames:
             hops += self._emit(frames, now_ns, predicted=self.streamer.predicted())
@@ -151,6 +170,7 @@ class GestureSession:
             hops = self._emit(self.streamer.flush(), now_ns)
         self.streamer = GestureStreamer(self.bundle, self.settings.stream)
         self.stream_start_ns = stamp_ns - round((seq + 0.5) * FRAME_NS)
+        self.pending = []
         self.last_voiced_ns = None      # a new stream's clock may start anywhere (e.g. a replay)
         return hops
 
@@ -160,9 +180,30 @@ class GestureSession:
         if self.streamer.frames_received > self.streamer.frames_emitted and idle > self.settings.flush_after:
             return self._emit(self.streamer.flush(), now_ns)
         away = np.any(np.abs(self.planner.position - self.robot.rest) > 1e-4)
-        if idle > self.settings.rest_after and self.last_pose is not None and (self.activity > 0 or away):
+        if (idle > self.settings.rest_after or self.stopping) and self.last_pose is not None and \
+                (self.activity > 0 or away):
             return self._emit([(None, self.last_pose)] * TICK_FRAMES, now_ns, voiced_recently=False)
         return []
+
+    def stop(self, before_ns: int, now_ns: int) -> list[Hop]:
+        """The speech stopped (barge-in, cancel): glide to rest from where the controller is, now.
+
+        Prosody stamped before `before_ns` (the stopped utterance's, still on its way) is dropped;
+        the next frame after it starts a new stream, and voice brings the gestures back.
+        """
+        self.drop_before_ns = max(self.drop_before_ns, before_ns)
+        self.streamer = GestureStreamer(self.bundle, self.settings.stream)
+        self.expected_seq = None
+        self.last_voiced_ns = None
+        self.utterance_until_ns = 0
+        self.pending = []
+        self.stopping = True
+        if self.last_pose is None:
+            return []
+        # the plan went on to the stream's last final point, which may be well ahead of the
+        # controller (with a latency, up to that much): glide from where the controller is
+        self.planner.retargeter.limiter = self._retargeter_from_controller(now_ns).limiter
+        return self._emit([(None, self.last_pose)] * TICK_FRAMES, now_ns, voiced_recently=False)
 
     # -- output --------------------------------------------------------------------------------
     def _emit(self, frames: list, now_ns: int, voiced_recently: bool | None = None,
@@ -180,7 +221,7 @@ class GestureSession:
         for index, _ in frames:
             speaking = voiced_recently
             if speaking is None:
-                t = self.stream_start_ns + round((index + 0.5) * FRAME_NS)
+                t = self._audio_ns(index)
                 speaking = self.last_voiced_ns is not None and (t - self.last_voiced_ns) / 1e9 <= s.rest_after
             target = 1.0 if (speaking and self.enabled) else 0.0
             self.activity = float(np.clip(self.activity + np.sign(target - self.activity) * step, 0, 1))
@@ -190,6 +231,18 @@ class GestureSession:
         if now_ns < self.utterance_until_ns:
             return []         # an utterance owns the arm: it hands the plan over when it ends
         first = s.lead_time or FRAME_PERIOD
+        index0 = frames[0][0]
+        sync = s.latency > 0 and index0 is not None
+        carry = []
+        if sync:
+            target_ns = self._audio_ns(index0) + round(s.latency * 1e9)
+            # the final points already sent that have not played: they lead this hop, since it
+            # replaces the running trajectory on arrival
+            carry = [(k, t, q) for k, t, q in self.pending if t >= now_ns + 2 * DELIVERY_NS and
+                     target_ns - t == (index0 - k) * FRAME_NS]
+            if carry and carry[-1][0] != index0 - 1:
+                carry = []
+            first = max(((carry[0][1] if carry else target_ns) - now_ns) / 1e9, DELIVERY_S)
         measured = None
         if self.measured is not None and (now_ns - self.measured[0]) / 1e9 < MEASURED_FRESH_S:
             measured = self.measured[1]
@@ -198,28 +251,52 @@ class GestureSession:
         ahead = np.array([pose for _, pose in predicted]) if predicted else None
         positions, gap = self.planner.plan(poses, np.array(activities), ahead, measured, first)
         if gap is not None:
+            carry = []
             self.report.warn('desync', f'the arm is {gap:.2f} rad from where the last trajectories '
                                        f'should have put it (did the controller reject them?): going '
                                        f'on from its measured position')
         else:
             self.report.clear('desync')
             t = now_ns / 1e9
-            late = self._join_time(positions[0], t)
+            late = self._join_time(carry[0][2] if carry else positions[0], t)
             if late > first + 2 * DELIVERY_S:
                 # far from where the controller is (a hop that came very early or late): plan it
                 # again from there, with the controller's velocity
+                carry = []
                 self.planner.retargeter.limiter = before
                 self.planner.retargeter.limiter.position = self.playback.sample(t)
                 self.planner.retargeter.limiter.velocity = self._commanded_velocity(now_ns)
                 positions, _ = self.planner.plan(poses, np.array(activities), ahead, None, first)
                 late = self._join_time(positions[0], t)
             # the first point a little later when the join needs it, so it stays within the
-            # velocity limit from wherever the controller is when the message lands
-            first = max(first, late)
+            # velocity limit from wherever the controller is when the message lands (stamped
+            # now, a synchronised hop's delivery comes out of that time)
+            first = max(first, late + (DELIVERY_S if sync else 0.0))
         if self.planner.retargeter.limiter.nonfinite_targets > before_nonfinite:
             self.report.warn('nonfinite', 'the retargeted pose has NaN or Inf angles (a degenerate '
                                           'skeleton): those joints hold their last target')
-        return [Hop(positions, first, 0, poses[-1])]
+        if carry:
+            positions = np.vstack([np.array([q for _, _, q in carry]), positions])
+        n = len(carry)
+        hop = Hop(positions, first, now_ns if sync else 0, poses[-1],
+                  [(self._audio_ns(k), n + j, pose) for j, (k, pose) in enumerate(frames) if k is not None])
+        if sync:
+            first_ns = round(first * 1e9)
+            start = carry[0][0] if carry else index0
+            self.pending = [(start + j, now_ns + first_ns + j * FRAME_NS, positions[j])
+                            for j in range(n + len(frames))]
+            self.behind_s = max(0.0, (now_ns + first_ns + n * FRAME_NS - target_ns) / 1e9)
+            if self.behind_s > LATE_S:
+                self.report.warn('late', f'motion is {1e3 * self.behind_s:.0f} ms behind its sound: '
+                                         f'the pipeline needs more than latency = {s.latency} s; '
+                                         f'raise it (gesture_node latency, in seconds)')
+            else:
+                self.report.clear('late')
+        return [hop]
+
+    def _audio_ns(self, index: int) -> int:
+        """The audio stamp of frame `index`'s centre in the current stream."""
+        return self.stream_start_ns + round((index + 0.5) * FRAME_NS)
 
     def _join_time(self, point: np.ndarray, t: float) -> float:
         """The shortest time from the controller's state to `point` within the velocity limit.
