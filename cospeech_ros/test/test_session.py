@@ -174,11 +174,12 @@ def plays_at(hop, point: int) -> int:
     return hop.stamp_ns + round(hop.first * 1e9) + point * FRAME_NS
 
 
-def test_with_a_latency_each_frame_plays_at_its_audio_stamp_plus_latency(bundle):
-    session, sent = synchronised(bundle, 0.6)
+@pytest.mark.parametrize('latency', [0.6, 0.8])
+def test_with_a_latency_each_frame_plays_at_its_audio_stamp_plus_latency(bundle, latency):
+    session, sent = synchronised(bundle, latency)
     frames = [(hop, point, audio) for _, hop in sent for audio, point, _ in hop.frames]
     assert len(frames) > 60
-    behind = np.array([plays_at(hop, point) - (audio + 600_000_000) for hop, point, audio in frames])
+    behind = np.array([plays_at(hop, point) - (audio + round(latency * 1e9)) for hop, point, audio in frames])
     # on time to the nanosecond's rounding, but where a join needs a few ms more than the
     # velocity limit allows from where the controller may be (it is reported beyond LATE_S)
     assert np.mean(np.abs(behind) <= 1_000) >= 0.9
@@ -187,13 +188,17 @@ def test_with_a_latency_each_frame_plays_at_its_audio_stamp_plus_latency(bundle)
     assert session.behind_s <= LATE_S
     # a hop replaces the running trajectory on arrival: every final point sent before that has
     # not played yet leads the new one, at the same time and position
-    final = {}
+    final, checked = {}, 0
     for now, hop in sent:
         times = {plays_at(hop, i): hop.positions[i] for i in range(len(hop.positions))}
         for t, q in final.items():
             if t >= now + 60_000_000 and hop.frames:
-                assert t in times and np.allclose(times[t], q), (now, t)
+                near = [u for u in times if abs(u - t) <= LATE_S * 1e9]   # (a join may stretch it)
+                assert near and np.allclose(times[near[0]], q), (now, t)
+                checked += 1
         final.update({plays_at(hop, point): hop.positions[point] for _, point, _ in hop.frames})
+    if latency > 0.7:     # hops come 300 ms before their first frame plays: points carried over
+        assert checked > len(frames)
 
 
 def test_a_latency_the_pipeline_cannot_meet_is_reported_with_how_late(bundle):

@@ -239,10 +239,11 @@ class GestureSession:
             # the final points already sent that have not played: they lead this hop, since it
             # replaces the running trajectory on arrival
             carry = [(k, t, q) for k, t, q in self.pending if t >= now_ns + 2 * DELIVERY_NS and
-                     target_ns - t == (index0 - k) * FRAME_NS]
+                     abs(target_ns - (index0 - k) * FRAME_NS - t) <= LATE_S * 1e9]
             if carry and carry[-1][0] != index0 - 1:
                 carry = []
-            first = max(((carry[0][1] if carry else target_ns) - now_ns) / 1e9, DELIVERY_S)
+            # on the schedule, even when a join stretched the points carried over
+            first = max((target_ns - len(carry) * FRAME_NS - now_ns) / 1e9, DELIVERY_S)
         measured = None
         if self.measured is not None and (now_ns - self.measured[0]) / 1e9 < MEASURED_FRESH_S:
             measured = self.measured[1]
