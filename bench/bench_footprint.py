@@ -49,7 +49,7 @@ class Microphone:
 
         from cospeech_ros_msgs.msg import AudioChunk
 
-        self.publisher = node.create_publisher(AudioChunk, '/audio', qos_profile_sensor_data)
+        self.publisher = node.create_publisher(AudioChunk, '/robot_speech', qos_profile_sensor_data)
         self.samples = samples
         self.running, self.thread = False, None
 

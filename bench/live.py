@@ -138,7 +138,7 @@ def stream_through_nodes(samples: np.ndarray, log_dir: Path, rate: float = 1.0, 
             record.trajectories.append((arrival, rejection_reason(msg, robot.joint_names) is None))
 
     node.create_subscription(JointTrajectory, f'/{robot.controller}/joint_trajectory', on_trajectory, 1000)
-    publisher = node.create_publisher(AudioChunk, '/audio', qos_profile_sensor_data)
+    publisher = node.create_publisher(AudioChunk, '/robot_speech', qos_profile_sensor_data)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     threading.Thread(target=executor.spin, daemon=True).start()

@@ -40,6 +40,7 @@ setup(
             'gesture_node = cospeech_ros.nodes.gesture_node:main',
             'sim_arm_node = cospeech_ros.nodes.sim_arm_node:main',
             'naoqi_bridge_node = cospeech_ros.nodes.naoqi_bridge_node:main',
+            'speech_node = cospeech_ros.nodes.speech_node:main',
         ],
     },
 )

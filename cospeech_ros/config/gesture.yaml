@@ -7,6 +7,8 @@ prosody_node:
     context: 0.3            # s of past audio per analysis window
     hop_frames: 2           # 20 fps frames per analysis
     max_stamp_jump: 0.05    # s; a larger gap or jump in audio stamps starts a new stream
+    audio_message: AudioChunk   # on robot_speech: AudioChunk, AudioDataStamped (ros-drivers
+                            # audio_common, AudioInfo on robot_speech_info) or AudioStamped (mgonzs13)
 gesture_node:
   ros__parameters:
     model: ''               # empty = the model shipped in the package
@@ -22,7 +24,9 @@ gesture_node:
     seed: 0
     rest_after: 1.0         # s without voice before gliding to rest
     transition: 0.6         # s to glide to or from rest
-    lead_time: 0.1          # s before the first point of each trajectory
+    lead_time: 0.1          # s before the first point of each trajectory (with latency 0)
+    latency: 0.7            # s from audio stamp to motion (speech_node plays its sound as late);
+                            # 0 = as soon as possible (a microphone: the sound is out already)
     joint_states_topic: joint_states
     resync_threshold: 0.1   # rad beyond velocity x lead_time between a trajectory's first point
                             # and the measured joints (a rejected trajectory): replan from them
@@ -32,6 +36,15 @@ naoqi_bridge_node:          # with output:=naoqi (NAO and Pepper through naoqi_d
     controller: ''
     head: true
     rate: 20.0              # joint_angles messages per second
+speech_node:                # with speech:=true (text -> speech and gestures in sync)
+  ros__parameters:
+    voice: en-us            # espeak-ng --voices
+    words_per_minute: 150
+    playback: wav           # wav, null, AudioStamped (mgonzs13 player), AudioData (audio_play) on speaker
+    wav_folder: ~/.ros/cospeech_ros/speech
+    latency: -1.0           # negative: follow gesture_node/latency
+    output_latency: 0.0     # s the audio output adds (device buffer, player node)
+    gesture_node: gesture_node
 sim_arm_node:
   ros__parameters:
     robot: sim

@@ -52,9 +52,11 @@ def parse_bool(name: str, value) -> bool:
 
 
 def node_specs(robot: str = 'sim', controller: str = '', model: str = '',
-               use_sim_arm: bool = False, audio_topic: str = 'audio', output: str = 'trajectory',
-               head: bool = True) -> list[NodeSpec]:
+               use_sim_arm: bool = False, audio_topic: str = 'robot_speech', output: str = 'trajectory',
+               head: bool = True, speech: bool = False) -> list[NodeSpec]:
     """The nodes of the pipeline.
+
+    `speech`: also speech_node (text -> the robot's speech on `audio_topic`, played in sync).
 
     `output`: trajectories for joint_trajectory_controller, or 'naoqi' to also run
     naoqi_bridge_node, which plays them to naoqi_driver2's joint_angles.
@@ -62,10 +64,12 @@ def node_specs(robot: str = 'sim', controller: str = '', model: str = '',
     if output not in OUTPUTS:
         raise ValueError(f'output:={output!r}: use one of {OUTPUTS}')
     overrides = {'robot': robot, 'controller': controller, 'head': head}
-    specs = [NodeSpec('prosody_node', remappings=(('audio', audio_topic),)),
+    specs = [NodeSpec('prosody_node', remappings=(('robot_speech', audio_topic),)),
              NodeSpec('gesture_node', dict(overrides, model=model))]
     if output == 'naoqi':
         specs.append(NodeSpec('naoqi_bridge_node', dict(overrides)))
+    if speech:
+        specs.append(NodeSpec('speech_node', remappings=(('robot_speech', audio_topic),)))
     if use_sim_arm:
         specs.append(NodeSpec('sim_arm_node', {'robot': robot, 'controller': controller,
                                                'allow_partial_joints_goal': not head}))

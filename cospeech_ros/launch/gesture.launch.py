@@ -29,7 +29,9 @@ ARGUMENTS = {
                              'joint_angles, through naoqi_bridge_node)'),
     'head': ('true', 'move the head joints too (false: a gaze system owns them)'),
     'use_sim_arm': ('false', 'also start the simulated arm'),
-    'audio_topic': ('audio', 'AudioChunk topic'),
+    'speech': ('false', 'also start speech_node: text on /say or the /skill/say action -> speech and '
+                        'gestures in sync'),
+    'audio_topic': ('robot_speech', 'the robot\'s own speech (prosody_node\'s audio_message type)'),
     'params': ('', 'parameters YAML (empty = the package\'s config/gesture.yaml)'),
     'namespace': ('', 'namespace of every node and topic (except /diagnostics)'),
     'use_sim_time': ('false', 'run on /clock (a replayed bag)'),
@@ -42,7 +44,8 @@ def nodes(context):
     use_sim_time = parse_bool('use_sim_time', value('use_sim_time'))
     specs = node_specs(value('robot'), value('controller'), value('model'),
                        parse_bool('use_sim_arm', value('use_sim_arm')), value('audio_topic'),
-                       value('output'), parse_bool('head', value('head')))
+                       value('output'), parse_bool('head', value('head')),
+                       parse_bool('speech', value('speech')))
     params = value('params') or str(default_params_file())
     return [Node(package=PACKAGE, executable=spec.executable, name=spec.executable,
                  namespace=value('namespace'),

@@ -1,6 +1,6 @@
 """The pipeline with the simulated upper body, robot_state_publisher and RViz.
 
-    ros2 launch cospeech_ros sim.launch.py            # then stream audio to /audio
+    ros2 launch cospeech_ros sim.launch.py            # then stream the robot's speech to /robot_speech
     ros2 launch cospeech_ros sim.launch.py rviz:=false
     ros2 launch cospeech_ros sim.launch.py robot_state_publisher:=false rviz:=false
 

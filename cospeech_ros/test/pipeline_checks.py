@@ -2,7 +2,7 @@
 (test_integration.py) and the launch_testing tests (test_launch_pipeline.py).
 
 `TopicLog` listens to the pipeline's outputs from a test node; `play_and_collect` replays a bag
-into /audio and returns what came out; the `check_*` functions assert the guarantees.
+into /robot_speech and returns what came out; the `check_*` functions assert the guarantees.
 """
 
 from __future__ import annotations
@@ -131,7 +131,7 @@ def play_and_collect(node, log: TopicLog, bag, settle: float = 3.5, rate: float 
     before = wait_for_arm_status(log)
     player = BagPlayer(node, bag, rate)
     try:
-        assert player.wait_for_subscribers(20), 'prosody_node does not subscribe to /audio'
+        assert player.wait_for_subscribers(20), 'prosody_node does not subscribe to /robot_speech'
         time.sleep(1.0)            # the subscriber's side of discovery may still be settling
         log.clear()
         started = time.monotonic()

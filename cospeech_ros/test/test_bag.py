@@ -38,7 +38,7 @@ def test_record_writes_a_rosbag2_mcap_bag_rclpy_can_read(tmp_path, speech_wav):
     meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     assert meta['version'] == 9 and meta['storage_identifier'] == 'mcap'
     topic = meta['topics_with_message_count'][0]
-    assert topic['topic_metadata']['name'] == '/audio'
+    assert topic['topic_metadata']['name'] == '/robot_speech'
     assert topic['topic_metadata']['type'] == 'cospeech_ros_msgs/msg/AudioChunk'
     assert topic['topic_metadata']['type_description_hash'].startswith('RIHS01_')
     offered = topic['topic_metadata']['offered_qos_profiles']
@@ -82,7 +82,7 @@ def test_player_publishes_the_recorded_messages_paced_by_rate(tmp_path, speech_w
     try:
         node = rclpy.create_node('bag_test')
         got = []
-        node.create_subscription(AudioChunk, '/audio', got.append, qos_profile_sensor_data)
+        node.create_subscription(AudioChunk, '/robot_speech', got.append, qos_profile_sensor_data)
         player = BagPlayer(node, bag, rate=4.0)
         executor = rclpy.executors.SingleThreadedExecutor()
         executor.add_node(node)

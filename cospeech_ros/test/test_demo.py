@@ -35,7 +35,7 @@ def test_demo_leaves_what_a_person_wants_to_look_at(tmp_path):
     assert 'version: 9' in metadata and 'storage_identifier: mcap' in metadata
     with AnyReader([out / 'bag']) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
-        assert counts['/audio'] > 50 and counts['/prosody'] == summary['prosody_frames']
+        assert counts['/robot_speech'] > 50 and counts['/prosody'] == summary['prosody_frames']
         assert counts['/upper_body_controller/joint_trajectory'] >= summary['trajectories_accepted']
         prosody = next(c for c in reader.connections if c.topic == '/prosody')
         for _, _, raw in reader.messages(connections=[prosody]):

@@ -40,7 +40,7 @@ REPEAT = 10          # every bad input is sent this many times; its cause must b
 class Rig:
     def __init__(self, node, log, nodes, tmp) -> None:
         self.node, self.log, self.nodes, self.tmp = node, log, nodes, tmp
-        self.audio = node.create_publisher(AudioChunk, '/audio', qos_profile_sensor_data)
+        self.audio = node.create_publisher(AudioChunk, '/robot_speech', qos_profile_sensor_data)
         self.prosody = node.create_publisher(Prosody, '/prosody', 50)
         self.stamp_ns = time.time_ns()
         self.log_start: dict[str, int] = {}
@@ -92,7 +92,7 @@ def rig(tmp_path_factory):
     tmp = tmp_path_factory.mktemp('faults')
     with running_pipeline(tmp, 'faults_test') as (node, log, nodes):
         rig = Rig(node, log, nodes, tmp)
-        wait_until(rig.audio.get_subscription_count, 30, 'prosody_node subscribed to /audio')
+        wait_until(rig.audio.get_subscription_count, 30, 'prosody_node subscribed to /robot_speech')
         time.sleep(1.0)                      # the subscriber's side of discovery settling
         yield rig
         rig.alive()

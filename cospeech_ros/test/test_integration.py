@@ -1,7 +1,7 @@
 """The nodes as separate processes with the shipped YAML, as a robot runs them, fed by bags.
 
 prosody_node, gesture_node (the shipped model) and sim_arm_node run as their installed
-executables; this test process replays bags into /audio and listens to everything that comes
+executables; this test process replays bags into /robot_speech and listens to everything that comes
 out (pipeline_checks.py holds the assertions, shared with the launch_testing version).
 """
 

@@ -69,7 +69,7 @@ class Pipeline:
         sub(MarkerArray, 'visualization_marker_array', self._keep('markers'), 100)
         sub(SkeletonFrame, 'skeleton', self._keep('skeleton'), 100)
         sub(DiagnosticArray, '/diagnostics', self._keep('status'), 10)
-        self.audio = self.test.create_publisher(AudioChunk, 'audio', qos_profile_sensor_data)
+        self.audio = self.test.create_publisher(AudioChunk, 'robot_speech', qos_profile_sensor_data)
         self.enable = self.test.create_publisher(Bool, '/gesture_node/enable', 10)
         self.thread = threading.Thread(target=self.executor.spin, daemon=True)
         self.thread.start()

@@ -8,7 +8,7 @@ import time
 from cospeech_ros.cli.common import fail, parser
 
 EXAMPLES = """\
-  cospeech-bag record speech.wav -o speech_bag                 # 20 ms chunks of S16LE on /audio
+  cospeech-bag record speech.wav -o speech_bag                 # 20 ms chunks of S16LE on /robot_speech
   cospeech-bag record speech.wav -o speech_bag --chunk 0.1 --start-stamp 0
   cospeech-bag play speech_bag                                 # real time, waits for a subscriber
   cospeech-bag play speech_bag --rate 4                        # four times faster
@@ -68,7 +68,7 @@ def main(argv=None) -> None:
     r = sub.add_parser('record', help='WAV -> bag of AudioChunk messages')
     r.add_argument('wav')
     r.add_argument('-o', '--output', required=True, help='bag folder to create')
-    r.add_argument('--topic', default='/audio')
+    r.add_argument('--topic', default='/robot_speech')
     r.add_argument('--chunk', type=float, default=0.02, help='seconds of audio per message')
     r.add_argument('--encoding', default='S16LE', choices=['S16LE', 'S32LE', 'F32LE'])
     r.add_argument('--start-stamp', type=float, default=None,

@@ -1,7 +1,7 @@
 """cospeech-demo: the whole pipeline with the simulated arm on one utterance, in real time.
 
 Brings up prosody_node, gesture_node and sim_arm_node (the same as cospeech-bringup
---sim-arm), streams the speech into /audio in 20 ms chunks at real time with a progress bar,
+--sim-arm), streams the speech into /robot_speech in 20 ms chunks at real time with a progress bar,
 records every topic into a rosbag2 (MCAP) bag, and leaves in the output folder:
 
     demo.mp4          the generated skeleton next to the simulated robot, with the speech
@@ -67,14 +67,14 @@ def run(out: Path, wav: str | None, model: str, realtime: float) -> dict:
     nodes = build_nodes(model=model, use_sim_arm=True)
     demo = rclpy.create_node('cospeech_demo')
     controller = nodes[1].controller
-    topics = {'/audio': AudioChunk, '/prosody': Prosody, f'/{controller}/joint_trajectory': JointTrajectory,
+    topics = {'/robot_speech': AudioChunk, '/prosody': Prosody, f'/{controller}/joint_trajectory': JointTrajectory,
               '/joint_states': JointState, '/skeleton': SkeletonFrame,
               '/visualization_marker_array': MarkerArray, '/diagnostics': DiagnosticArray}
     bag_path = out / 'bag'
     if bag_path.exists():
         import shutil
         shutil.rmtree(bag_path)
-    recorder = BagRecorder(demo, bag_path, topics, sensor_topics=('/audio',))
+    recorder = BagRecorder(demo, bag_path, topics, sensor_topics=('/robot_speech',))
     log = {'prosody': [], 'joints': [], 'skeleton': [], 'status': [], 'trajectory': []}
     lock = threading.Lock()
 
@@ -95,7 +95,7 @@ def run(out: Path, wav: str | None, model: str, realtime: float) -> dict:
     demo.create_subscription(SkeletonFrame, '/skeleton', keep('skeleton'), 500)
     demo.create_subscription(DiagnosticArray, '/diagnostics', keep_arm_status, 50)
     demo.create_subscription(JointTrajectory, f'/{controller}/joint_trajectory', keep('trajectory'), 500)
-    publisher = demo.create_publisher(AudioChunk, '/audio', qos_profile_sensor_data)
+    publisher = demo.create_publisher(AudioChunk, '/robot_speech', qos_profile_sensor_data)
     executor = SingleThreadedExecutor()
     for node in [*nodes, demo]:
         executor.add_node(node)

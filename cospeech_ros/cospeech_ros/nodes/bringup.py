@@ -13,24 +13,25 @@ from cospeech_ros.launch_description import default_params_file, node_specs
 from cospeech_ros.ros.node_tools import spin_nodes
 
 EXAMPLES = '''\
-  cospeech-bringup                                # the nodes on the sim robot, audio on /audio
+  cospeech-bringup                                # the nodes on the sim robot, speech on /robot_speech
   cospeech-bringup --sim-arm                      # + the simulated arm that plays the trajectories
+  cospeech-bringup --sim-arm --speech             # + speech_node: ros2 topic pub /say std_msgs/String ...
   cospeech-bringup --robot nao --controller joint_trajectory_controller
-  cospeech-bringup --params my.yaml --ros-args -r audio:=/tts/audio   # ROS arguments after --ros-args
+  cospeech-bringup --params my.yaml --ros-args -r robot_speech:=/tts/audio   # ROS arguments after --ros-args
 '''
 
 
+NODE_CLASSES = {'prosody_node': 'ProsodyNode', 'gesture_node': 'GestureNode',
+                'sim_arm_node': 'SimArmNode', 'naoqi_bridge_node': 'NaoqiBridgeNode',
+                'speech_node': 'SpeechNode'}
+
+
 def node_class(executable: str):
-    if executable == 'prosody_node':
-        from cospeech_ros.nodes.prosody_node import ProsodyNode
-        return ProsodyNode
-    if executable == 'gesture_node':
-        from cospeech_ros.nodes.gesture_node import GestureNode
-        return GestureNode
-    if executable == 'sim_arm_node':
-        from cospeech_ros.nodes.sim_arm_node import SimArmNode
-        return SimArmNode
-    raise ValueError(f'unknown node {executable}')
+    if executable not in NODE_CLASSES:
+        raise ValueError(f'unknown node {executable}')
+    import importlib
+
+    return getattr(importlib.import_module(f'cospeech_ros.nodes.{executable}'), NODE_CLASSES[executable])
 
 
 def ros_arguments(spec, params_file) -> list[str]:
@@ -62,11 +63,13 @@ def main(argv=None) -> None:
     p.add_argument('--controller', default='')
     p.add_argument('--model', default='')
     p.add_argument('--sim-arm', action='store_true', help='also run the simulated arm')
-    p.add_argument('--audio-topic', default='audio')
+    p.add_argument('--speech', action='store_true',
+                   help='also run speech_node (text on /say or the /skill/say action)')
+    p.add_argument('--audio-topic', default='robot_speech')
     args, ros_args = p.parse_known_args(argv)
     spin_nodes(node_factories(args.params, robot=args.robot, controller=args.controller,
                               model=args.model, use_sim_arm=args.sim_arm,
-                              audio_topic=args.audio_topic), ros_args, 'cospeech_bringup')
+                              audio_topic=args.audio_topic, speech=args.speech), ros_args, 'cospeech_bringup')
 
 
 if __name__ == '__main__':

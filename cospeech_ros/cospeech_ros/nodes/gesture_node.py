@@ -5,7 +5,9 @@ the generator on a sliding window every hop, retargeting under the robot's posit
 and acceleration limits, the glide to and from rest (without voice for `rest_after` seconds, or
 muted on ~/enable), and whole utterances from the ~/generate_gesture service. Each hop goes out
 as a short trajectory that joint_trajectory_controller accepts (checked with
-ros/trajectory.rejection_reason before it leaves). Every clock is the node's ROS clock, so
+ros/trajectory.rejection_reason before it leaves). With `latency` > 0 the motion of audio stamped t
+plays at t + latency, published on ~/latency for a speech node to delay its sound by as much;
+~/stop ends an utterance at once (barge-in). Every clock is the node's ROS clock, so
 `use_sim_time` replays work. Topics are relative: a namespace moves all of them, except
 /diagnostics, which the diagnostic aggregator reads at the root.
 """
@@ -15,12 +17,12 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool, Header
+from std_msgs.msg import Bool, Float64, Header
 from threadpoolctl import threadpool_limits
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
@@ -31,6 +33,7 @@ from cospeech_ros.model.generate import generate_poses, load_model
 from cospeech_ros.motion.skeleton import to_rep103_metres
 from cospeech_ros.retarget.robot import RobotConfig
 from cospeech_ros.ros.audio import decode_chunk
+from cospeech_ros.ros.diagnostics import diagnostic_array
 from cospeech_ros.ros.markers import skeleton_frame, skeleton_markers
 from cospeech_ros.ros.node_tools import OncePerCause, float_param, int_param, plain_param, spin_node
 from cospeech_ros.ros.stamps import time_msg, to_ns
@@ -42,6 +45,10 @@ from cospeech_ros_msgs.msg import Prosody, SkeletonFrame
 from cospeech_ros_msgs.srv import GenerateGesture
 
 RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# causes that mean the robot does not move as it should (ERROR); the others are bad input (WARN)
+ERRORS = frozenset({'slow', 'late', 'desync', 'invalid', 'nonfinite'})
 # control_msgs/action/FollowJointTrajectory's result codes
 ERROR_CODES = {0: 'SUCCESSFUL', -1: 'INVALID_GOAL', -2: 'INVALID_JOINTS', -3: 'OLD_HEADER_TIMESTAMP',
                -4: 'PATH_TOLERANCE_VIOLATED', -5: 'GOAL_TOLERANCE_VIOLATED'}
@@ -73,6 +80,10 @@ class GestureNode(Node):
         declare('rest_after', 1.0, float_param('seconds without voice before returning to rest', 0.1, 30.0))
         declare('transition', 0.6, float_param('seconds to glide to or from rest', 0.05, 5.0))
         declare('lead_time', 0.1, float_param('time_from_start of the first point of a hop (s)', 0.0, 2.0))
+        declare('latency', 0.7, float_param(
+            's from a frame\'s audio stamp to when its motion plays (published on ~/latency for '
+            'the speech node to delay its sound by); 0 = as soon as possible (lead_time after each '
+            'hop is computed: a microphone, where the sound is out already)', 0.0, 5.0))
         declare('joint_states_topic', 'joint_states', plain_param(
             'measured joint states, to notice trajectories the arm did not execute', read_only=True))
         declare('utterance_output', 'topic', plain_param(
@@ -101,6 +112,8 @@ class GestureNode(Node):
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(Prosody, 'prosody', self.on_prosody, RELIABLE)
         self.create_subscription(Bool, '~/enable', self.on_enable, 10)
+        self.create_subscription(Header, '~/stop', self.on_stop, 10)
+        self.latency_pub = self.create_publisher(Float64, '~/latency', LATCHED)
         self.create_subscription(JointState, p('joint_states_topic'), self.on_joint_states, 10)
         # A callback group of its own: with utterance_output:=action the service waits (awaits)
         # for the controller's result, and in the node's default (mutually exclusive) group that
@@ -109,7 +122,8 @@ class GestureNode(Node):
         self.create_service(GenerateGesture, '~/generate_gesture', self.on_generate,
                             callback_group=self.utterances)
         self.action_client = self._action_client(p('utterance_output'))
-        self.add_post_set_parameters_callback(lambda _: self.session.configure(self._settings()))
+        self.add_post_set_parameters_callback(self._on_parameters)
+        self.latency_pub.publish(Float64(data=float(p('latency'))))
         self.create_timer(TICK_FRAMES * FRAME_PERIOD, self.on_tick)
         self.create_timer(1.0, self.publish_diagnostics)
         self.get_logger().info(f'model {self.bundle.path} ({self.bundle.kind}), robot '
@@ -131,13 +145,17 @@ class GestureNode(Node):
         self.action_name = f'{self.controller}/follow_joint_trajectory'
         return ActionClient(self, FollowJointTrajectory, self.action_name, callback_group=self.utterances)
 
+    def _on_parameters(self, _) -> None:
+        self.session.configure(self._settings())
+        self.latency_pub.publish(Float64(data=float(self.get_parameter('latency').value)))
+
     def _settings(self) -> SessionSettings:
         p = lambda name: self.get_parameter(name).value  # noqa: E731
         lookahead = p('lookahead_frames')
         stream = StreamSettings(p('context_frames'), lookahead, p('hop_frames'),
                                 min(p('blend_frames'), lookahead), p('chunk_frames') or None, p('seed'))
         return SessionSettings(stream, p('rest_after'), p('transition'), p('lead_time'),
-                               p('resync_threshold'))
+                               p('resync_threshold'), latency=p('latency'))
 
     def now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
@@ -154,6 +172,13 @@ class GestureNode(Node):
         if msg.data != self.session.enabled:
             self.get_logger().info('gestures enabled' if msg.data else 'gestures muted: going to rest')
         self.session.set_enabled(msg.data)
+
+    def on_stop(self, msg: Header) -> None:
+        """Stop now: glide to rest, and drop the Prosody stamped before msg.header.stamp."""
+        hops = self.session.stop(to_ns(msg.stamp), self.now_ns())
+        for hop in hops:
+            self.publish(hop)
+        self.get_logger().info(f'stopped{" by " + msg.frame_id if msg.frame_id else ""}: gliding to rest')
 
     def on_prosody(self, msg: Prosody) -> None:
         received = time.perf_counter()
@@ -192,27 +217,28 @@ class GestureNode(Node):
         self.published += 1
         if hop.pose is None:
             return
-        header = Header(frame_id=self.get_parameter('frame_id').value, stamp=time_msg(now))
+        frame_id = self.get_parameter('frame_id').value
+        start = (hop.stamp_ns or now) + round(hop.first * 1e9)
+        for audio_ns, point, pose in hop.frames:
+            joints_m = to_rep103_metres(pose)
+            if np.all(np.isfinite(joints_m)):
+                header = Header(frame_id=frame_id, stamp=time_msg(start + point * FRAME_NS))
+                self.skeleton_pub.publish(skeleton_frame(joints_m, header, audio_ns))
         joints_m = to_rep103_metres(hop.pose)
         if np.all(np.isfinite(joints_m)):
-            self.skeleton_pub.publish(skeleton_frame(joints_m, header))
-            self.marker_pub.publish(skeleton_markers(joints_m, header))
+            self.marker_pub.publish(skeleton_markers(joints_m, Header(frame_id=frame_id, stamp=time_msg(now))))
 
     def publish_diagnostics(self) -> None:
-        problems = sorted(self.once.active)
-        status = DiagnosticStatus(name='gesture_node', hardware_id=self.robot.name,
-                                  level=DiagnosticStatus.WARN if problems else DiagnosticStatus.OK,
-                                  message=('problems: ' + ', '.join(problems)) if problems else 'ok')
         values = {'speaking': self.session.activity > 0.5, 'enabled': self.session.enabled,
                   'model': self.bundle.path, 'robot': self.robot.name,
                   'hop_latency_ms': round(1e3 * self.hop_latency, 2),
+                  'latency_s': self.session.settings.latency,
+                  'behind_ms': round(1e3 * self.session.behind_s, 1),
                   'trajectories_published': self.published,
                   'prosody_problems': sum(self.once.counts.values()),
                   **{f'count {cause}': n for cause, n in sorted(self.once.counts.items())}}
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = self.get_clock().now().to_msg()
-        self.diagnostics_pub.publish(array)
+        self.diagnostics_pub.publish(diagnostic_array(
+            'gesture_node', self.robot.name, self.once, ERRORS, values, self.get_clock().now().to_msg()))
 
     def shutdown(self) -> None:
         """Leave the arm gliding to rest: the controller plays it after the node has gone."""
@@ -251,7 +277,7 @@ class GestureNode(Node):
         frame_id = self.get_parameter('frame_id').value
         for i, joints_m in enumerate(to_rep103_metres(poses)):
             header = Header(frame_id=frame_id, stamp=time_msg(start_ns + (i + 1) * FRAME_NS))
-            response.frames.append(skeleton_frame(joints_m, header))
+            response.frames.append(skeleton_frame(joints_m, header, round((i + 0.5) * FRAME_NS)))
         reason = rejection_reason(response.trajectory, self.robot.joint_names, now / 1e9)
         if reason is not None:
             if request.publish:

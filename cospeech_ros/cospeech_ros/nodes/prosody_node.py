@@ -1,10 +1,12 @@
 """prosody_node: audio chunks in, 20 fps Prosody out, stamped on the audio clock.
 
-Subscribes to cospeech_ros_msgs/AudioChunk (SensorData QoS, overridable) and, when the
-audio_common_msgs package is installed, to audio_common's AudioDataStamped + AudioInfo (raw
-PCM). Runs the streaming extractor and publishes every frame once, in order, with sequence
-numbers. A gap or jump in the stamps, or a change of format, ends the stream (its last frames
-are flushed) and starts a new one at seq 0; each cause is logged once.
+Subscribes to the robot's own speech on `robot_speech` (SensorData QoS, overridable) as the
+`audio_message` parameter says: cospeech_ros_msgs/AudioChunk, ros-drivers audio_common's
+AudioDataStamped (with its AudioInfo on `robot_speech_info`) or mgonzs13's audio_common
+AudioStamped (ros/audio.py decodes all three). Runs the streaming extractor and publishes every
+frame once, in order, with sequence numbers. A gap or jump in the stamps, or a change of format,
+ends the stream (its last frames are flushed) and starts a new one at seq 0; each cause is logged
+once, and is on /diagnostics (WARN for unusable input, ERROR while Praat cannot analyse it).
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -25,11 +28,20 @@ from cospeech_ros.features.streaming import (
     DEFAULT_LOOKAHEAD,
     StreamingProsodyExtractor,
 )
-from cospeech_ros.ros.audio import DecodedChunk, decode_audio_data, decode_chunk, format_from_audio_info
+from cospeech_ros.ros.audio import (
+    AUDIO_MESSAGES,
+    DecodedChunk,
+    audio_message_type,
+    decode_audio_data,
+    decode_audio_stamped,
+    decode_chunk,
+    format_from_audio_info,
+)
+from cospeech_ros.ros.diagnostics import diagnostic_array
 from cospeech_ros.ros.node_tools import OncePerCause, float_param, int_param, plain_param, spin_node
 from cospeech_ros.ros.stamps import time_msg
 from cospeech_ros.timebase import FRAME_PERIOD
-from cospeech_ros_msgs.msg import AudioChunk, Prosody
+from cospeech_ros_msgs.msg import Prosody
 
 PROSODY_QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
 # SensorData QoS (best effort, volatile) with a deeper queue than its default 5: at 50 chunks/s
@@ -58,33 +70,36 @@ class ProsodyNode(Node):
             'seconds a chunk stamp may differ from the expected one before the stream restarts',
             0.001, 5.0))
         self.declare_parameter('frame_id', '', plain_param('frame_id of Prosody (empty: the audio\'s)'))
+        self.declare_parameter('audio_message', 'AudioChunk', plain_param(
+            f'type on robot_speech: {", ".join(AUDIO_MESSAGES)} (AudioDataStamped: ros-drivers '
+            f'audio_common, format on robot_speech_info; AudioStamped: mgonzs13 audio_common)',
+            read_only=True))
         self.once = OncePerCause(self.get_logger())
         self.extractor: StreamingProsodyExtractor | None = None
         self.stream = None              # (format, first stamp ns, next expected stamp ns, frame_id)
         self.seq = 0
         self.published = 0
+        self.streams = 0
         self.publisher = self.create_publisher(Prosody, 'prosody', PROSODY_QOS)
-        self.create_subscription(AudioChunk, 'audio', self.on_chunk, AUDIO_QOS,
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.audio_message = self.get_parameter('audio_message').value
+        message_type = audio_message_type(self.audio_message)     # ValueError: what to install
+        callback = {'AudioChunk': self.on_chunk, 'AudioDataStamped': self.on_audio_data_stamped,
+                    'AudioStamped': self.on_audio_stamped}[self.audio_message]
+        self.create_subscription(message_type, 'robot_speech', callback, AUDIO_QOS,
                                  qos_overriding_options=QoSOverridingOptions.with_default_policies())
-        self._audio_common()
+        if self.audio_message == 'AudioDataStamped':
+            from audio_common_msgs.msg import AudioInfo
+            self.audio_info = None
+            self.create_subscription(AudioInfo, 'robot_speech_info',
+                                     lambda msg: setattr(self, 'audio_info', msg), 10)
+        self.create_timer(1.0, self.publish_diagnostics)
         self.add_on_set_parameters_callback(self._on_parameters)
         # When the audio stops, the last `lookahead` of it is still waiting for more: flush it.
         # Idle counts from the end of the last chunk's processing, so that our own stall (a long
         # chunk, a busy CPU) with chunks still queued does not cut a stream in two.
         self.last_chunk_wall = 0.0
         self.create_timer(0.1, self._flush_when_idle)     # each wake costs executor time
-
-    def _audio_common(self) -> None:
-        try:
-            from audio_common_msgs.msg import AudioDataStamped, AudioInfo
-        except ImportError:
-            self.get_logger().info('audio_common_msgs not installed: listening to AudioChunk only')
-            return
-        self.audio_info = None
-        self.create_subscription(AudioInfo, 'audio/audio_info',
-                                 lambda msg: setattr(self, 'audio_info', msg), 10)
-        self.create_subscription(AudioDataStamped, 'audio/audio_stamped', self.on_audio_common,
-                                 AUDIO_QOS)
 
     def _on_parameters(self, params):
         for p in params:
@@ -94,25 +109,35 @@ class ProsodyNode(Node):
         return SetParametersResult(successful=True)
 
     # -- input ---------------------------------------------------------------------------------
-    def on_chunk(self, msg: AudioChunk) -> None:
+    def on_chunk(self, msg) -> None:
+        self._decoded(msg, decode_chunk)
+
+    def on_audio_stamped(self, msg) -> None:
+        self._decoded(msg, decode_audio_stamped)
+
+    def on_audio_data_stamped(self, msg) -> None:
+        if self.audio_info is None:
+            self.once.warn('no-info', 'AudioDataStamped without an AudioInfo on robot_speech_info '
+                                      'yet: waiting for it (remap it to the capture node\'s audio_info)')
+            return
+        self._decoded(msg, lambda m: decode_audio_data(m, format_from_audio_info(self.audio_info)))
+
+    def _decoded(self, msg, decode) -> None:
         try:
-            chunk = decode_chunk(msg)
+            chunk = decode(msg)
         except AudioFormatError as err:
-            self.once.warn(f'format:{err}', f'dropping audio chunk: {err}')
+            self.once.warn(f'format:{err}', f'dropping {self.audio_message}: {err}')
             self.end_stream('unusable audio')
             return
         self.feed(chunk, msg.header.frame_id)
 
-    def on_audio_common(self, msg) -> None:
-        if self.audio_info is None:
-            self.once.warn('no-info', 'audio_common audio without AudioInfo yet: waiting for it')
-            return
-        try:
-            chunk = decode_audio_data(msg, format_from_audio_info(self.audio_info))
-        except AudioFormatError as err:
-            self.once.warn(f'format:{err}', f'dropping audio_common audio: {err}')
-            return
-        self.feed(chunk, msg.header.frame_id)
+    def publish_diagnostics(self) -> None:
+        values = {'audio_message': self.audio_message, 'streaming': self.stream is not None,
+                  'streams': self.streams, 'frames_published': self.published,
+                  **{f'count {cause}': n for cause, n in sorted(self.once.counts.items())}}
+        self.diagnostics_pub.publish(diagnostic_array(
+            'prosody_node', self.audio_message, self.once, frozenset({'praat'}), values,
+            self.get_clock().now().to_msg()))
 
     def feed(self, chunk: DecodedChunk, frame_id: str) -> None:
         if not len(chunk.samples):
@@ -156,6 +181,7 @@ class ProsodyNode(Node):
                                                    p('context'), p('hop_frames'))
         self.stream = (chunk.format, chunk.stamp_ns, chunk.stamp_ns, p('frame_id') or frame_id)
         self.seq = 0
+        self.streams += 1
         self.get_logger().debug(f'new audio stream at {chunk.stamp_ns / 1e9:.3f} s, {chunk.format}')
 
     def shutdown(self) -> None:

@@ -92,7 +92,7 @@ def qos_from_bag(offered: list[Qos]) -> QoSProfile:
 
 
 # -- writing ------------------------------------------------------------------------------------
-def write_audio_bag(audio: Audio, path: str | Path, topic: str = '/audio', chunk_s: float = 0.02,
+def write_audio_bag(audio: Audio, path: str | Path, topic: str = '/robot_speech', chunk_s: float = 0.02,
                     start_ns: int | None = None, encoding: str = 'S16LE', frame_id: str = '') -> int:
     """Speech -> a bag of AudioChunk messages; returns the message count.
 

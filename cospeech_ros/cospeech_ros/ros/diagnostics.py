@@ -2,6 +2,23 @@
 
 from __future__ import annotations
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+
+def diagnostic_array(name: str, hardware_id: str, once, errors: frozenset, values: dict,
+                     stamp) -> DiagnosticArray:
+    """A node's status: ERROR when one of `errors` is active in `once` (an OncePerCause), WARN
+    when another cause is, else OK; the message names the active causes."""
+    active = sorted(once.active)
+    level = DiagnosticStatus.ERROR if errors & set(active) else \
+        DiagnosticStatus.WARN if active else DiagnosticStatus.OK
+    status = DiagnosticStatus(name=name, hardware_id=hardware_id, level=level,
+                              message=('problems: ' + ', '.join(active)) if active else 'ok')
+    status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+    array = DiagnosticArray(status=[status])
+    array.header.stamp = stamp
+    return array
+
 
 def status_values(array, name: str) -> dict[str, str] | None:
     """The key/values of the status called `name` in a DiagnosticArray, or None if absent."""

@@ -8,7 +8,7 @@ from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
 from cospeech_ros.motion.skeleton import BONES, JOINT_NAMES
-from cospeech_ros.ros.stamps import duration_msg
+from cospeech_ros.ros.stamps import duration_msg, time_msg
 from cospeech_ros_msgs.msg import SkeletonFrame
 
 NAMESPACE = 'cospeech_skeleton'
@@ -16,9 +16,9 @@ JOINT_COLOR = ColorRGBA(r=0.9, g=0.3, b=0.2, a=1.0)
 BONE_COLOR = ColorRGBA(r=0.2, g=0.5, b=0.9, a=1.0)
 
 
-def skeleton_frame(joints_m: np.ndarray, header: Header) -> SkeletonFrame:
-    """(11, 3) metres (REP 103) -> SkeletonFrame."""
-    return SkeletonFrame(header=header, joint_names=list(JOINT_NAMES),
+def skeleton_frame(joints_m: np.ndarray, header: Header, audio_ns: int = 0) -> SkeletonFrame:
+    """(11, 3) metres (REP 103) -> SkeletonFrame; `audio_ns`: the audio frame it comes from."""
+    return SkeletonFrame(header=header, joint_names=list(JOINT_NAMES), audio_stamp=time_msg(audio_ns),
                          positions=[Point(x=x, y=y, z=z) for x, y, z in np.asarray(joints_m, float).tolist()])
 
 

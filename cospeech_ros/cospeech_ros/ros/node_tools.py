@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 import time
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -78,12 +79,15 @@ def spin_nodes(factories, args=None, name: str = 'node') -> None:
     the spin, `shutdown()` runs while messages can still go out, and a second signal (launch
     sends one when the first takes long; a terminal sends one per Ctrl-C) is ignored while the
     nodes clean up, so the exit status is 0 and no traceback is printed.
+
+    A node class with EXECUTOR_THREADS > 0 (speech_node, whose action blocks while it plays)
+    spins on a multi-threaded executor of its own, in a thread beside the others.
     """
     import signal
 
     import rclpy
     from rclpy.exceptions import ParameterException
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
     stopping = []
@@ -114,14 +118,23 @@ def spin_nodes(factories, args=None, name: str = 'node') -> None:
     # One thread: with rclpy's multi-threaded executor the threads' hand-offs of the GIL made
     # every callback wait (hops of 700 ms for 2 ms of work on an idle 2-core VM, measured).
     executor = SingleThreadedExecutor()
+    own = []
     try:
         for node in nodes:
-            executor.add_node(node)
+            if getattr(node, 'EXECUTOR_THREADS', 0):
+                own.append(MultiThreadedExecutor(num_threads=node.EXECUTOR_THREADS))
+                own[-1].add_node(node)
+                threading.Thread(target=own[-1].spin, daemon=True).start()
+            else:
+                executor.add_node(node)
         # spin_once with a timeout, not spin(): without rclpy's handler nothing wakes the wait
         # set on a signal, and with use_sim_time and no /clock no timer would ever wake it
         # either, so the signal would wait for the next message
         while True:
-            executor.spin_once(timeout_sec=0.2)
+            if executor.get_nodes():
+                executor.spin_once(timeout_sec=0.2)
+            else:
+                time.sleep(0.2)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError:
@@ -139,6 +152,8 @@ def spin_nodes(factories, args=None, name: str = 'node') -> None:
         if resting:
             time.sleep(0.2)     # let the last messages (the way to rest) leave before teardown
         executor.shutdown(timeout_sec=0.5)
+        for other in own:
+            other.shutdown(timeout_sec=0.5)
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()

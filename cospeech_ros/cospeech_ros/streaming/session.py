@@ -250,7 +250,9 @@ class GestureSession:
         before = copy.deepcopy(self.planner.retargeter.limiter)
         before_nonfinite = before.nonfinite_targets
         ahead = np.array([pose for _, pose in predicted]) if predicted else None
-        positions, gap = self.planner.plan(poses, np.array(activities), ahead, measured, first)
+        # (measured now, against the first new point, which plays after the carried ones)
+        positions, gap = self.planner.plan(poses, np.array(activities), ahead, measured,
+                                           first + len(carry) * FRAME_PERIOD)
         if gap is not None:
             carry = []
             self.report.warn('desync', f'the arm is {gap:.2f} rad from where the last trajectories '

@@ -1,0 +1,287 @@
+"""speech_node: text in, the robot's speech and its gestures out, in sync.
+
+A dialogue manager publishes text on `say` (std_msgs/String, as naoqi_driver2's /speech) or sends
+a `skill/say` goal (cospeech_ros_msgs/action/Say: text or audio, start stamp, seed, priority;
+feedback while it plays; a result with ROS4HRI's error codes). The node synthesises the text
+(speech/tts.py: espeak-ng, or any TextToSpeech), streams the samples to prosody_node on
+`robot_speech` as they would be spoken, and plays them `latency` seconds after their stamps:
+gesture_node plays the motion of audio stamped t at t + latency and publishes that latency on
+gesture_node/latency, which this node follows. Sound goes to `playback`: a WAV file per utterance
+(with the time each block played), nothing, or an audio_common player's topic `speaker`.
+
+A new utterance of at least the playing one's priority, or a cancel, stops it at once (sound
+within a block of 20 ms) and sends gesture_node/stop, which glides the arm to rest.
+"""
+
+from __future__ import annotations
+
+import threading
+from pathlib import Path
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64, Header, String
+
+from cospeech_ros.features.audio import AudioFormatError, encode_pcm
+from cospeech_ros.ros.audio import decode_chunk, encode_audio_stamped
+from cospeech_ros.ros.diagnostics import diagnostic_array
+from cospeech_ros.ros.node_tools import OncePerCause, float_param, int_param, plain_param, spin_node
+from cospeech_ros.ros.stamps import time_msg, to_ns
+from cospeech_ros.speech.playout import CallbackSink, NullSink, UtterancePlayer, WavSink
+from cospeech_ros.speech.tts import EspeakNG, Speech, SpeechError
+from cospeech_ros_msgs.action import Say
+from cospeech_ros_msgs.msg import AudioChunk
+
+PLAYBACKS = ('wav', 'null', 'AudioStamped', 'AudioData')
+FALLBACK_LATENCY = 0.7       # gesture_node's default, while its ~/latency has not arrived
+AUDIO_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class SpeechNode(Node):
+    EXECUTOR_THREADS = 4     # the action blocks while it plays; cancels and new goals come meanwhile
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__('speech_node', **kwargs)
+        declare = self.declare_parameter
+        declare('voice', 'en-us', plain_param('espeak-ng voice (espeak-ng --voices)'))
+        declare('words_per_minute', 150, int_param('speaking rate', 80, 450))
+        declare('playback', 'wav', plain_param(
+            f'where the sound goes: {", ".join(PLAYBACKS)} (AudioStamped: mgonzs13 audio_common '
+            f'player, AudioData: ros-drivers audio_play, both on `speaker`)', read_only=True))
+        declare('wav_folder', '~/.ros/cospeech_ros/speech', plain_param(
+            'playback wav: one <utterance>.wav and .json (play-out times, words) each', read_only=True))
+        declare('latency', -1.0, float_param(
+            's from a sample\'s stamp to when it sounds; negative = follow gesture_node/latency', -1.0, 5.0))
+        declare('output_latency', 0.0, float_param(
+            's the audio output itself takes to sound a block (device buffer, player node)', 0.0, 1.0))
+        declare('gesture_node', 'gesture_node', plain_param(
+            'gesture_node\'s name: its latency, stop and seed', read_only=True))
+        p = lambda name: self.get_parameter(name).value  # noqa: E731
+        self.once = OncePerCause(self.get_logger())
+        self.tts = EspeakNG(p('voice'), p('words_per_minute'))     # SpeechError: what is missing
+        self.sink = self._sink(p('playback'))
+        self.gesture_latency: float | None = None
+        self.utterances = 0
+        self.lock = threading.Lock()
+        self.current: dict | None = None          # the utterance playing: player, goal, priority
+        gesture = p('gesture_node')
+        self.audio_pub = self.create_publisher(AudioChunk, 'robot_speech', AUDIO_QOS)
+        self.stop_pub = self.create_publisher(Header, f'{gesture}/stop', 10)
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(Float64, f'{gesture}/latency',
+                                 lambda msg: setattr(self, 'gesture_latency', msg.data), LATCHED)
+        self.seed_client = self._seed_client(gesture)
+        group = ReentrantCallbackGroup()
+        self.create_subscription(String, 'say', self.on_say, 10, callback_group=group)
+        self.action_server = ActionServer(
+            self, Say, 'skill/say', execute_callback=self.execute, goal_callback=self.on_goal,
+            cancel_callback=self.on_cancel, callback_group=group)
+        self.create_timer(1.0, self.publish_diagnostics)
+        self.get_logger().info(f'speech_node: espeak-ng {p("voice")}, playback {p("playback")}, '
+                               f'text on {self.resolve_topic_name("say")}, action '
+                               f'{self.resolve_topic_name("skill/say")}')
+
+    def _sink(self, playback: str):
+        if playback == 'wav':
+            return WavSink(Path(self.get_parameter('wav_folder').value).expanduser())
+        if playback == 'null':
+            return NullSink()
+        if playback == 'AudioStamped':
+            from cospeech_ros.ros.audio import audio_message_type
+            kind = audio_message_type('AudioStamped')                # ValueError: what to install
+            pub = self.create_publisher(kind, 'speaker', AUDIO_QOS)
+            return CallbackSink(lambda samples, rate: pub.publish(encode_audio_stamped(
+                kind, samples, rate, self.get_clock().now().to_msg())))
+        if playback == 'AudioData':
+            from cospeech_ros.ros.audio import audio_message_type
+            audio_message_type('AudioDataStamped')                   # ValueError: what to install
+            from audio_common_msgs.msg import AudioData
+            pub = self.create_publisher(AudioData, 'speaker', AUDIO_QOS)
+            return CallbackSink(lambda samples, rate: pub.publish(AudioData(data=encode_pcm(samples, 'S16LE'))))
+        raise ValueError(f'playback must be one of {", ".join(PLAYBACKS)}, got {playback!r}')
+
+    def _seed_client(self, gesture: str):
+        from rcl_interfaces.srv import SetParameters
+        return self.create_client(SetParameters, f'{gesture}/set_parameters')
+
+    def latency(self) -> float:
+        fixed = self.get_parameter('latency').value
+        if fixed >= 0:
+            return fixed
+        if self.gesture_latency is None:
+            self.once.warn('no-latency', f'no latency from {self.get_parameter("gesture_node").value}'
+                                         f'/latency yet (is gesture_node running?): using {FALLBACK_LATENCY} s')
+            return FALLBACK_LATENCY
+        self.once.clear('no-latency')
+        return self.gesture_latency
+
+    def now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
+
+    # -- requests ------------------------------------------------------------------------------
+    def on_say(self, msg: String) -> None:
+        """Text on the topic: an utterance of normal priority, without a caller to answer."""
+        try:
+            speech = self.tts.synthesize(msg.data)
+        except SpeechError as err:
+            self.once.warn('tts', f'cannot say {msg.data[:40]!r}: {err}')
+            return
+        self.once.clear('tts')
+        self.play(speech, 0, None, Say.Goal.NORMAL_PRIORITY)
+
+    def on_goal(self, goal: Say.Goal) -> GoalResponse:
+        with self.lock:
+            playing = self.current
+        if playing is not None and goal.priority < playing['priority']:
+            self.get_logger().info(f'rejecting a Say goal of priority {goal.priority}: one of '
+                                   f'{playing["priority"]} is playing')
+            return GoalResponse.REJECT
+        return GoalResponse.ACCEPT
+
+    def on_cancel(self, goal_handle) -> CancelResponse:
+        with self.lock:
+            playing = self.current
+        if playing is not None and playing['goal'] is goal_handle:
+            self.interrupt(playing, 'canceled')
+        return CancelResponse.ACCEPT
+
+    def execute(self, goal_handle) -> Say.Result:
+        """Blocks while the utterance plays (this node spins on threads of its own: rclpy's
+        single-threaded executor would busy-loop over an awaiting coroutine instead)."""
+        goal = goal_handle.request
+        result = Say.Result()
+        try:
+            speech = self.tts.synthesize(goal.text) if goal.text.strip() else self._audio_goal(goal.audio)
+        except (SpeechError, AudioFormatError) as err:
+            result.error_code = Say.Result.ROS_EBADMSG if isinstance(err, AudioFormatError) or \
+                not goal.text.strip() else Say.Result.ROS_EOTHER
+            result.error_msg = str(err)
+            goal_handle.abort()
+            return result
+        if goal.seed >= 0:
+            self._set_seed(int(goal.seed))
+        utterance = self.play(speech, to_ns(goal.start_stamp), goal_handle, goal.priority)
+        player = utterance['player']
+        while not player.join(0.1):
+            played = player.playout.played_samples / speech.sample_rate
+            goal_handle.publish_feedback(Say.Feedback(
+                played_seconds=played, total_seconds=speech.duration, word=speech.word_at(played)))
+        playout = player.playout
+        result.started = time_msg(playout.started_ns)
+        result.played_seconds = playout.played_samples / speech.sample_rate
+        result.total_seconds = speech.duration
+        result.error_msg = utterance.get('note', '')
+        ended = utterance.get('ended')
+        if ended == 'canceled':
+            result.error_code, result.error_msg = Say.Result.ROS_ECANCELED, 'canceled by the caller'
+            goal_handle.canceled()
+        elif ended == 'interrupted':
+            result.error_code = Say.Result.ROS_EINTR
+            result.error_msg = 'interrupted by a newer utterance of at least its priority'
+            goal_handle.abort()
+        elif playout.outcome != 'completed':
+            result.error_code, result.error_msg = Say.Result.ROS_EOTHER, f'playback {playout.outcome}'
+            goal_handle.abort()
+        else:
+            goal_handle.succeed()
+        return result
+
+    def _audio_goal(self, audio: AudioChunk) -> Speech:
+        if not len(audio.data):
+            raise SpeechError('nothing to say: the goal has neither text nor audio')
+        chunk = decode_chunk(audio)
+        return Speech(chunk.samples.astype(np.float32), chunk.format.sample_rate)
+
+    def _set_seed(self, seed: int) -> None:
+        from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+        from rcl_interfaces.srv import SetParameters
+
+        if not self.seed_client.service_is_ready():
+            self.once.warn('seed', 'cannot set the gesture seed: gesture_node/set_parameters is not there')
+            return
+        value = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=seed)
+        done = threading.Event()
+        self.seed_client.call_async(SetParameters.Request(
+            parameters=[Parameter(name='seed', value=value)])).add_done_callback(lambda _: done.set())
+        if not done.wait(2.0):
+            self.once.warn('seed', 'gesture_node did not answer the seed request within 2 s')
+
+    # -- playing -------------------------------------------------------------------------------
+    def play(self, speech: Speech, start_ns: int, goal_handle, priority: int) -> dict:
+        """Stop what plays (barge-in) and start `speech`; its first sample sounds at start_ns."""
+        latency = self.latency()
+        now = self.now_ns()
+        stamp = max(now, start_ns - round(latency * 1e9)) if start_ns else now
+        with self.lock:
+            if self.current is not None:
+                self.interrupt(self.current, 'interrupted')
+            self.utterances += 1
+            utterance = {'goal': goal_handle, 'priority': priority}
+            if start_ns and stamp + round(latency * 1e9) > start_ns + 1_000_000:
+                utterance['note'] = (f'started {(stamp + latency * 1e9 - start_ns) / 1e6:.0f} ms after '
+                                     f'start_stamp: it was less than the latency ({latency} s) away')
+            player = UtterancePlayer(
+                speech, self.sink, f'utterance-{self.utterances:04d}',
+                lambda samples, stamp_ns: self._stream(samples, stamp_ns, speech.sample_rate),
+                self.now_ns, stamp, latency, output_latency=self.get_parameter('output_latency').value)
+            utterance['player'] = player
+            self.current = utterance
+        threading.Thread(target=self._run, args=(utterance,), daemon=True).start()
+        return utterance
+
+    def _run(self, utterance: dict) -> None:
+        utterance['player'].run()
+        with self.lock:
+            if self.current is utterance:
+                self.current = None
+
+    def interrupt(self, utterance: dict, why: str) -> None:
+        """Stop `utterance` now and glide the arm to rest (the caller holds self.lock or need not)."""
+        if utterance.get('ended') or utterance['player'].done.is_set():
+            return
+        utterance['ended'] = why
+        player = utterance['player']
+        player.stop()
+        player.join(1.0)
+        p = player.playout
+        # everything streamed of it is stamped before this: gesture_node drops it
+        end = p.stamp_ns + round(p.streamed_samples * 1e9 / p.sample_rate)
+        self.stop_pub.publish(Header(stamp=time_msg(max(end, p.stamp_ns + 1)), frame_id=f'speech_node {why}'))
+        self.get_logger().info(f'{player.name} {why} after {p.played_samples / p.sample_rate:.2f} s')
+
+    def _stream(self, samples: np.ndarray, stamp_ns: int, sample_rate: int) -> None:
+        msg = AudioChunk(sample_rate=sample_rate, channels=1, encoding=AudioChunk.ENCODING_S16LE,
+                         data=encode_pcm(samples, 'S16LE'))
+        msg.header.stamp = time_msg(stamp_ns)
+        msg.header.frame_id = 'speech_node'
+        self.audio_pub.publish(msg)
+
+    def publish_diagnostics(self) -> None:
+        with self.lock:
+            speaking = self.current is not None
+        values = {'speaking': speaking, 'utterances': self.utterances,
+                  'latency_s': self.latency(), 'playback': self.get_parameter('playback').value,
+                  **{f'count {cause}': n for cause, n in sorted(self.once.counts.items())}}
+        self.diagnostics_pub.publish(diagnostic_array(
+            'speech_node', 'espeak-ng', self.once, frozenset({'tts'}), values,
+            self.get_clock().now().to_msg()))
+
+    def shutdown(self) -> None:
+        with self.lock:
+            playing = self.current
+        if playing is not None:
+            self.interrupt(playing, 'stopped at shutdown')
+
+
+def main(args=None) -> None:
+    spin_node(SpeechNode, args, 'speech_node')
+
+
+if __name__ == '__main__':
+    main()
