@@ -202,7 +202,7 @@ def test_with_a_latency_each_frame_plays_at_its_audio_stamp_plus_latency(bundle,
 
 
 def test_a_latency_the_pipeline_cannot_meet_is_reported_with_how_late(bundle):
-    session, sent = synchronised(bundle, 0.2, seconds=2.0)
+    session, _ = synchronised(bundle, 0.2, seconds=2.0)
     late = [message for cause, message in session.report.warnings if cause == 'late']
     assert late and 'raise it' in late[0]
     # the frames play as soon as the join allows, not at audio + 0.2 s

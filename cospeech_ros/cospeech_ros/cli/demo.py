@@ -67,7 +67,8 @@ def run(out: Path, wav: str | None, model: str, realtime: float) -> dict:
     nodes = build_nodes(model=model, use_sim_arm=True)
     demo = rclpy.create_node('cospeech_demo')
     controller = nodes[1].controller
-    topics = {'/robot_speech': AudioChunk, '/prosody': Prosody, f'/{controller}/joint_trajectory': JointTrajectory,
+    topics = {'/robot_speech': AudioChunk, '/prosody': Prosody,
+              f'/{controller}/joint_trajectory': JointTrajectory,
               '/joint_states': JointState, '/skeleton': SkeletonFrame,
               '/visualization_marker_array': MarkerArray, '/diagnostics': DiagnosticArray}
     bag_path = out / 'bag'

@@ -226,7 +226,8 @@ class GestureNode(Node):
                 self.skeleton_pub.publish(skeleton_frame(joints_m, header, audio_ns))
         joints_m = to_rep103_metres(hop.pose)
         if np.all(np.isfinite(joints_m)):
-            self.marker_pub.publish(skeleton_markers(joints_m, Header(frame_id=frame_id, stamp=time_msg(now))))
+            header = Header(frame_id=frame_id, stamp=time_msg(now))
+            self.marker_pub.publish(skeleton_markers(joints_m, header))
 
     def publish_diagnostics(self) -> None:
         values = {'speaking': self.session.activity > 0.5, 'enabled': self.session.enabled,

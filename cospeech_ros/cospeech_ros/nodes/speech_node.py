@@ -103,7 +103,8 @@ class SpeechNode(Node):
             audio_message_type('AudioDataStamped')                   # ValueError: what to install
             from audio_common_msgs.msg import AudioData
             pub = self.create_publisher(AudioData, 'speaker', AUDIO_QOS)
-            return CallbackSink(lambda samples, rate: pub.publish(AudioData(data=encode_pcm(samples, 'S16LE'))))
+            return CallbackSink(lambda samples, rate: pub.publish(
+                AudioData(data=encode_pcm(samples, 'S16LE'))))
         raise ValueError(f'playback must be one of {", ".join(PLAYBACKS)}, got {playback!r}')
 
     def _seed_client(self, gesture: str):
@@ -115,8 +116,9 @@ class SpeechNode(Node):
         if fixed >= 0:
             return fixed
         if self.gesture_latency is None:
-            self.once.warn('no-latency', f'no latency from {self.get_parameter("gesture_node").value}'
-                                         f'/latency yet (is gesture_node running?): using {FALLBACK_LATENCY} s')
+            gesture = self.get_parameter('gesture_node').value
+            self.once.warn('no-latency', f'no latency from {gesture}/latency yet (is gesture_node '
+                                         f'running?): using {FALLBACK_LATENCY} s')
             return FALLBACK_LATENCY
         self.once.clear('no-latency')
         return self.gesture_latency
@@ -152,8 +154,11 @@ class SpeechNode(Node):
         return CancelResponse.ACCEPT
 
     def execute(self, goal_handle) -> Say.Result:
-        """Blocks while the utterance plays (this node spins on threads of its own: rclpy's
-        single-threaded executor would busy-loop over an awaiting coroutine instead)."""
+        """Say the goal's text or audio; returns when it has played, was canceled or interrupted.
+
+        It blocks while the utterance plays (this node spins on threads of its own): rclpy's
+        executor resumes an awaiting coroutine on every spin, a busy loop.
+        """
         goal = goal_handle.request
         result = Say.Result()
         try:

@@ -121,7 +121,8 @@ def decode_audio_stamped(msg) -> DecodedChunk:
                                f'must be > 0')
     values = np.asarray(getattr(msg.audio.audio_data, field_name), dtype=np.float64)
     if len(values) % fmt.channels:
-        raise AudioFormatError(f'{len(values)} samples is not a whole number of {fmt.channels}-channel frames')
+        raise AudioFormatError(f'{len(values)} samples is not a whole number of '
+                               f'{fmt.channels}-channel frames')
     samples = ((values - offset) / scale).reshape(-1, fmt.channels).mean(axis=1)
     return DecodedChunk(to_ns(msg.header.stamp), fmt, samples)
 

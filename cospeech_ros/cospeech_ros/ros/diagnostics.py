@@ -8,7 +8,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 def diagnostic_array(name: str, hardware_id: str, once, errors: frozenset, values: dict,
                      stamp) -> DiagnosticArray:
     """A node's status: ERROR when one of `errors` is active in `once` (an OncePerCause), WARN
-    when another cause is, else OK; the message names the active causes."""
+    when another cause is, else OK; the message names the active causes.
+    """
     active = sorted(once.active)
     level = DiagnosticStatus.ERROR if errors & set(active) else \
         DiagnosticStatus.WARN if active else DiagnosticStatus.OK
