@@ -7,8 +7,10 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 def diagnostic_array(name: str, hardware_id: str, once, errors: frozenset, values: dict,
                      stamp) -> DiagnosticArray:
-    """A node's status: ERROR when one of `errors` is active in `once` (an OncePerCause), WARN
-    when another cause is, else OK; the message names the active causes.
+    """A node's status on /diagnostics, its level from the causes active in `once`.
+
+    ERROR when one of `errors` is active in `once` (an OncePerCause), WARN when another cause
+    is, else OK; the message names the active causes.
     """
     active = sorted(once.active)
     level = DiagnosticStatus.ERROR if errors & set(active) else \
