@@ -2,11 +2,12 @@
 SHELL := /bin/bash
 RUN := scripts/env.sh
 
-.PHONY: setup test lint demo model eval bench clean help
+.PHONY: setup test lint demo demo-speech model eval bench clean help
 help:
 	@echo "make setup   install everything (venv, ROS wheels or your ROS install, apt packages) and colcon build"
 	@echo "make test    all tests, lint included (what CI runs)"
 	@echo "make demo    the main job on the bundled default"
+	@echo "make demo-speech  text -> the robot's speech (WAV) and its gestures, in sync, with the offsets"
 	@echo "make lint    ruff + xmllint only"
 	@echo "make model   rebuild the shipped default model from scratch (CPU, about 2.5 h)"
 	@echo "make eval    the paper's evaluation of those models -> docs/evaluation.md"
@@ -24,6 +25,9 @@ test: setup
 
 demo: setup
 	@$(RUN) cospeech-demo $(if $(MODEL),--model $(MODEL))
+
+demo-speech: setup
+	@$(RUN) cospeech-say
 
 model: setup
 	@$(RUN) scripts/make_model.sh

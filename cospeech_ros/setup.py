@@ -36,6 +36,7 @@ setup(
             'cospeech-import-authors-model = cospeech_ros.cli.import_authors_model:main',
             'cospeech-bringup = cospeech_ros.nodes.bringup:main',
             'cospeech-demo = cospeech_ros.cli.demo:main',
+            'cospeech-say = cospeech_ros.cli.say:main',
             'prosody_node = cospeech_ros.nodes.prosody_node:main',
             'gesture_node = cospeech_ros.nodes.gesture_node:main',
             'sim_arm_node = cospeech_ros.nodes.sim_arm_node:main',

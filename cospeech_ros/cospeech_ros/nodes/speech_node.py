@@ -147,11 +147,7 @@ class SpeechNode(Node):
         return GoalResponse.ACCEPT
 
     def on_cancel(self, goal_handle) -> CancelResponse:
-        with self.lock:
-            playing = self.current
-        if playing is not None and playing['goal'] is goal_handle:
-            self.interrupt(playing, 'canceled')
-        return CancelResponse.ACCEPT
+        return CancelResponse.ACCEPT      # execute() stops it once the goal is CANCELING
 
     def execute(self, goal_handle) -> Say.Result:
         """Say the goal's text or audio; returns when it has played, was canceled or interrupted.
@@ -173,10 +169,15 @@ class SpeechNode(Node):
             self._set_seed(int(goal.seed))
         utterance = self.play(speech, to_ns(goal.start_stamp), goal_handle, goal.priority)
         player = utterance['player']
-        while not player.join(0.1):
-            played = player.playout.played_samples / speech.sample_rate
-            goal_handle.publish_feedback(Say.Feedback(
-                played_seconds=played, total_seconds=speech.duration, word=speech.word_at(played)))
+        polls = 0
+        while not player.join(0.01):
+            if goal_handle.is_cancel_requested:
+                self.interrupt(utterance, 'canceled')
+            polls += 1
+            if polls % 10 == 0:      # feedback every 100 ms
+                played = player.playout.played_samples / speech.sample_rate
+                goal_handle.publish_feedback(Say.Feedback(
+                    played_seconds=played, total_seconds=speech.duration, word=speech.word_at(played)))
         playout = player.playout
         result.started = time_msg(playout.started_ns)
         result.played_seconds = playout.played_samples / speech.sample_rate

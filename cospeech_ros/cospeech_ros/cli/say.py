@@ -1,0 +1,172 @@
+"""cospeech-say: text in, the robot's speech and its gestures out, in sync, and how well in sync.
+
+Starts the pipeline with the simulated arm and speech_node (cospeech-bringup --sim-arm --speech,
+as a process), says each sentence through the Say action as a dialogue manager would, and leaves
+in the output folder:
+
+    params.yaml                 the pipeline's parameters (the package's YAML, latency and folder set)
+    speech/utterance-NNNN.wav   the robot's speech as played, and .json: when each block played
+    speech_and_motion.png       the sound and the joint angles on one time axis, words marked
+    summary.json                per sentence: words, |offset| p50 / p95 / max between each word's
+                                sound and the motion generated from it, and the Say results
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cospeech_ros.cli.common import parser
+
+EXAMPLES = '''\
+  cospeech-say                                       # the demo sentence, out/say
+  cospeech-say "Nice to meet you." "How are you today?" -o out/hello
+  cospeech-say --latency 1.0 "A longer wait before the sound, for a slower computer."
+'''
+
+TEXT = ('Hello! I am a robot. When I speak, my arms move with the rhythm of my voice: a little '
+        'higher when my pitch goes up, and bigger when I speak louder.')
+
+
+def run(out: Path, sentences: list[str], latency: float | None, robot: str) -> dict:
+    import rclpy
+    from rclpy.action import ActionClient
+    from sensor_msgs.msg import JointState
+
+    from cospeech_ros.ros.stamps import to_ns
+    from cospeech_ros_msgs.action import Say
+    from cospeech_ros_msgs.msg import SkeletonFrame
+
+    speech_dir = out / 'speech'
+    for old in speech_dir.glob('utterance-*'):
+        old.unlink()
+    env = dict(os.environ)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    import yaml
+
+    from cospeech_ros.launch_description import default_params_file
+
+    params = yaml.safe_load(default_params_file().read_text())
+    params['speech_node']['ros__parameters']['wav_folder'] = str(speech_dir.resolve())
+    if latency is not None:
+        params['gesture_node']['ros__parameters']['latency'] = latency
+    (out / 'params.yaml').write_text(yaml.safe_dump(params))
+    command = ['cospeech-bringup', '--sim-arm', '--speech', '--robot', robot,
+               '--params', str(out / 'params.yaml')]
+    pipeline = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    rclpy.init()
+    node = rclpy.create_node('cospeech_say')
+    skeleton, joints = [], []
+    node.create_subscription(SkeletonFrame, '/skeleton', lambda m: skeleton.append(
+        (to_ns(m.header.stamp), to_ns(m.audio_stamp))), 1000)
+    node.create_subscription(JointState, '/joint_states', lambda m: joints.append(
+        (to_ns(m.header.stamp), list(m.position))), 1000)
+    client = ActionClient(node, Say, '/skill/say')
+    results = []
+    try:
+        if not client.wait_for_server(timeout_sec=60):
+            raise SystemExit(f'cospeech-say: the pipeline did not start:\n{pipeline.stdout.read()[-3000:]}')
+        end = time.monotonic() + 2.0          # let the arm settle and the latency arrive
+        while time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        for text in sentences:
+            goal = client.send_goal_async(Say.Goal(text=text))
+            rclpy.spin_until_future_complete(node, goal, timeout_sec=10)
+            result = goal.result().get_result_async()
+            rclpy.spin_until_future_complete(node, result, timeout_sec=120)
+            r = result.result().result
+            results.append({'text': text, 'error_code': r.error_code, 'error_msg': r.error_msg,
+                            'played_seconds': round(r.played_seconds, 3)})
+            end = time.monotonic() + 1.5      # the last words' motion, then the glide to rest
+            while time.monotonic() < end:
+                rclpy.spin_once(node, timeout_sec=0.05)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        pipeline.send_signal(signal.SIGINT)
+        try:
+            pipeline.wait(20)
+        except subprocess.TimeoutExpired:
+            pipeline.kill()
+    return {'results': results, 'skeleton': skeleton, 'joints': joints, 'speech_dir': speech_dir}
+
+
+def summarise(run_result: dict, out: Path) -> dict:
+    from cospeech_ros.speech.sync import offset_summary, word_offsets
+
+    sentences, everything = [], []
+    records = sorted(run_result['speech_dir'].glob('utterance-*.json'))
+    for said, path in zip(run_result['results'], records):
+        offsets = word_offsets(json.loads(path.read_text()), run_result['skeleton'])
+        everything += offsets
+        sentences.append({**said, 'wav': str(path.with_suffix('.wav')), **offset_summary(offsets),
+                          'offsets_ms': [[o.word, round(o.offset_s * 1e3, 1)] for o in offsets]})
+    summary = {'all_words': offset_summary(everything), 'sentences': sentences}
+    (out / 'summary.json').write_text(json.dumps(summary, indent=1))
+    return summary
+
+
+def plot(run_result: dict, out: Path) -> Path | None:
+    from cospeech_ros.features.audio import read_wav
+    from cospeech_ros.plotting import pyplot
+
+    records = sorted(run_result['speech_dir'].glob('utterance-*.json'))
+    if not records or not run_result['joints']:
+        return None
+    plt = pyplot()
+    t0 = json.loads(records[0].read_text())['played'][0][1]
+    fig, axes = plt.subplots(2, 1, figsize=(12, 6), dpi=90, sharex=True)
+    for path in records:
+        record = json.loads(path.read_text())
+        if not record['played']:
+            continue
+        audio = read_wav(path.with_suffix('.wav'))
+        start = (record['played'][0][1] - t0) / 1e9
+        axes[0].plot(start + np.arange(len(audio.samples)) / audio.sample_rate, audio.samples, lw=0.4,
+                     color='tab:blue')
+        for text, word_start, _ in record['words']:
+            for ax in axes:
+                ax.axvline(start + word_start, color='0.7', lw=0.6)
+            axes[0].text(start + word_start, 0.9, text, fontsize=7, rotation=45)
+    jt = (np.array([t for t, _ in run_result['joints']]) - t0) / 1e9
+    q = np.array([p for _, p in run_result['joints']])
+    axes[1].plot(jt, q, lw=1)
+    axes[0].set_ylabel('speech as played')
+    axes[1].set_ylabel('joint angles (rad)')
+    axes[1].set_xlabel('s since the first sound (ROS time; grey: word onsets)')
+    axes[1].set_xlim(-0.5, max(jt.max(), 1.0))
+    fig.tight_layout()
+    path = out / 'speech_and_motion.png'
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def main(argv=None) -> None:
+    p = parser('cospeech-say', __doc__, EXAMPLES)
+    p.add_argument('sentences', nargs='*', help='what to say (default: the demo sentence)')
+    p.add_argument('-o', '--output', default='out/say')
+    p.add_argument('--latency', type=float, help="gesture_node's latency in s (default: its YAML's)")
+    p.add_argument('--robot', default='sim')
+    args = p.parse_args(argv)
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    result = run(out, args.sentences or [TEXT], args.latency, args.robot)
+    summary = summarise(result, out)
+    plot(result, out)
+    print(json.dumps(summary['all_words'], indent=1))
+    failed = [s for s in summary['sentences'] if s['error_code']]
+    print(f'look at {out}/speech_and_motion.png and {out}/speech/; per word: {out}/summary.json')
+    if failed or len(summary['sentences']) < len(args.sentences or [TEXT]):
+        sys.exit(f'cospeech-say: {len(failed)} sentence(s) failed: {failed}')
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,99 @@
+"""speech/: espeak-ng with word timing, the play-out schedule and its stop, the word offsets."""
+
+from __future__ import annotations
+
+import json
+import threading
+
+import numpy as np
+import pytest
+
+from cospeech_ros.speech.playout import NullSink, UtterancePlayer, WavSink
+from cospeech_ros.speech.sync import offset_summary, word_offsets
+from cospeech_ros.speech.tts import EspeakNG, Speech, SpeechError, Word
+
+
+def test_espeak_gives_speech_and_the_time_of_every_word():
+    speech = EspeakNG('en-us', 150).synthesize('Hello robot, please wave your arms.')
+    assert speech.sample_rate == 22050 and speech.samples.dtype == np.float32
+    assert 1.0 < speech.duration < 5.0 and np.abs(speech.samples).max() > 0.1
+    words = [w.text for w in speech.words]
+    assert words == ['Hello', 'robot', 'please', 'wave', 'your', 'arms']
+    starts = [w.start for w in speech.words]
+    assert starts[0] < 0.05 and all(a < b for a, b in zip(starts, starts[1:]))
+    # a word's samples are sound, not silence: its first 100 ms carry energy
+    for w in speech.words:
+        part = speech.samples[round(w.start * 22050):round((w.start + 0.1) * 22050)]
+        assert np.sqrt(np.mean(part ** 2)) > 0.01, w
+    assert speech.word_at(speech.words[3].start + 0.01) == 'wave'
+
+
+def test_espeak_errors_say_what_to_do():
+    with pytest.raises(SpeechError, match='espeak-ng --voices'):
+        EspeakNG('no-such-voice')
+    with pytest.raises(SpeechError, match='empty'):
+        EspeakNG().synthesize('   ')
+
+
+class FakeClock:
+    """A ROS clock the player sleeps on: each wait advances it exactly (no real sleeping)."""
+
+    def __init__(self) -> None:
+        self.t = 5_000_000_000
+
+    def now(self) -> int:
+        return self.t
+
+
+def test_each_block_is_streamed_when_spoken_and_played_latency_later(tmp_path, monkeypatch):
+    rate = 1000
+    speech = Speech(np.linspace(-0.5, 0.5, 1000, dtype=np.float32), rate, (Word('a', 0.0, 0.5), Word('b', 0.5, 1.0)))
+    clock = FakeClock()
+    streamed = []
+    player = UtterancePlayer(speech, WavSink(tmp_path), 'u', lambda s, stamp: streamed.append((clock.t, stamp, len(s))),
+                             clock.now, clock.t, latency=0.3, chunk_s=0.1)
+    monkeypatch.setattr(player._stop, 'wait', lambda seconds: clock.__setattr__('t', clock.t + round(seconds * 1e9)) or False)
+    start = clock.t
+    playout = player.run()
+    assert playout.outcome == 'completed' and playout.played_samples == 1000
+    # chunk i (100 samples) is stamped with its first sample and sent when its last one exists
+    assert streamed == [(start + (i + 1) * 100_000_000, start + i * 100_000_000, 100) for i in range(10)]
+    # and played 0.3 s after its stamp
+    assert playout.played == [(i * 100, start + i * 100_000_000 + 300_000_000) for i in range(10)]
+    assert playout.sample_time_ns(150) == start + 450_000_000
+    record = json.loads((tmp_path / 'u.json').read_text())
+    assert record['played'] == [list(p) for p in playout.played] and record['words'][1] == ['b', 0.5, 1.0]
+    from cospeech_ros.features.audio import read_wav
+    assert np.allclose(read_wav(tmp_path / 'u.wav').samples, speech.samples, atol=1e-4)
+
+
+def test_stop_silences_the_speaker_at_once():
+    speech = Speech(np.zeros(22050 * 5, np.float32), 22050)
+    import time
+    now = lambda: time.monotonic_ns()  # noqa: E731
+    player = UtterancePlayer(speech, NullSink(), 'u', lambda s, stamp: None, now, now(), latency=0.1)
+    player.start()
+    time.sleep(0.5)
+    stopped = time.monotonic_ns()
+    player.stop()
+    assert player.join(1.0)
+    p = player.playout
+    assert p.outcome == 'stopped' and 0 < p.played_samples < len(speech.samples)
+    assert p.played[-1][1] <= stopped           # nothing played after the stop
+
+
+def test_word_offsets_compare_each_words_sound_with_its_motion():
+    stamp, rate = 10 ** 9, 1000
+    record = {'stamp_ns': stamp, 'latency_ns': 700_000_000, 'sample_rate': rate, 'total_samples': 2000,
+              'played_samples': 2000, 'outcome': 'completed',
+              # the sink played 20 ms late from 1 s into the utterance
+              'played': [[i * 100, stamp + 700_000_000 + i * 100_000_000 + (20_000_000 if i >= 10 else 0)]
+                         for i in range(20)],
+              'words': [['one', 0.31, 0.9], ['two', 1.23, 1.9], ['end', 1.99, 2.0]]}
+    # frames of 50 ms played exactly at audio + 0.7 s
+    skeleton = [(stamp + round((k + 0.5) * 5e7) + 700_000_000, stamp + round((k + 0.5) * 5e7)) for k in range(39)]
+    offsets = word_offsets(record, skeleton)
+    assert [o.word for o in offsets] == ['one', 'two']          # no frame holds the last 10 ms
+    assert offsets[0].offset_s == pytest.approx(0.0, abs=1e-6)
+    assert offsets[1].offset_s == pytest.approx(-0.020, abs=1e-6)   # the sound lagged: negative
+    assert offset_summary(offsets)['abs_max_ms'] == 20.0

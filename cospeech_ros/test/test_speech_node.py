@@ -1,0 +1,156 @@
+"""speech_node end to end, with the nodes as processes and rclpy's ActionClient as a dialogue
+manager: a Say goal plays with feedback and its motion lines up with its words; cancel stops it
+and the arm glides to rest; a newer utterance interrupts (barge-in), a lower priority is
+rejected; text on /say is spoken too."""
+
+from __future__ import annotations
+
+import json
+import os
+import threading
+import time
+
+import pytest
+
+rclpy = pytest.importorskip('rclpy', reason='rclpy is not importable')
+
+from ros_env import NodeProcess, isolated_ros_env  # noqa: E402
+from waiting import wait_until  # noqa: E402
+
+from cospeech_ros.speech.sync import word_offsets  # noqa: E402
+
+SENTENCE = 'Hello! I am a robot, and my arms move with the rhythm of my voice when I speak.'
+
+
+@pytest.fixture(scope='module')
+def pipeline(tmp_path_factory):
+    from rclpy.action import ActionClient
+    from rclpy.executors import MultiThreadedExecutor
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import String
+    from trajectory_msgs.msg import JointTrajectory
+
+    from cospeech_ros.ros.stamps import to_ns
+    from cospeech_ros_msgs.action import Say
+    from cospeech_ros_msgs.msg import SkeletonFrame
+
+    logs = tmp_path_factory.mktemp('speech_node')
+    env = isolated_ros_env(logs)
+    os.environ.update(env)
+    speech_dir = logs / 'speech'
+    nodes = [NodeProcess('prosody_node', env, logs), NodeProcess('gesture_node', env, logs),
+             NodeProcess('sim_arm_node', env, logs),
+             NodeProcess('speech_node', env, logs, ('-p', f'wav_folder:={speech_dir}'))]
+    rclpy.init()
+    node = rclpy.create_node('dialogue_manager')
+    got = {'skeleton': [], 'joints': [], 'trajectories': []}
+    node.create_subscription(SkeletonFrame, '/skeleton', lambda m: got['skeleton'].append(
+        (to_ns(m.header.stamp), to_ns(m.audio_stamp))), 1000)
+    node.create_subscription(JointState, '/joint_states', lambda m: got['joints'].append(
+        (time.monotonic(), list(m.position))), 1000)
+    node.create_subscription(JointTrajectory, '/upper_body_controller/joint_trajectory',
+                             lambda m: got['trajectories'].append(time.monotonic()), 1000)
+    say_pub = node.create_publisher(String, '/say', 10)
+    client = ActionClient(node, Say, '/skill/say')
+    executor = MultiThreadedExecutor(num_threads=2)
+    executor.add_node(node)
+    threading.Thread(target=executor.spin, daemon=True).start()
+    try:
+        assert client.wait_for_server(timeout_sec=60), nodes[3].output()[-3000:]
+        wait_until(lambda: got['joints'], 30, 'sim_arm_node publishes joint states')
+        yield {'client': client, 'Say': Say, 'got': got, 'speech_dir': speech_dir, 'say': say_pub,
+               'nodes': nodes}
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+        for process in nodes:
+            process.stop()
+        for process in nodes:
+            assert 'Traceback' not in process.output(), process.output()[-3000:]
+
+
+def send(pipeline, **goal):
+    Say = pipeline['Say']
+    feedback = []
+    future = pipeline['client'].send_goal_async(Say.Goal(**goal), feedback_callback=lambda f: feedback.append(f.feedback))
+    wait_until(future.done, 10, 'the goal was answered')
+    return future.result(), feedback
+
+
+def result_of(handle, timeout=60):
+    future = handle.get_result_async()
+    wait_until(future.done, timeout, 'the result came')
+    return future.result().result
+
+
+def records(pipeline):
+    return [json.loads(p.read_text()) for p in sorted(pipeline['speech_dir'].glob('utterance-*.json'))]
+
+
+def at_rest(pipeline, within: float) -> None:
+    def still():
+        recent = [q for t, q in pipeline['got']['joints'] if t > time.monotonic() - 0.3]
+        return len(recent) > 5 and max(abs(a - b) for q in recent for a, b in zip(q, recent[0])) < 1e-3
+    wait_until(still, within, 'the arm came to rest')
+
+
+def test_a_goal_plays_with_feedback_and_its_motion_lines_up_with_its_words(pipeline):
+    Say = pipeline['Say']
+    handle, feedback = send(pipeline, text=SENTENCE)
+    assert handle.accepted
+    result = result_of(handle)
+    assert result.error_code == Say.Result.ROS_ENOERR, result.error_msg
+    assert result.played_seconds == pytest.approx(result.total_seconds) and result.total_seconds > 3
+    assert feedback and feedback[-1].total_seconds == pytest.approx(result.total_seconds)
+    played = [f.played_seconds for f in feedback]
+    assert played == sorted(played) and {'robot', 'rhythm'} & {f.word for f in feedback}
+    record = records(pipeline)[-1]
+    assert record['outcome'] == 'completed' and [w[0] for w in record['words']][:2] == ['Hello', 'I']
+    offsets = word_offsets(record, pipeline['got']['skeleton'])
+    assert len(offsets) >= len(record['words']) - 1
+    # in sync: each word's gesture within one 50 ms frame of its sound (the benchmark measures
+    # the distribution: bench/bench_speech_sync.py)
+    assert max(abs(o.offset_s) for o in offsets) < 0.05, [(o.word, o.offset_s) for o in offsets]
+    at_rest(pipeline, 10)
+
+
+def test_cancel_stops_the_sound_and_glides_the_arm_to_rest(pipeline):
+    Say = pipeline['Say']
+    handle, _ = send(pipeline, text=SENTENCE)
+    time.sleep(2.0)
+    cancelled = time.monotonic()
+    handle.cancel_goal_async()
+    result = result_of(handle)
+    assert result.error_code == Say.Result.ROS_ECANCELED
+    assert 0.5 < result.played_seconds < result.total_seconds - 1.0
+    assert records(pipeline)[-1]['outcome'] == 'stopped'
+    # gesture_node answered the stop with a trajectory (the glide), then the arm rests
+    wait_until(lambda: any(t > cancelled for t in pipeline['got']['trajectories']), 5, 'a glide')
+    at_rest(pipeline, 10)
+
+
+def test_a_newer_goal_interrupts_and_a_lower_priority_one_is_rejected(pipeline):
+    Say = pipeline['Say']
+    first, _ = send(pipeline, text=SENTENCE)
+    time.sleep(1.5)
+    low, _ = send(pipeline, text='Not now.', priority=Say.Goal.LOWEST_PRIORITY)
+    assert not low.accepted
+    second, _ = send(pipeline, text='Wait, one more thing.')
+    assert second.accepted
+    assert result_of(first).error_code == Say.Result.ROS_EINTR
+    assert result_of(second).error_code == Say.Result.ROS_ENOERR
+    last = records(pipeline)[-2:]
+    assert [r['outcome'] for r in last] == ['stopped', 'completed']
+    # the interrupted utterance's sound ends before the new one's begins
+    assert last[0]['played'][-1][1] < last[1]['played'][0][1]
+    at_rest(pipeline, 10)
+
+
+def test_text_on_the_say_topic_is_spoken(pipeline):
+    from std_msgs.msg import String
+
+    before = len(records(pipeline))
+    pipeline['say'].publish(String(data='Good morning.'))
+    wait_until(lambda: len(records(pipeline)) > before, 20, 'the utterance was played')
+    assert records(pipeline)[-1]['outcome'] == 'completed'
