@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-import threading
+from itertools import pairwise
 
 import numpy as np
 import pytest
@@ -20,7 +20,7 @@ def test_espeak_gives_speech_and_the_time_of_every_word():
     words = [w.text for w in speech.words]
     assert words == ['Hello', 'robot', 'please', 'wave', 'your', 'arms']
     starts = [w.start for w in speech.words]
-    assert starts[0] < 0.05 and all(a < b for a, b in zip(starts, starts[1:]))
+    assert starts[0] < 0.05 and all(a < b for a, b in pairwise(starts))
     # a word's samples are sound, not silence: its first 100 ms carry energy
     for w in speech.words:
         part = speech.samples[round(w.start * 22050):round((w.start + 0.1) * 22050)]
@@ -47,12 +47,17 @@ class FakeClock:
 
 def test_each_block_is_streamed_when_spoken_and_played_latency_later(tmp_path, monkeypatch):
     rate = 1000
-    speech = Speech(np.linspace(-0.5, 0.5, 1000, dtype=np.float32), rate, (Word('a', 0.0, 0.5), Word('b', 0.5, 1.0)))
+    speech = Speech(np.linspace(-0.5, 0.5, 1000, dtype=np.float32), rate,
+                    (Word('a', 0.0, 0.5), Word('b', 0.5, 1.0)))
     clock = FakeClock()
     streamed = []
-    player = UtterancePlayer(speech, WavSink(tmp_path), 'u', lambda s, stamp: streamed.append((clock.t, stamp, len(s))),
+    player = UtterancePlayer(speech, WavSink(tmp_path), 'u',
+                             lambda s, stamp: streamed.append((clock.t, stamp, len(s))),
                              clock.now, clock.t, latency=0.3, chunk_s=0.1)
-    monkeypatch.setattr(player._stop, 'wait', lambda seconds: clock.__setattr__('t', clock.t + round(seconds * 1e9)) or False)
+    def advance(seconds):
+        clock.t += round(seconds * 1e9)
+        return False
+    monkeypatch.setattr(player._stop, 'wait', advance)
     start = clock.t
     playout = player.run()
     assert playout.outcome == 'completed' and playout.played_samples == 1000
@@ -91,7 +96,8 @@ def test_word_offsets_compare_each_words_sound_with_its_motion():
                          for i in range(20)],
               'words': [['one', 0.31, 0.9], ['two', 1.23, 1.9], ['end', 1.99, 2.0]]}
     # frames of 50 ms played exactly at audio + 0.7 s
-    skeleton = [(stamp + round((k + 0.5) * 5e7) + 700_000_000, stamp + round((k + 0.5) * 5e7)) for k in range(39)]
+    skeleton = [(stamp + round((k + 0.5) * 5e7) + 700_000_000, stamp + round((k + 0.5) * 5e7))
+                for k in range(39)]
     offsets = word_offsets(record, skeleton)
     assert [o.word for o in offsets] == ['one', 'two']          # no frame holds the last 10 ms
     assert offsets[0].offset_s == pytest.approx(0.0, abs=1e-6)

@@ -73,7 +73,8 @@ def pipeline(tmp_path_factory):
 def send(pipeline, **goal):
     Say = pipeline['Say']
     feedback = []
-    future = pipeline['client'].send_goal_async(Say.Goal(**goal), feedback_callback=lambda f: feedback.append(f.feedback))
+    future = pipeline['client'].send_goal_async(
+        Say.Goal(**goal), feedback_callback=lambda f: feedback.append(f.feedback))
     wait_until(future.done, 10, 'the goal was answered')
     return future.result(), feedback
 
