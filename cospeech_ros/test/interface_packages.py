@@ -43,10 +43,12 @@ PACKAGE_XML = '''<?xml version="1.0"?>
 '''
 
 
-def build_interfaces(workspace: Path, name: str, dependencies: tuple[str, ...]) -> dict[str, str]:
-    """colcon-build package `name` from test/interfaces/<name>; the environment that finds it."""
+def build_interfaces(workspace: Path, name: str, dependencies: tuple[str, ...],
+                     definitions: str = '') -> dict[str, str]:
+    """colcon-build package `name` from test/interfaces/<definitions or name>; the environment
+    that finds it. (`definitions`: the two audio_common variants share one package name.)"""
     source = workspace / 'src' / name
-    shutil.copytree(DEFINITIONS / name, source)
+    shutil.copytree(DEFINITIONS / (definitions or name), source)
     files = sorted(str(p.relative_to(source)) for p in source.rglob('*')
                    if p.suffix in ('.msg', '.srv', '.action'))
     (source / 'CMakeLists.txt').write_text(CMAKE.format(

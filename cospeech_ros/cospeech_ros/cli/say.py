@@ -35,10 +35,12 @@ TEXT = ('Hello! I am a robot. When I speak, my arms move with the rhythm of my v
         'higher when my pitch goes up, and bigger when I speak louder.')
 
 
-def run(out: Path, sentences: list[str], latency: float | None, robot: str) -> dict:
+def run(out: Path, sentences: list[str], latency: float | None, robot: str,
+        interrupt_after: float | None = None) -> dict:
     import rclpy
     from rclpy.action import ActionClient
     from sensor_msgs.msg import JointState
+    from trajectory_msgs.msg import JointTrajectory
 
     from cospeech_ros.ros.stamps import to_ns
     from cospeech_ros_msgs.action import Say
@@ -68,25 +70,37 @@ def run(out: Path, sentences: list[str], latency: float | None, robot: str) -> d
         (to_ns(m.header.stamp), to_ns(m.audio_stamp))), 1000)
     node.create_subscription(JointState, '/joint_states', lambda m: joints.append(
         (to_ns(m.header.stamp), list(m.position))), 1000)
+    trajectories = []
+    node.create_subscription(JointTrajectory, '/upper_body_controller/joint_trajectory',
+                             lambda m: trajectories.append(node.get_clock().now().nanoseconds), 1000)
     client = ActionClient(node, Say, '/skill/say')
-    results = []
+    results, barge_ins = [], []
     try:
         if not client.wait_for_server(timeout_sec=60):
             raise SystemExit(f'cospeech-say: the pipeline did not start:\n{pipeline.stdout.read()[-3000:]}')
         end = time.monotonic() + 2.0          # let the arm settle and the latency arrive
         while time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.05)
+        pending = None
         for text in sentences:
+            if pending is not None and interrupt_after:
+                end = time.monotonic() + interrupt_after
+                while time.monotonic() < end:
+                    rclpy.spin_once(node, timeout_sec=0.01)
+                barge_ins.append(node.get_clock().now().nanoseconds)
             goal = client.send_goal_async(Say.Goal(text=text))
             rclpy.spin_until_future_complete(node, goal, timeout_sec=10)
-            result = goal.result().get_result_async()
-            rclpy.spin_until_future_complete(node, result, timeout_sec=120)
-            r = result.result().result
-            results.append({'text': text, 'error_code': r.error_code, 'error_msg': r.error_msg,
-                            'played_seconds': round(r.played_seconds, 3)})
-            end = time.monotonic() + 1.5      # the last words' motion, then the glide to rest
-            while time.monotonic() < end:
-                rclpy.spin_once(node, timeout_sec=0.05)
+            if pending is not None:
+                results.append(finish(node, pending))
+            pending = (text, goal.result().get_result_async())
+            if not interrupt_after:
+                results.append(finish(node, pending))
+                pending = None
+        if pending is not None:
+            results.append(finish(node, pending))
+        end = time.monotonic() + 1.5          # the last words' motion, then the glide to rest
+        while time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.05)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
@@ -95,7 +109,36 @@ def run(out: Path, sentences: list[str], latency: float | None, robot: str) -> d
             pipeline.wait(20)
         except subprocess.TimeoutExpired:
             pipeline.kill()
-    return {'results': results, 'skeleton': skeleton, 'joints': joints, 'speech_dir': speech_dir}
+    return {'results': results, 'skeleton': skeleton, 'joints': joints, 'speech_dir': speech_dir,
+            'barge_ins': barge_ins, 'trajectories': trajectories}
+
+
+def finish(node, pending) -> dict:
+    import rclpy
+
+    text, result = pending
+    rclpy.spin_until_future_complete(node, result, timeout_sec=120)
+    r = result.result().result
+    return {'text': text, 'error_code': r.error_code, 'error_msg': r.error_msg,
+            'played_seconds': round(r.played_seconds, 3)}
+
+
+def barge_in_delays(run_result: dict) -> list[dict]:
+    """Per interruption: ms from the new goal to the old sound's end and to a trajectory.
+
+    The trajectory is the first one after the new goal: gesture_node's glide to rest.
+    """
+    records = [json.loads(p.read_text()) for p in sorted(run_result['speech_dir'].glob('utterance-*.json'))]
+    out = []
+    for sent, record in zip(run_result['barge_ins'], records):
+        after = [t for t in run_result['trajectories'] if t > sent]
+        # the end of the last block played: its time plus its length
+        block = record['played'][1][0] - record['played'][0][0] if len(record['played']) > 1 else 0
+        last = record['played'][-1][1] + round(block * 1e9 / record['sample_rate']) \
+            if record['played'] else None
+        out.append({'sound_ms': round((last - sent) / 1e6, 1) if last else None,
+                    'motion_ms': round((after[0] - sent) / 1e6, 1) if after else None})
+    return out
 
 
 def summarise(run_result: dict, out: Path) -> dict:
@@ -108,7 +151,8 @@ def summarise(run_result: dict, out: Path) -> dict:
         everything += offsets
         sentences.append({**said, 'wav': str(path.with_suffix('.wav')), **offset_summary(offsets),
                           'offsets_ms': [[o.word, round(o.offset_s * 1e3, 1)] for o in offsets]})
-    summary = {'all_words': offset_summary(everything), 'sentences': sentences}
+    summary = {'all_words': offset_summary(everything), 'sentences': sentences,
+               'barge_ins': barge_in_delays(run_result)}
     (out / 'summary.json').write_text(json.dumps(summary, indent=1))
     return summary
 
@@ -155,14 +199,16 @@ def main(argv=None) -> None:
     p.add_argument('-o', '--output', default='out/say')
     p.add_argument('--latency', type=float, help="gesture_node's latency in s (default: its YAML's)")
     p.add_argument('--robot', default='sim')
+    p.add_argument('--interrupt-after', type=float, metavar='S',
+                   help='barge-in: send each next sentence S seconds into the one playing')
     args = p.parse_args(argv)
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
-    result = run(out, args.sentences or [TEXT], args.latency, args.robot)
+    result = run(out, args.sentences or [TEXT], args.latency, args.robot, args.interrupt_after)
     summary = summarise(result, out)
     plot(result, out)
     print(json.dumps(summary['all_words'], indent=1))
-    failed = [s for s in summary['sentences'] if s['error_code']]
+    failed = [s for s in summary['sentences'] if s['error_code'] and not args.interrupt_after]
     print(f'look at {out}/speech_and_motion.png and {out}/speech/; per word: {out}/summary.json')
     if failed or len(summary['sentences']) < len(args.sentences or [TEXT]):
         sys.exit(f'cospeech-say: {len(failed)} sentence(s) failed: {failed}')

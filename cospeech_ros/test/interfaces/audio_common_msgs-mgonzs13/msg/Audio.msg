@@ -1,0 +1,2 @@
+audio_common_msgs/AudioData audio_data
+audio_common_msgs/AudioInfo info
