@@ -20,7 +20,7 @@ rclpy = pytest.importorskip('rclpy', reason='rclpy is not importable: run the te
 from inputs import espeak, shared_path  # noqa: E402
 from node_processes import running_pipeline  # noqa: E402
 from pipeline_checks import ROBOT, check_all, check_trajectories, play_and_collect  # noqa: E402
-from waiting import wait_until  # noqa: E402
+from waiting import trajectories_ended_at, wait_until  # noqa: E402
 
 from cospeech_ros.features.audio import Audio, encode_pcm, read_wav  # noqa: E402
 from cospeech_ros.features.prosody import extract_prosody  # noqa: E402
@@ -165,12 +165,7 @@ def test_generate_gesture_at_a_future_stamp(pipeline, utterances):
 
 def quiet_at_rest(log) -> bool:
     """The last trajectory ends at rest and none came for 1.5 s."""
-    got = log.snapshot()
-    if not got['trajectory']:
-        return False
-    arrived, last = got['trajectory'][-1]
-    at_rest = np.abs(np.array(last.points[-1].positions) - ROBOT.rest).max() < 1e-3
-    return at_rest and time.monotonic() - arrived > 1.5
+    return trajectories_ended_at(log.snapshot()['trajectory'], ROBOT.rest, 1.5)
 
 
 def test_generate_gesture_mid_gesture_starts_where_the_arm_is(pipeline, utterances):

@@ -20,7 +20,7 @@ from ros_env import isolated_ros_env  # noqa: E402
 from std_msgs.msg import Bool  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
-from waiting import steady_publishing, wait_until  # noqa: E402
+from waiting import steady_publishing, trajectories_ended_at, wait_until  # noqa: E402
 
 from cospeech_ros.features.audio import encode_pcm, read_wav  # noqa: E402
 from cospeech_ros.features.prosody import extract_prosody  # noqa: E402
@@ -101,12 +101,8 @@ class Pipeline:
         """The last trajectory ends at rest, nothing new came for a second, and a status came
         after it (so the arm's counters include every trajectory)."""
         got = self.snapshot()
-        if not got['trajectory'] or not got['status']:
-            return False
-        arrived, last = got['trajectory'][-1]
-        rest = RobotConfig.load('sim').rest
-        return (np.abs(np.array(last.points[-1].positions) - rest).max() < 1e-3
-                and time.monotonic() - arrived > 1.0 and got['status'][-1][0] > arrived)
+        return (trajectories_ended_at(got['trajectory'], RobotConfig.load('sim').rest, 1.0)
+                and bool(got['status']) and got['status'][-1][0] > got['trajectory'][-1][0])
 
     def set_enabled(self, enabled: bool) -> None:
         self.enable.publish(Bool(data=enabled))

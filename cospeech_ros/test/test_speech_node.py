@@ -15,8 +15,9 @@ import pytest
 rclpy = pytest.importorskip('rclpy', reason='rclpy is not importable')
 
 from ros_env import NodeProcess, isolated_ros_env  # noqa: E402
-from waiting import wait_until  # noqa: E402
+from waiting import trajectories_ended_at, wait_until  # noqa: E402
 
+from cospeech_ros.retarget.robot import RobotConfig  # noqa: E402
 from cospeech_ros.speech.sync import word_offsets  # noqa: E402
 
 SENTENCE = 'Hello! I am a robot, and my arms move with the rhythm of my voice when I speak.'
@@ -43,13 +44,13 @@ def pipeline(tmp_path_factory):
              NodeProcess('speech_node', env, logs, ('-p', f'wav_folder:={speech_dir}'))]
     rclpy.init()
     node = rclpy.create_node('dialogue_manager')
-    got = {'skeleton': [], 'joints': [], 'trajectories': []}
+    got = {'skeleton': [], 'joints': [], 'trajectory': []}
     node.create_subscription(SkeletonFrame, '/skeleton', lambda m: got['skeleton'].append(
         (to_ns(m.header.stamp), to_ns(m.audio_stamp))), 1000)
     node.create_subscription(JointState, '/joint_states', lambda m: got['joints'].append(
         (time.monotonic(), list(m.position))), 1000)
     node.create_subscription(JointTrajectory, '/upper_body_controller/joint_trajectory',
-                             lambda m: got['trajectories'].append(time.monotonic()), 1000)
+                             lambda m: got['trajectory'].append((time.monotonic(), m)), 1000)
     say_pub = node.create_publisher(String, '/say', 10)
     client = ActionClient(node, Say, '/skill/say')
     executor = MultiThreadedExecutor(num_threads=2)
@@ -90,10 +91,9 @@ def records(pipeline):
 
 
 def at_rest(pipeline, within: float) -> None:
-    def still():
-        recent = [q for t, q in pipeline['got']['joints'] if t > time.monotonic() - 0.3]
-        return len(recent) > 5 and max(abs(a - b) for q in recent for a, b in zip(q, recent[0])) < 1e-3
-    wait_until(still, within, 'the arm came to rest')
+    rest = RobotConfig.load('sim').rest
+    wait_until(lambda: trajectories_ended_at(list(pipeline['got']['trajectory']), rest, 1.0), within,
+               'the last trajectory brought the arm to rest')
 
 
 def test_a_goal_plays_with_feedback_and_its_motion_lines_up_with_its_words(pipeline):
@@ -127,7 +127,7 @@ def test_cancel_stops_the_sound_and_glides_the_arm_to_rest(pipeline):
     assert 0.5 < result.played_seconds < result.total_seconds - 1.0
     assert records(pipeline)[-1]['outcome'] == 'stopped'
     # gesture_node answered the stop with a trajectory (the glide), then the arm rests
-    wait_until(lambda: any(t > cancelled for t in pipeline['got']['trajectories']), 5, 'a glide')
+    wait_until(lambda: any(t > cancelled for t, _ in pipeline['got']['trajectory']), 5, 'a glide')
     at_rest(pipeline, 10)
 
 

@@ -12,6 +12,8 @@ import time
 from collections.abc import Callable
 from typing import TypeVar
 
+import numpy as np
+
 T = TypeVar('T')
 POLL_S = 0.02
 
@@ -40,6 +42,16 @@ def settled(read: Callable[[], T], quiet: float, timeout: float, what: str) -> T
         if now != value:
             value, since = now, time.monotonic()
     return value
+
+
+def trajectories_ended_at(entries, pose, quiet_s: float, tolerance: float = 1e-3) -> bool:
+    """The last of `entries` ((arrival, time.monotonic() s), JointTrajectory) ends at `pose`
+    (within `tolerance` rad), and none has come for `quiet_s`: the arm is back and stays."""
+    if not entries:
+        return False
+    arrived, last = entries[-1]
+    return (np.abs(np.array(last.points[-1].positions) - pose).max() < tolerance
+            and time.monotonic() - arrived > quiet_s)
 
 
 def logged_once(read_log: Callable[[], str], text: str, timeout: float = 15.0) -> int:

@@ -20,7 +20,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64, Header
 from threadpoolctl import threadpool_limits
@@ -35,7 +35,15 @@ from cospeech_ros.retarget.robot import RobotConfig
 from cospeech_ros.ros.audio import decode_chunk
 from cospeech_ros.ros.diagnostics import diagnostic_array
 from cospeech_ros.ros.markers import skeleton_frame, skeleton_markers
-from cospeech_ros.ros.node_tools import OncePerCause, float_param, int_param, plain_param, spin_node
+from cospeech_ros.ros.node_tools import (
+    DEFAULT_LATENCY,
+    LATENCY_QOS,
+    OncePerCause,
+    float_param,
+    int_param,
+    plain_param,
+    spin_node,
+)
 from cospeech_ros.ros.stamps import time_msg, to_ns
 from cospeech_ros.ros.trajectory import make_trajectory, rejection_reason
 from cospeech_ros.streaming.gesture_stream import StreamSettings
@@ -45,8 +53,6 @@ from cospeech_ros_msgs.msg import Prosody, SkeletonFrame
 from cospeech_ros_msgs.srv import GenerateGesture
 
 RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # causes that mean the robot does not move as it should (ERROR); the others are bad input (WARN)
 ERRORS = frozenset({'slow', 'late', 'desync', 'invalid', 'nonfinite'})
 # control_msgs/action/FollowJointTrajectory's result codes
@@ -80,7 +86,7 @@ class GestureNode(Node):
         declare('rest_after', 1.0, float_param('seconds without voice before returning to rest', 0.1, 30.0))
         declare('transition', 0.6, float_param('seconds to glide to or from rest', 0.05, 5.0))
         declare('lead_time', 0.1, float_param('time_from_start of the first point of a hop (s)', 0.0, 2.0))
-        declare('latency', 0.7, float_param(
+        declare('latency', DEFAULT_LATENCY, float_param(
             's from a frame\'s audio stamp to when its motion plays (published on ~/latency for '
             'the speech node to delay its sound by); 0 = as soon as possible (lead_time after each '
             'hop is computed: a microphone, where the sound is out already)', 0.0, 5.0))
@@ -113,7 +119,7 @@ class GestureNode(Node):
         self.create_subscription(Prosody, 'prosody', self.on_prosody, RELIABLE)
         self.create_subscription(Bool, '~/enable', self.on_enable, 10)
         self.create_subscription(Header, '~/stop', self.on_stop, 10)
-        self.latency_pub = self.create_publisher(Float64, '~/latency', LATCHED)
+        self.latency_pub = self.create_publisher(Float64, '~/latency', LATENCY_QOS)
         self.create_subscription(JointState, p('joint_states_topic'), self.on_joint_states, 10)
         # A callback group of its own: with utterance_output:=action the service waits (awaits)
         # for the controller's result, and in the node's default (mutually exclusive) group that

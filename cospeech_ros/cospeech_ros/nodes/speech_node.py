@@ -23,13 +23,21 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64, Header, String
 
 from cospeech_ros.features.audio import AudioFormatError, encode_pcm
-from cospeech_ros.ros.audio import decode_chunk, encode_audio_stamped
+from cospeech_ros.ros.audio import audio_message_type, decode_chunk, encode_audio_stamped
 from cospeech_ros.ros.diagnostics import diagnostic_array
-from cospeech_ros.ros.node_tools import OncePerCause, float_param, int_param, plain_param, spin_node
+from cospeech_ros.ros.node_tools import (
+    DEFAULT_LATENCY,
+    LATENCY_QOS,
+    OncePerCause,
+    float_param,
+    int_param,
+    plain_param,
+    spin_node,
+)
 from cospeech_ros.ros.stamps import time_msg, to_ns
 from cospeech_ros.speech.playout import CallbackSink, NullSink, UtterancePlayer, WavSink
 from cospeech_ros.speech.tts import EspeakNG, Speech, SpeechError
@@ -37,10 +45,7 @@ from cospeech_ros_msgs.action import Say
 from cospeech_ros_msgs.msg import AudioChunk
 
 PLAYBACKS = ('wav', 'null', 'AudioStamped', 'AudioData')
-FALLBACK_LATENCY = 0.7       # gesture_node's default, while its ~/latency has not arrived
 AUDIO_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class SpeechNode(Node):
@@ -75,7 +80,7 @@ class SpeechNode(Node):
         self.stop_pub = self.create_publisher(Header, f'{gesture}/stop', 10)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(Float64, f'{gesture}/latency',
-                                 lambda msg: setattr(self, 'gesture_latency', msg.data), LATCHED)
+                                 lambda msg: setattr(self, 'gesture_latency', msg.data), LATENCY_QOS)
         self.seed_client = self._seed_client(gesture)
         group = ReentrantCallbackGroup()
         self.create_subscription(String, 'say', self.on_say, 10, callback_group=group)
@@ -93,13 +98,11 @@ class SpeechNode(Node):
         if playback == 'null':
             return NullSink()
         if playback == 'AudioStamped':
-            from cospeech_ros.ros.audio import audio_message_type
             kind = audio_message_type('AudioStamped')                # ValueError: what to install
             pub = self.create_publisher(kind, 'speaker', AUDIO_QOS)
             return CallbackSink(lambda samples, rate: pub.publish(encode_audio_stamped(
                 kind, samples, rate, self.get_clock().now().to_msg())))
         if playback == 'AudioData':
-            from cospeech_ros.ros.audio import audio_message_type
             audio_message_type('AudioDataStamped')                   # ValueError: what to install
             from audio_common_msgs.msg import AudioData
             pub = self.create_publisher(AudioData, 'speaker', AUDIO_QOS)
@@ -118,8 +121,8 @@ class SpeechNode(Node):
         if self.gesture_latency is None:
             gesture = self.get_parameter('gesture_node').value
             self.once.warn('no-latency', f'no latency from {gesture}/latency yet (is gesture_node '
-                                         f'running?): using {FALLBACK_LATENCY} s')
-            return FALLBACK_LATENCY
+                                         f'running?): using {DEFAULT_LATENCY} s')
+            return DEFAULT_LATENCY
         self.once.clear('no-latency')
         return self.gesture_latency
 
@@ -175,12 +178,12 @@ class SpeechNode(Node):
                 self.interrupt(utterance, 'canceled')
             polls += 1
             if polls % 10 == 0:      # feedback every 100 ms
-                played = player.playout.played_samples / speech.sample_rate
+                played = player.playout.played_seconds
                 goal_handle.publish_feedback(Say.Feedback(
                     played_seconds=played, total_seconds=speech.duration, word=speech.word_at(played)))
         playout = player.playout
         result.started = time_msg(playout.started_ns)
-        result.played_seconds = playout.played_samples / speech.sample_rate
+        result.played_seconds = playout.played_seconds
         result.total_seconds = speech.duration
         result.error_msg = utterance.get('note', '')
         ended = utterance.get('ended')
@@ -257,9 +260,9 @@ class SpeechNode(Node):
         player.join(1.0)
         p = player.playout
         # everything streamed of it is stamped before this: gesture_node drops it
-        end = p.stamp_ns + round(p.streamed_samples * 1e9 / p.sample_rate)
+        end = p.stamp_ns_of(p.streamed_samples)
         self.stop_pub.publish(Header(stamp=time_msg(max(end, p.stamp_ns + 1)), frame_id=f'speech_node {why}'))
-        self.get_logger().info(f'{player.name} {why} after {p.played_samples / p.sample_rate:.2f} s')
+        self.get_logger().info(f'{player.name} {why} after {p.played_seconds:.2f} s')
 
     def _stream(self, samples: np.ndarray, stamp_ns: int, sample_rate: int) -> None:
         msg = AudioChunk(sample_rate=sample_rate, channels=1, encoding=AudioChunk.ENCODING_S16LE,

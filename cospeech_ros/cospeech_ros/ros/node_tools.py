@@ -1,4 +1,7 @@
-"""Small pieces every node uses: parameter descriptors and log-once-per-cause."""
+"""Small pieces every node uses: parameter descriptors, log-once-per-cause, spinning.
+
+Also the contract of the latency gesture_node publishes for speech_node.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +9,13 @@ import threading
 import time
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+# gesture_node/latency (std_msgs/Float64, s): latched, so speech_node has it whenever it starts;
+# DEFAULT_LATENCY is gesture_node's default and speech_node's value until the topic arrives
+LATENCY_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+DEFAULT_LATENCY = 0.7
 
 
 def float_param(description: str, low: float, high: float, step: float = 0.0) -> ParameterDescriptor:

@@ -39,6 +39,14 @@ class Playout:
     outcome: str = 'playing'        # then completed or stopped
 
     @property
+    def played_seconds(self) -> float:
+        return self.played_samples / self.sample_rate
+
+    def stamp_ns_of(self, sample: int) -> int:
+        """The stamp of sample `sample` (the audio clock it was streamed on)."""
+        return self.stamp_ns + round(sample * NS / self.sample_rate)
+
+    @property
     def started_ns(self) -> int:
         return self.played[0][1] if self.played else 0
 
@@ -121,10 +129,9 @@ class UtterancePlayer:
 
     def __init__(self, speech: Speech, sink: Sink, name: str, publish: Callable[[np.ndarray, int], None],
                  now_ns: Callable[[], int], start_ns: int, latency: float, chunk_s: float = 0.02,
-                 output_latency: float = 0.0,
-                 progress: Callable[[Playout], None] | None = None) -> None:
+                 output_latency: float = 0.0) -> None:
         self.speech, self.sink, self.name, self.publish = speech, sink, name, publish
-        self.now_ns, self.progress = now_ns, progress
+        self.now_ns = now_ns
         self.chunk = max(1, round(chunk_s * speech.sample_rate))
         self.output_latency_ns = round(output_latency * NS)
         self.playout = Playout(start_ns, round(latency * NS), speech.sample_rate, len(speech.samples))
@@ -142,14 +149,11 @@ class UtterancePlayer:
     def join(self, timeout: float | None = None) -> bool:
         return self.done.wait(timeout)
 
-    def _time(self, samples: int) -> int:
-        return self.playout.stamp_ns + round(samples * NS / self.speech.sample_rate)
-
     def events(self):
         """(due ns, 'stream' or 'play', first sample) in time order."""
         n, p = len(self.speech.samples), self.playout
-        stream = [(self._time(min(i + self.chunk, n)), 0, 'stream', i) for i in range(0, n, self.chunk)]
-        play = [(self._time(i) + p.latency_ns - self.output_latency_ns, 1, 'play', i)
+        stream = [(p.stamp_ns_of(min(i + self.chunk, n)), 0, 'stream', i) for i in range(0, n, self.chunk)]
+        play = [(p.stamp_ns_of(i) + p.latency_ns - self.output_latency_ns, 1, 'play', i)
                 for i in range(0, n, self.chunk)]
         return [(t, kind, i) for t, _, kind, i in sorted(stream + play)]
 
@@ -165,14 +169,12 @@ class UtterancePlayer:
                     break
                 block = samples[i:i + self.chunk]
                 if kind == 'stream':
-                    self.publish(block, self._time(i))
+                    self.publish(block, p.stamp_ns_of(i))
                     p.streamed_samples = i + len(block)
                 else:
                     self.sink.write(block)
                     p.played.append((i, self.now_ns()))
                     p.played_samples = i + len(block)
-                    if self.progress is not None:
-                        self.progress(p)
             p.outcome = 'stopped' if self._stop.is_set() else 'completed'
         finally:
             if p.outcome == 'playing':

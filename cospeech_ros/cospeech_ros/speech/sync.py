@@ -14,9 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cospeech_ros.speech.playout import Playout
-from cospeech_ros.timebase import FRAME_PERIOD
-
-FRAME_NS = round(FRAME_PERIOD * 1e9)
+from cospeech_ros.timebase import FRAME_NS
 
 
 @dataclass(frozen=True)
@@ -54,7 +52,7 @@ def word_offsets(record: dict, skeleton: list[tuple[int, int]]) -> list[WordOffs
     out = []
     for text, start, _ in record['words']:
         sample = round(start * playout.sample_rate)
-        a = playout.stamp_ns + round(sample * 1e9 / playout.sample_rate)
+        a = playout.stamp_ns_of(sample)
         sound = playout.sample_time_ns(sample)
         i = int(np.argmin(np.abs(audio - a)))
         if sound is None or abs(audio[i] - a) > FRAME_NS // 2:

@@ -35,9 +35,8 @@ from cospeech_ros.retarget.planner import TrajectoryPlanner
 from cospeech_ros.retarget.playback import TrajectoryPlayback
 from cospeech_ros.retarget.robot import Retargeter, RobotConfig
 from cospeech_ros.streaming.gesture_stream import GestureStreamer, StreamSettings
-from cospeech_ros.timebase import FRAME_PERIOD
+from cospeech_ros.timebase import FRAME_NS, FRAME_PERIOD
 
-FRAME_NS = round(FRAME_PERIOD * 1e9)
 TICK_FRAMES = 2          # the idle work (flush, glide to rest) runs every 100 ms
 MEASURED_FRESH_S = 0.5   # joint states older than this are not used
 SLACK = 1e-9             # rad: float noise allowed on a velocity bound
