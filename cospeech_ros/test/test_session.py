@@ -238,3 +238,47 @@ def test_stop_glides_to_rest_from_where_the_controller_is_and_drops_the_rest(bun
     for seq, frame in enumerate(speech_features(40)):
         out += session.prosody(frame, seq, stamp + seq * FRAME_NS, True, now + seq * FRAME_NS + UPSTREAM_NS)
     assert out and out[-1].frames
+
+
+def test_a_stream_stamped_off_the_ros_clock_plays_as_soon_as_possible(bundle):
+    """A bag replayed with its recorded stamps: no latency can be held to, so no hop waits for
+    one (nor is reported late); it plays lead_time after it is computed, as with latency 0."""
+    from cospeech_ros.streaming.session import SessionSettings
+
+    session = GestureSession(bundle, RobotConfig.load('sim'), SessionSettings(latency=0.7))
+    hops = []
+    for seq, frame in enumerate(speech_features(60)):
+        stamp = 10 ** 9 + round((seq + 0.5) * FRAME_NS)
+        now = stamp + 3600 * 10 ** 9 + UPSTREAM_NS          # recorded an hour ago
+        for hop in session.prosody(frame, seq, stamp, True, now):
+            session.sent(hop, now)
+            hops.append(hop)
+    causes = {cause for cause, _ in session.report.warnings}
+    assert 'clock' in causes and 'late' not in causes
+    assert hops and all(hop.stamp_ns == 0 for hop in hops)
+    assert min(hop.first for hop in hops) == pytest.approx(session.settings.lead_time)
+
+
+def test_a_synchronised_hop_planned_from_the_measured_joints_joins_within_the_limits(bundle):
+    from cospeech_ros.streaming.session import DELIVERY_S, SessionSettings
+
+    robot = RobotConfig.load('sim')
+    # a latency the pipeline cannot quite meet: hops come late, first points as soon as allowed
+    session = GestureSession(bundle, robot, SessionSettings(latency=0.45))
+    features = speech_features(80)
+    for seq, frame in enumerate(features):
+        stamp = 10 ** 9 + round((seq + 0.5) * FRAME_NS)
+        now = stamp + UPSTREAM_NS
+        if seq == 50:      # the arm is not where the trajectories put it (a rejected one)
+            lim, arm = robot.limits, session.playback.sample(now / 1e9)
+            # (within the joint limits, as far from the commanded position as they allow)
+            measured = np.where(arm > (lim.lower + lim.upper) / 2, lim.lower, lim.upper) * 0.95
+            session.joint_states(measured, now)
+        for hop in session.prosody(frame, seq, stamp, True, now):
+            session.sent(hop, now)
+            if seq >= 50 and 'desync' in {c for c, _ in session.report.warnings}:
+                # the message may land up to DELIVERY_S after its stamp (now)
+                speed = np.abs(hop.positions[0] - measured) / (hop.first - DELIVERY_S)
+                assert np.all(speed <= robot.limits.velocity * (1 + 1e-9))
+                return
+    pytest.fail('the measured joints never caused a replan')

@@ -12,7 +12,9 @@ With `latency` > 0 the motion of the audio frame stamped t plays at t + latency 
 that plays its sound `latency` after the stamps then hears and sees them together): each hop is
 stamped now, its first point set to that time, and the final points of the previous hops that
 have not played yet lead it, so that the replacement on arrival loses none of them. With
-latency 0 a hop plays `lead_time` after it arrives, as soon as possible. `stop()` ends an
+latency 0 a hop plays `lead_time` after it arrives, as soon as possible; so does a stream whose
+audio is not stamped on the ROS clock (a bag replayed with its recorded stamps), which no
+latency can be held to. `stop()` ends an
 utterance at once (barge-in): its remaining Prosody is dropped and the arm glides to rest.
 
 Every time is a ROS-clock time in integer nanoseconds, passed in (so simulated time works). The
@@ -113,6 +115,7 @@ class GestureSession:
         self.behind_s = 0.0              # how late the last synchronised hop was (0 = on time)
         self.drop_before_ns = 0          # Prosody stamped before this belongs to a stopped utterance
         self.stopping = False            # stopped: gliding to rest until voice comes again
+        self.synchronised = False        # this stream's motion is held to audio + latency
 
     def configure(self, settings: SessionSettings) -> None:
         """New settings; the stream settings apply from the next stream."""
@@ -170,8 +173,30 @@ class GestureSession:
         self.streamer = GestureStreamer(self.bundle, self.settings.stream)
         self.stream_start_ns = stamp_ns - round((seq + 0.5) * FRAME_NS)
         self.pending = []
+        self.behind_s = 0.0
+        self.synchronised = self._can_synchronise(stamp_ns, now_ns)
         self.last_voiced_ns = None      # a new stream's clock may start anywhere (e.g. a replay)
         return hops
+
+    def _can_synchronise(self, stamp_ns: int, now_ns: int) -> bool:
+        """Whether this stream's motion can be held to audio + latency.
+
+        Its frame stamped `stamp_ns` arrived at `now_ns`: the stamps must be on the ROS clock,
+        no later than now + 1 s and no earlier than now - latency (then its first frame could
+        not play on time).
+        """
+        latency = self.settings.latency
+        if latency <= 0:
+            return False
+        offset = (now_ns - stamp_ns) / 1e9
+        if -1.0 <= offset <= latency:
+            self.report.clear('clock')
+            return True
+        self.report.warn('clock', f'audio stamped {offset:.1f} s before the ROS clock: its motion '
+                                  f'cannot be held to latency = {latency} s, so this stream plays as '
+                                  f'soon as possible (stamp the speech with the ROS clock, or is the '
+                                  f'pipeline slower than the latency?)')
+        return False
 
     def tick(self, now_ns: int) -> list[Hop]:
         """Every TICK_FRAMES frames: without Prosody, flush the stream's tail, then glide to rest."""
@@ -231,7 +256,7 @@ class GestureSession:
             return []         # an utterance owns the arm: it hands the plan over when it ends
         first = s.lead_time or FRAME_PERIOD
         index0 = frames[0][0]
-        sync = s.latency > 0 and index0 is not None
+        sync = self.synchronised and index0 is not None
         carry = []
         if sync:
             target_ns = self._audio_ns(index0) + round(s.latency * 1e9)
@@ -254,6 +279,8 @@ class GestureSession:
                                            first + len(carry) * FRAME_PERIOD)
         if gap is not None:
             carry = []
+            if sync:       # planned a step from the measured joints: give the join that step's time
+                first = max(first, FRAME_PERIOD + DELIVERY_S)
             self.report.warn('desync', f'the arm is {gap:.2f} rad from where the last trajectories '
                                        f'should have put it (did the controller reject them?): going '
                                        f'on from its measured position')
