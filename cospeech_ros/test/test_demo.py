@@ -42,3 +42,39 @@ def test_demo_leaves_what_a_person_wants_to_look_at(tmp_path):
             msg = reader.deserialize(raw, prosody.msgtype)
             assert msg.seq == 0 and len(msg.features) == 6
             break
+
+
+def test_say_goes_from_text_to_speech_and_motion_in_sync(tmp_path):
+    """make demo-speech: the WAV as played, the video with it, and each word's offset."""
+    out = tmp_path / 'say'
+    result = subprocess.run([sys.executable, '-m', 'cospeech_ros.cli.say', 'Hello there, I am moving my '
+                             'arms while I talk.', '-o', str(out)], env=isolated_ros_env(tmp_path),
+                            capture_output=True, text=True, timeout=240)
+    assert result.returncode == 0, result.stderr[-3000:] + result.stdout[-2000:]
+    summary = json.loads((out / 'summary.json').read_text())
+    [sentence] = summary['sentences']
+    assert sentence['error_code'] == 0 and sentence['words'] >= 7
+    assert sentence['abs_max_ms'] < 50, sentence['offsets_ms']     # the distribution: the bench
+    assert (out / 'speech' / 'utterance-0001.wav').stat().st_size > 40_000
+    assert (out / 'speech_and_motion.png').stat().st_size > 10_000
+    probe = subprocess.run(['ffprobe', '-v', 'error', '-show_entries', 'stream=codec_type', '-of',
+                            'csv=p=0', str(out / 'say.mp4')], capture_output=True, text=True)
+    assert probe.stdout.split() == ['video', 'audio']
+
+
+def test_the_sound_as_played_puts_every_block_at_its_time():
+    import numpy as np
+
+    from cospeech_ros.cli.say import as_played
+    from cospeech_ros.features.audio import Audio
+
+    rate, t0 = 100, 10 ** 9
+    first = {'played': [[0, t0], [10, t0 + 100_000_000], [20, t0 + 300_000_000]], 'played_samples': 25}
+    second = {'played': [[0, t0 + 600_000_000]], 'played_samples': 10}
+    timeline = as_played([(first, Audio(np.arange(1, 26, dtype=float), rate)),
+                          (second, Audio(-np.ones(10), rate))], t0, 1.0)
+    expected = np.zeros(100)
+    expected[0:20] = np.arange(1, 21)             # two blocks back to back
+    expected[30:35] = np.arange(21, 26)           # the third played 100 ms late
+    expected[60:70] = -1                          # the next utterance
+    np.testing.assert_array_equal(timeline, expected)

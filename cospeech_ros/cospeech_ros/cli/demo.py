@@ -177,6 +177,20 @@ def plot_joints(result: dict, out: Path) -> Path:
 
 def render_video(result: dict, out: Path) -> Path:
     """Left: the generated skeleton (SkeletonFrame); right: the simulated robot (joint states)."""
+    log, t0 = result['log'], result['start_wall']
+    skeleton = (np.array([t - t0 for t, _ in log['skeleton']]),
+                np.array([[(p.x, p.y, p.z) for p in m.positions] for _, m in log['skeleton']]))
+    joints = (np.array([t - t0 for t, _ in log['joints']]), np.array([m.position for _, m in log['joints']]))
+    return write_video(out / 'demo.mp4', result['wav'], result['audio'].duration + 2.0, skeleton, joints,
+                       result['robot'])
+
+
+def write_video(path: Path, wav: Path, duration: float, skeleton: tuple, joints: tuple, robot) -> Path:
+    """A 20 fps MP4 with `wav` as its sound, from 0 to `duration` s.
+
+    Left the skeleton ((times s, (n, 11, 3) metres)), right the robot ((times s, (n, joints)
+    rad)); each video frame shows the first sample at or after its time.
+    """
     import shutil
 
     plt = pyplot()
@@ -185,13 +199,9 @@ def render_video(result: dict, out: Path) -> Path:
     from cospeech_ros.motion.skeleton import BONES
     from cospeech_ros.retarget.urdf import arm_points
 
-    log, robot, t0 = result['log'], result['robot'], result['start_wall']
-    duration = result['audio'].duration + 2.0
     times = np.arange(0, duration, FRAME_PERIOD)
-    sk_t = np.array([t - t0 for t, _ in log['skeleton']])
-    sk = np.array([[(p.x, p.y, p.z) for p in m.positions] for _, m in log['skeleton']])
-    jt = np.array([t - t0 for t, _ in log['joints']])
-    q = np.array([m.position for _, m in log['joints']])
+    sk_t, sk = skeleton
+    jt, q = joints
     fig, axes = plt.subplots(1, 2, figsize=(9.6, 4.8), dpi=100)
     for ax, title in zip(axes, ('generated skeleton (front)', f'simulated {robot.name} (front)')):
         ax.set_xlim(0.6, -0.6)         # looking at the robot: its left on the right
@@ -202,10 +212,10 @@ def render_video(result: dict, out: Path) -> Path:
     bones = [axes[0].plot([], [], '-', lw=3, color='tab:blue')[0] for _ in BONES]
     arm_lines = [axes[1].plot([], [], '-', lw=5, color='0.4')[0] for _ in range(5)]
     cmd = [shutil.which('ffmpeg'), '-y', '-loglevel', 'error', '-f', 'rawvideo', '-pix_fmt', 'rgba',
-           '-s', '960x480', '-r', '20', '-i', '-', '-i', str(result['wav']), '-c:a', 'aac',
-           '-c:v', 'libx264', '-pix_fmt', 'yuv420p', str(out / 'demo.mp4')]
+           '-s', '960x480', '-r', '20', '-i', '-', '-i', str(wav), '-c:a', 'aac',
+           '-c:v', 'libx264', '-pix_fmt', 'yuv420p', str(path)]
     proc = subprocess.Popen(cmd, stdin=subprocess.PIPE)
-    for t in tqdm(times, desc='demo video', unit='frame'):
+    for t in tqdm(times, desc=path.name, unit='frame'):
         if len(sk_t):
             frame = sk[min(np.searchsorted(sk_t, t), len(sk) - 1)]
             for (a, b), line in zip(BONES, bones):
@@ -221,7 +231,7 @@ def render_video(result: dict, out: Path) -> Path:
     proc.stdin.close()
     proc.wait()
     plt.close(fig)
-    return out / 'demo.mp4'
+    return path
 
 
 def main(argv=None) -> None:

@@ -6,6 +6,8 @@ in the output folder:
 
     params.yaml                 the pipeline's parameters (the package's YAML, latency and folder set)
     speech/utterance-NNNN.wav   the robot's speech as played, and .json: when each block played
+    say.mp4                     the skeleton (at the time each pose plays) beside the simulated
+                                arm (its joint states), with the sound as it was played
     speech_and_motion.png       the sound and the joint angles on one time axis, words marked
     summary.json                per sentence: words, |offset| p50 / p95 / max between each word's
                                 sound and the motion generated from it, and the Say results
@@ -38,11 +40,15 @@ TEXT = ('Hello! I am a robot. When I speak, my arms move with the rhythm of my v
 def run(out: Path, sentences: list[str], latency: float | None, robot: str,
         interrupt_after: float | None = None) -> dict:
     import rclpy
+    import yaml
     from rclpy.action import ActionClient
     from sensor_msgs.msg import JointState
     from trajectory_msgs.msg import JointTrajectory
 
+    from cospeech_ros.launch_description import default_params_file
+    from cospeech_ros.retarget.robot import RobotConfig
     from cospeech_ros.ros.stamps import to_ns
+    from cospeech_ros.speech.playout import SPEECH_LATENCY
     from cospeech_ros_msgs.action import Say
     from cospeech_ros_msgs.msg import SkeletonFrame
 
@@ -51,14 +57,9 @@ def run(out: Path, sentences: list[str], latency: float | None, robot: str,
         old.unlink()
     env = dict(os.environ)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    import yaml
-
-    from cospeech_ros.launch_description import default_params_file
-
     params = yaml.safe_load(default_params_file().read_text())
     params['speech_node']['ros__parameters']['wav_folder'] = str(speech_dir.resolve())
-    if latency is not None:
-        params['gesture_node']['ros__parameters']['latency'] = latency
+    params['gesture_node']['ros__parameters']['latency'] = SPEECH_LATENCY if latency is None else latency
     (out / 'params.yaml').write_text(yaml.safe_dump(params))
     command = ['cospeech-bringup', '--sim-arm', '--speech', '--robot', robot,
                '--params', str(out / 'params.yaml')]
@@ -67,12 +68,13 @@ def run(out: Path, sentences: list[str], latency: float | None, robot: str,
     node = rclpy.create_node('cospeech_say')
     skeleton, joints = [], []
     node.create_subscription(SkeletonFrame, '/skeleton', lambda m: skeleton.append(
-        (to_ns(m.header.stamp), to_ns(m.audio_stamp))), 1000)
+        (to_ns(m.header.stamp), to_ns(m.audio_stamp), [(p.x, p.y, p.z) for p in m.positions])), 1000)
     node.create_subscription(JointState, '/joint_states', lambda m: joints.append(
         (to_ns(m.header.stamp), list(m.position))), 1000)
-    trajectories = []
-    node.create_subscription(JointTrajectory, '/upper_body_controller/joint_trajectory',
-                             lambda m: trajectories.append(node.get_clock().now().nanoseconds), 1000)
+    trajectories = []       # (received ns, header.stamp ns): a glide to rest is stamped 0
+    node.create_subscription(JointTrajectory, f'/{RobotConfig.load(robot).controller}/joint_trajectory',
+                             lambda m: trajectories.append((node.get_clock().now().nanoseconds,
+                                                            to_ns(m.header.stamp))), 1000)
     client = ActionClient(node, Say, '/skill/say')
     results, barge_ins = [], []
     try:
@@ -110,7 +112,7 @@ def run(out: Path, sentences: list[str], latency: float | None, robot: str,
         except subprocess.TimeoutExpired:
             pipeline.kill()
     return {'results': results, 'skeleton': skeleton, 'joints': joints, 'speech_dir': speech_dir,
-            'barge_ins': barge_ins, 'trajectories': trajectories}
+            'barge_ins': barge_ins, 'trajectories': trajectories, 'robot': robot}
 
 
 def finish(node, pending) -> dict:
@@ -124,14 +126,15 @@ def finish(node, pending) -> dict:
 
 
 def barge_in_delays(run_result: dict) -> list[dict]:
-    """Per interruption: ms from the new goal to the old sound's end and to a trajectory.
+    """Per interruption: ms from the new goal to the old sound's end and to the glide to rest.
 
-    The trajectory is the first one after the new goal: gesture_node's glide to rest.
+    The glide is the first trajectory after the new goal stamped 0 (gesture_node's answer to
+    speech_node's stop; the stream's trajectories are stamped when published, with a latency).
     """
     records = [json.loads(p.read_text()) for p in sorted(run_result['speech_dir'].glob('utterance-*.json'))]
     out = []
     for sent, record in zip(run_result['barge_ins'], records):
-        after = [t for t in run_result['trajectories'] if t > sent]
+        after = [t for t, stamp in run_result['trajectories'] if t > sent and stamp == 0]
         # the end of the last block played: its time plus its length
         block = record['played'][1][0] - record['played'][0][0] if len(record['played']) > 1 else 0
         last = record['played'][-1][1] + round(block * 1e9 / record['sample_rate']) \
@@ -147,7 +150,7 @@ def summarise(run_result: dict, out: Path) -> dict:
     sentences, everything = [], []
     records = sorted(run_result['speech_dir'].glob('utterance-*.json'))
     for said, path in zip(run_result['results'], records):
-        offsets = word_offsets(json.loads(path.read_text()), run_result['skeleton'])
+        offsets = word_offsets(json.loads(path.read_text()), [s[:2] for s in run_result['skeleton']])
         everything += offsets
         sentences.append({**said, 'wav': str(path.with_suffix('.wav')), **offset_summary(offsets),
                           'offsets_ms': [[o.word, round(o.offset_s * 1e3, 1)] for o in offsets]})
@@ -155,6 +158,47 @@ def summarise(run_result: dict, out: Path) -> dict:
                'barge_ins': barge_in_delays(run_result)}
     (out / 'summary.json').write_text(json.dumps(summary, indent=1))
     return summary
+
+
+def as_played(records: list[tuple[dict, object]], t0: int, duration: float) -> np.ndarray:
+    """The sound on one timeline from ROS time t0: every block where (when) it was played.
+
+    An utterance's WAV holds its played blocks one after the other, so block k starts at its
+    first sample there.
+    """
+    rate = records[0][1].sample_rate
+    timeline = np.zeros(round(duration * rate))
+    for record, audio in records:
+        ends = [first for first, _ in record['played'][1:]] + [record['played_samples']]
+        for (first, at), end in zip(record['played'], ends):
+            start = round((at - t0) * rate / 1e9)
+            block = audio.samples[first:end][:max(0, len(timeline) - start)]
+            timeline[start:start + len(block)] = block
+    return timeline
+
+
+def video(run_result: dict, out: Path) -> Path | None:
+    """say.mp4: skeleton and arm on the ROS clock, with the sound as played."""
+    from cospeech_ros.cli.demo import write_video
+    from cospeech_ros.features.audio import Audio, read_wav, write_wav
+    from cospeech_ros.retarget.robot import RobotConfig
+
+    paths = sorted(run_result['speech_dir'].glob('utterance-*.json'))
+    records = [(json.loads(p.read_text()), read_wav(p.with_suffix('.wav'))) for p in paths]
+    records = [(r, a) for r, a in records if r['played']]
+    if not records or not run_result['joints'] or not run_result['skeleton']:
+        return None
+    t0 = records[0][0]['played'][0][1]
+    jt = (np.array([t for t, _ in run_result['joints']]) - t0) / 1e9
+    duration = float(jt.max())
+    wav = out / 'speech_as_played.wav'
+    write_wav(wav, Audio(as_played(records, t0, duration), records[0][1].sample_rate))
+    skeleton = sorted(run_result['skeleton'])
+    sk_t = (np.array([s for s, _, _ in skeleton]) - t0) / 1e9
+    sk = np.array([p for _, _, p in skeleton])
+    q = np.array([q for _, q in run_result['joints']])
+    return write_video(out / 'say.mp4', wav, duration, (sk_t, sk), (jt, q),
+                       RobotConfig.load(run_result['robot']))
 
 
 def plot(run_result: dict, out: Path) -> Path | None:
@@ -197,7 +241,7 @@ def main(argv=None) -> None:
     p = parser('cospeech-say', __doc__, EXAMPLES)
     p.add_argument('sentences', nargs='*', help='what to say (default: the demo sentence)')
     p.add_argument('-o', '--output', default='out/say')
-    p.add_argument('--latency', type=float, help="gesture_node's latency in s (default: its YAML's)")
+    p.add_argument('--latency', type=float, help="gesture_node's latency in s (default 0.7, as speech:=true)")
     p.add_argument('--robot', default='sim')
     p.add_argument('--interrupt-after', type=float, metavar='S',
                    help='barge-in: send each next sentence S seconds into the one playing')
@@ -207,9 +251,11 @@ def main(argv=None) -> None:
     result = run(out, args.sentences or [TEXT], args.latency, args.robot, args.interrupt_after)
     summary = summarise(result, out)
     plot(result, out)
+    video(result, out)
     print(json.dumps(summary['all_words'], indent=1))
     failed = [s for s in summary['sentences'] if s['error_code'] and not args.interrupt_after]
-    print(f'look at {out}/speech_and_motion.png and {out}/speech/; per word: {out}/summary.json')
+    print(f'look at {out}/say.mp4, {out}/speech_and_motion.png and {out}/speech/; per word: '
+          f'{out}/summary.json')
     if failed or len(summary['sentences']) < len(args.sentences or [TEXT]):
         sys.exit(f'cospeech-say: {len(failed)} sentence(s) failed: {failed}')
 
