@@ -28,11 +28,11 @@ system_keys:
     ubuntu]
   python3-yourdfpy-pip: ['*']
 ros_packages:
-  jazzy: [ament_cmake, ament_cmake_test, ament_index_python, builtin_interfaces, diagnostic_msgs, geometry_msgs,
-    launch, launch_ros, launch_testing, launch_testing_ros, rcl_interfaces, rclpy, robot_state_publisher,
+  jazzy: [action_msgs, ament_cmake, ament_cmake_test, ament_index_python, builtin_interfaces, diagnostic_msgs,
+    geometry_msgs, launch, launch_ros, launch_testing, launch_testing_ros, rcl_interfaces, rclpy, robot_state_publisher,
     rosidl_default_generators, rosidl_default_runtime, rviz2, sensor_msgs, std_msgs, trajectory_msgs,
     visualization_msgs]
-  kilted: [ament_cmake, ament_cmake_test, ament_index_python, builtin_interfaces, diagnostic_msgs, geometry_msgs,
-    launch, launch_ros, launch_testing, launch_testing_ros, rcl_interfaces, rclpy, robot_state_publisher,
+  kilted: [action_msgs, ament_cmake, ament_cmake_test, ament_index_python, builtin_interfaces, diagnostic_msgs,
+    geometry_msgs, launch, launch_ros, launch_testing, launch_testing_ros, rcl_interfaces, rclpy, robot_state_publisher,
     rosidl_default_generators, rosidl_default_runtime, rviz2, sensor_msgs, std_msgs, trajectory_msgs,
     visualization_msgs]

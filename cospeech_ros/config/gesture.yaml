@@ -25,8 +25,8 @@ gesture_node:
     rest_after: 1.0         # s without voice before gliding to rest
     transition: 0.6         # s to glide to or from rest
     lead_time: 0.1          # s before the first point of each trajectory (with latency 0)
-    latency: 0.7            # s from audio stamp to motion (speech_node plays its sound as late);
-                            # 0 = as soon as possible (a microphone: the sound is out already)
+    latency: 0.0            # s from audio stamp to motion (speech_node plays its sound as late;
+                            # speech:=true sets 0.7); 0 = as soon as possible (a microphone)
     joint_states_topic: joint_states
     resync_threshold: 0.1   # rad beyond velocity x lead_time between a trajectory's first point
                             # and the measured joints (a rejected trajectory): replan from them

@@ -10,6 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from cospeech_ros.speech.playout import SPEECH_LATENCY
+
 PACKAGE = 'cospeech_ros'
 
 
@@ -68,7 +70,8 @@ def node_specs(robot: str = 'sim', controller: str = '', model: str = '',
              NodeSpec('gesture_node', dict(overrides, model=model))]
     if output == 'naoqi':
         specs.append(NodeSpec('naoqi_bridge_node', dict(overrides)))
-    if speech:
+    if speech:      # gesture_node holds its motion to audio + latency; speech_node plays as late
+        specs[1] = NodeSpec('gesture_node', dict(specs[1].parameters, latency=SPEECH_LATENCY))
         specs.append(NodeSpec('speech_node', remappings=(('robot_speech', audio_topic),)))
     if use_sim_arm:
         specs.append(NodeSpec('sim_arm_node', {'robot': robot, 'controller': controller,

@@ -133,9 +133,10 @@ def test_a_request_beyond_the_limits_is_counted(arm):
 
 def test_launch_description_matches_the_yaml():
     config = yaml.safe_load(default_params_file().read_text())
-    specs = node_specs(use_sim_arm=True, output='naoqi')
+    specs = node_specs(use_sim_arm=True, output='naoqi', speech=True)
     assert [s.executable for s in specs] == ['prosody_node', 'gesture_node', 'naoqi_bridge_node',
-                                             'sim_arm_node']
+                                             'speech_node', 'sim_arm_node']
+    assert specs[1].parameters['latency'] == 0.7          # speech_node's sound waits as long
     assert set(config) == {s.executable for s in specs}
     for spec in specs:
         for key in spec.parameters:

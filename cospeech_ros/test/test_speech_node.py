@@ -18,6 +18,7 @@ from ros_env import NodeProcess, isolated_ros_env  # noqa: E402
 from waiting import trajectories_ended_at, wait_until  # noqa: E402
 
 from cospeech_ros.retarget.robot import RobotConfig  # noqa: E402
+from cospeech_ros.speech.playout import SPEECH_LATENCY  # noqa: E402
 from cospeech_ros.speech.sync import word_offsets  # noqa: E402
 
 SENTENCE = 'Hello! I am a robot, and my arms move with the rhythm of my voice when I speak.'
@@ -39,7 +40,9 @@ def pipeline(tmp_path_factory):
     env = isolated_ros_env(logs)
     os.environ.update(env)
     speech_dir = logs / 'speech'
-    nodes = [NodeProcess('prosody_node', env, logs), NodeProcess('gesture_node', env, logs),
+    # gesture_node's latency as launch speech:=true sets it
+    nodes = [NodeProcess('prosody_node', env, logs),
+             NodeProcess('gesture_node', env, logs, ('-p', f'latency:={SPEECH_LATENCY}')),
              NodeProcess('sim_arm_node', env, logs),
              NodeProcess('speech_node', env, logs, ('-p', f'wav_folder:={speech_dir}'))]
     rclpy.init()

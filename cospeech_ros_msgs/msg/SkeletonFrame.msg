@@ -5,8 +5,9 @@
 # x forward, y left, z up, as REP 103; see docs/skeleton.md).
 std_msgs/Header header
 
-# The centre of the 50 ms audio frame this pose was generated from (the audio clock). With
-# gesture_node's `latency` > 0, header.stamp is audio_stamp + latency unless the pipeline ran late.
+# The centre of the 50 ms audio frame this pose was generated from (the audio clock); zero for
+# the pose held while the arm glides to rest. With gesture_node's `latency` > 0, header.stamp is
+# audio_stamp + latency unless the pipeline ran late.
 builtin_interfaces/Time audio_stamp
 
 # Joint names, in the order of `positions` (the model's 11 joints: Spine, Spine1, Neck, Head,

@@ -36,7 +36,6 @@ from cospeech_ros.ros.audio import decode_chunk
 from cospeech_ros.ros.diagnostics import diagnostic_array
 from cospeech_ros.ros.markers import skeleton_frame, skeleton_markers
 from cospeech_ros.ros.node_tools import (
-    DEFAULT_LATENCY,
     LATENCY_QOS,
     OncePerCause,
     float_param,
@@ -86,10 +85,10 @@ class GestureNode(Node):
         declare('rest_after', 1.0, float_param('seconds without voice before returning to rest', 0.1, 30.0))
         declare('transition', 0.6, float_param('seconds to glide to or from rest', 0.05, 5.0))
         declare('lead_time', 0.1, float_param('time_from_start of the first point of a hop (s)', 0.0, 2.0))
-        declare('latency', DEFAULT_LATENCY, float_param(
+        declare('latency', 0.0, float_param(
             's from a frame\'s audio stamp to when its motion plays (published on ~/latency for '
-            'the speech node to delay its sound by); 0 = as soon as possible (lead_time after each '
-            'hop is computed: a microphone, where the sound is out already)', 0.0, 5.0))
+            'speech_node to delay its sound by; speech:=true sets 0.7); 0 = as soon as possible, '
+            'lead_time after each hop is computed (a microphone: the sound is out already)', 0.0, 5.0))
         declare('joint_states_topic', 'joint_states', plain_param(
             'measured joint states, to notice trajectories the arm did not execute', read_only=True))
         declare('utterance_output', 'topic', plain_param(
@@ -225,14 +224,14 @@ class GestureNode(Node):
             return
         frame_id = self.get_parameter('frame_id').value
         start = (hop.stamp_ns or now) + round(hop.first * 1e9)
-        for audio_ns, point, pose in hop.frames:
+        # a frame per generated pose; a glide to rest holds the last one (no audio frame: 0)
+        frames = hop.frames or [(0, 0, hop.pose)]
+        for audio_ns, point, pose in frames:
+            header = Header(frame_id=frame_id, stamp=time_msg(start + point * FRAME_NS))
             joints_m = to_rep103_metres(pose)
             if np.all(np.isfinite(joints_m)):
-                header = Header(frame_id=frame_id, stamp=time_msg(start + point * FRAME_NS))
                 self.skeleton_pub.publish(skeleton_frame(joints_m, header, audio_ns))
-        joints_m = to_rep103_metres(hop.pose)
-        if np.all(np.isfinite(joints_m)):
-            header = Header(frame_id=frame_id, stamp=time_msg(now))
+        if np.all(np.isfinite(joints_m)):      # the markers show the last, stamped as its frame
             self.marker_pub.publish(skeleton_markers(joints_m, header))
 
     def publish_diagnostics(self) -> None:

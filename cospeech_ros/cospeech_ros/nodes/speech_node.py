@@ -30,7 +30,6 @@ from cospeech_ros.features.audio import AudioFormatError, encode_pcm
 from cospeech_ros.ros.audio import audio_message_type, decode_chunk, encode_audio_stamped
 from cospeech_ros.ros.diagnostics import diagnostic_array
 from cospeech_ros.ros.node_tools import (
-    DEFAULT_LATENCY,
     LATENCY_QOS,
     OncePerCause,
     float_param,
@@ -39,7 +38,7 @@ from cospeech_ros.ros.node_tools import (
     spin_node,
 )
 from cospeech_ros.ros.stamps import time_msg, to_ns
-from cospeech_ros.speech.playout import CallbackSink, NullSink, UtterancePlayer, WavSink
+from cospeech_ros.speech.playout import SPEECH_LATENCY, CallbackSink, NullSink, UtterancePlayer, WavSink
 from cospeech_ros.speech.tts import EspeakNG, Speech, SpeechError
 from cospeech_ros_msgs.action import Say
 from cospeech_ros_msgs.msg import AudioChunk
@@ -121,9 +120,15 @@ class SpeechNode(Node):
         if self.gesture_latency is None:
             gesture = self.get_parameter('gesture_node').value
             self.once.warn('no-latency', f'no latency from {gesture}/latency yet (is gesture_node '
-                                         f'running?): using {DEFAULT_LATENCY} s')
-            return DEFAULT_LATENCY
+                                         f'running?): using {SPEECH_LATENCY} s')
+            return SPEECH_LATENCY
         self.once.clear('no-latency')
+        if self.gesture_latency <= 0:
+            self.once.warn('unsynchronised', 'gesture_node runs with latency 0 (as soon as possible): '
+                                             'its motion will lag the sound; set its latency '
+                                             f'(launch speech:=true sets {SPEECH_LATENCY} s)')
+        else:
+            self.once.clear('unsynchronised')
         return self.gesture_latency
 
     def now_ns(self) -> int:

@@ -1,6 +1,6 @@
 """Small pieces every node uses: parameter descriptors, log-once-per-cause, spinning.
 
-Also the contract of the latency gesture_node publishes for speech_node.
+Also the QoS of the latency gesture_node publishes for speech_node.
 """
 
 from __future__ import annotations
@@ -11,11 +11,9 @@ import time
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-# gesture_node/latency (std_msgs/Float64, s): latched, so speech_node has it whenever it starts;
-# DEFAULT_LATENCY is gesture_node's default and speech_node's value until the topic arrives
+# gesture_node/latency (std_msgs/Float64, s): latched, so speech_node has it whenever it starts
 LATENCY_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-DEFAULT_LATENCY = 0.7
 
 
 def float_param(description: str, low: float, high: float, step: float = 0.0) -> ParameterDescriptor:
