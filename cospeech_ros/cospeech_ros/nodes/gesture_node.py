@@ -171,7 +171,11 @@ class GestureNode(Node):
             return
         position = dict(zip(msg.name, msg.position))
         if all(name in position for name in self.robot.joint_names):
-            self.session.joint_states([position[n] for n in self.robot.joint_names], self.now_ns())
+            now, stamp = self.now_ns(), to_ns(msg.header.stamp)
+            # judged by when they were measured (a message the executor took late is old), unless
+            # the publisher does not stamp on this clock
+            measured = stamp if 0 < stamp <= now else now
+            self.session.joint_states([position[n] for n in self.robot.joint_names], measured)
 
     def on_enable(self, msg: Bool) -> None:
         if msg.data != self.session.enabled:

@@ -126,8 +126,9 @@ class GestureSession:
     def set_enabled(self, enabled: bool) -> None:
         self.enabled = bool(enabled)
 
-    def joint_states(self, positions: np.ndarray, now_ns: int) -> None:
-        self.measured = (now_ns, np.asarray(positions, dtype=np.float64))
+    def joint_states(self, positions: np.ndarray, stamp_ns: int) -> None:
+        """The joints as measured at `stamp_ns` (the message's own stamp: a late message is old)."""
+        self.measured = (stamp_ns, np.asarray(positions, dtype=np.float64))
 
     def prosody(self, features, seq: int, stamp_ns: int, voiced: bool, now_ns: int) -> list[Hop]:
         """One Prosody frame; the hops it completes (usually none or one)."""
@@ -268,15 +269,15 @@ class GestureSession:
                 carry = []
             # on the schedule, even when a join stretched the points carried over
             first = max((target_ns - len(carry) * FRAME_NS - now_ns) / 1e9, DELIVERY_S)
-        measured = None
+        measured, age = None, 0.0
         if self.measured is not None and (now_ns - self.measured[0]) / 1e9 < MEASURED_FRESH_S:
-            measured = self.measured[1]
+            measured, age = self.measured[1], max(0.0, (now_ns - self.measured[0]) / 1e9)
         before = copy.deepcopy(self.planner.retargeter.limiter)
         before_nonfinite = before.nonfinite_targets
         ahead = np.array([pose for _, pose in predicted]) if predicted else None
-        # (measured now, against the first new point, which plays after the carried ones)
+        # (measured `age` ago, against the first new point, which plays after the carried ones)
         positions, gap = self.planner.plan(poses, np.array(activities), ahead, measured,
-                                           first + len(carry) * FRAME_PERIOD)
+                                           age + first + len(carry) * FRAME_PERIOD)
         if gap is not None:
             carry = []
             if sync:       # planned a step from the measured joints: give the join that step's time
