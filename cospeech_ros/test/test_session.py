@@ -282,3 +282,4 @@ def test_a_synchronised_hop_planned_from_the_measured_joints_joins_within_the_li
                 assert np.all(speed <= robot.limits.velocity * (1 + 1e-9))
                 return
     pytest.fail('the measured joints never caused a replan')
+
