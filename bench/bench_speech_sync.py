@@ -32,7 +32,9 @@ def say(out: Path, latency: float | None, interrupt: float | None) -> dict:
         command += ['--latency', str(latency)]
     if interrupt:
         command += ['--interrupt-after', str(interrupt)]
-    subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
+    done = subprocess.run(command, capture_output=True, text=True)
+    if done.returncode:
+        raise SystemExit(f'{" ".join(command[:2])}... failed:\n{done.stderr[-3000:]}')
     return json.loads((out / 'summary.json').read_text())
 
 

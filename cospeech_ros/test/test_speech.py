@@ -103,3 +103,22 @@ def test_word_offsets_compare_each_words_sound_with_its_motion():
     assert offsets[0].offset_s == pytest.approx(0.0, abs=1e-6)
     assert offsets[1].offset_s == pytest.approx(-0.020, abs=1e-6)   # the sound lagged: negative
     assert offset_summary(offsets)['abs_max_ms'] == 20.0
+
+
+def test_the_play_loop_is_over_before_the_sink_closes():
+    """speech_node stops the gestures once the sound has stopped, not after the WAV is written."""
+    import time
+
+    from cospeech_ros.speech.playout import Sink
+
+    class SlowClose(Sink):
+        def close(self, playout, speech):
+            self.silent_first = player.silent.is_set() and not player.done.is_set()
+
+    sink = SlowClose()
+    now = lambda: time.monotonic_ns()  # noqa: E731
+    player = UtterancePlayer(Speech(np.zeros(22050, np.float32), 22050), sink, 'u', lambda s, t: None,
+                             now, now(), latency=0.0)
+    player.start()
+    player.stop()
+    assert player.join(1.0) and sink.silent_first

@@ -5,6 +5,7 @@ as a process), says each sentence through the Say action as a dialogue manager w
 in the output folder:
 
     params.yaml                 the pipeline's parameters (the package's YAML, latency and folder set)
+    pipeline.log                what the nodes logged
     speech/utterance-NNNN.wav   the robot's speech as played, and .json: when each block played
     say.mp4                     the skeleton (at the time each pose plays) beside the simulated
                                 arm (its joint states), with the sound as it was played
@@ -63,7 +64,8 @@ def run(out: Path, sentences: list[str], latency: float | None, robot: str,
     (out / 'params.yaml').write_text(yaml.safe_dump(params))
     command = ['cospeech-bringup', '--sim-arm', '--speech', '--robot', robot,
                '--params', str(out / 'params.yaml')]
-    pipeline = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    log = (out / 'pipeline.log').open('w')      # a file: an undrained pipe would stall the nodes
+    pipeline = subprocess.Popen(command, env=env, stdout=log, stderr=subprocess.STDOUT)
     rclpy.init()
     node = rclpy.create_node('cospeech_say')
     skeleton, joints = [], []
@@ -79,7 +81,8 @@ def run(out: Path, sentences: list[str], latency: float | None, robot: str,
     results, barge_ins = [], []
     try:
         if not client.wait_for_server(timeout_sec=60):
-            raise SystemExit(f'cospeech-say: the pipeline did not start:\n{pipeline.stdout.read()[-3000:]}')
+            raise SystemExit(f'cospeech-say: the pipeline did not start; its log, {out}/pipeline.log:\n'
+                             f'{(out / "pipeline.log").read_text()[-3000:]}')
         end = time.monotonic() + 2.0          # let the arm settle and the latency arrive
         while time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.05)
@@ -111,6 +114,7 @@ def run(out: Path, sentences: list[str], latency: float | None, robot: str,
             pipeline.wait(20)
         except subprocess.TimeoutExpired:
             pipeline.kill()
+        log.close()
     return {'results': results, 'skeleton': skeleton, 'joints': joints, 'speech_dir': speech_dir,
             'barge_ins': barge_ins, 'trajectories': trajectories, 'robot': robot}
 

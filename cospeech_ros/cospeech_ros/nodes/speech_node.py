@@ -69,7 +69,7 @@ class SpeechNode(Node):
         p = lambda name: self.get_parameter(name).value  # noqa: E731
         self.once = OncePerCause(self.get_logger())
         self.tts = EspeakNG(p('voice'), p('words_per_minute'))     # SpeechError: what is missing
-        self.sink = self._sink(p('playback'))
+        self.new_sink = self._sink_factory(p('playback'))
         self.gesture_latency: float | None = None
         self.utterances = 0
         self.lock = threading.Lock()
@@ -91,21 +91,23 @@ class SpeechNode(Node):
                                f'text on {self.resolve_topic_name("say")}, action '
                                f'{self.resolve_topic_name("skill/say")}')
 
-    def _sink(self, playback: str):
+    def _sink_factory(self, playback: str):
+        """A Sink per utterance: an interrupted one may still be closing when the next starts."""
         if playback == 'wav':
-            return WavSink(Path(self.get_parameter('wav_folder').value).expanduser())
+            folder = Path(self.get_parameter('wav_folder').value).expanduser()
+            return lambda: WavSink(folder)
         if playback == 'null':
-            return NullSink()
+            return NullSink
         if playback == 'AudioStamped':
             kind = audio_message_type('AudioStamped')                # ValueError: what to install
             pub = self.create_publisher(kind, 'speaker', AUDIO_QOS)
-            return CallbackSink(lambda samples, rate: pub.publish(encode_audio_stamped(
+            return lambda: CallbackSink(lambda samples, rate: pub.publish(encode_audio_stamped(
                 kind, samples, rate, self.get_clock().now().to_msg())))
         if playback == 'AudioData':
             audio_message_type('AudioDataStamped')                   # ValueError: what to install
             from audio_common_msgs.msg import AudioData
             pub = self.create_publisher(AudioData, 'speaker', AUDIO_QOS)
-            return CallbackSink(lambda samples, rate: pub.publish(
+            return lambda: CallbackSink(lambda samples, rate: pub.publish(
                 AudioData(data=encode_pcm(samples, 'S16LE'))))
         raise ValueError(f'playback must be one of {", ".join(PLAYBACKS)}, got {playback!r}')
 
@@ -241,7 +243,7 @@ class SpeechNode(Node):
                 utterance['note'] = (f'started {(stamp + latency * 1e9 - start_ns) / 1e6:.0f} ms after '
                                      f'start_stamp: it was less than the latency ({latency} s) away')
             player = UtterancePlayer(
-                speech, self.sink, f'utterance-{self.utterances:04d}',
+                speech, self.new_sink(), f'utterance-{self.utterances:04d}',
                 lambda samples, stamp_ns: self._stream(samples, stamp_ns, speech.sample_rate),
                 self.now_ns, stamp, latency, output_latency=self.get_parameter('output_latency').value)
             utterance['player'] = player
@@ -262,7 +264,7 @@ class SpeechNode(Node):
         utterance['ended'] = why
         player = utterance['player']
         player.stop()
-        player.join(1.0)
+        player.silent.wait(1.0)      # not the sink's closing (a WAV written, its first import)
         p = player.playout
         # everything streamed of it is stamped before this: gesture_node drops it
         end = p.stamp_ns_of(p.streamed_samples)

@@ -141,7 +141,8 @@ class UtterancePlayer:
         self.playout = Playout(start_ns, round(latency * NS), speech.sample_rate, len(speech.samples))
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self.done = threading.Event()
+        self.silent = threading.Event()     # the play loop has ended (the sink may still be closing)
+        self.done = threading.Event()       # and the sink is closed
 
     def start(self) -> None:
         self._thread = threading.Thread(target=self.run, name=f'utterance {self.name}', daemon=True)
@@ -183,6 +184,7 @@ class UtterancePlayer:
         finally:
             if p.outcome == 'playing':
                 p.outcome = 'failed'
+            self.silent.set()
             self.sink.close(p, self.speech)
             self.done.set()
         return p
