@@ -52,8 +52,9 @@ from cospeech_ros_msgs.msg import Prosody, SkeletonFrame
 from cospeech_ros_msgs.srv import GenerateGesture
 
 RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
-# causes that mean the robot does not move as it should (ERROR); the others are bad input (WARN)
-ERRORS = frozenset({'slow', 'late', 'desync', 'invalid', 'nonfinite'})
+# causes that mean the robot does not move as it should (ERROR); the others (bad input; 'late',
+# motion some ms behind its sound) are WARN
+ERRORS = frozenset({'slow', 'desync', 'invalid', 'nonfinite'})
 # control_msgs/action/FollowJointTrajectory's result codes
 ERROR_CODES = {0: 'SUCCESSFUL', -1: 'INVALID_GOAL', -2: 'INVALID_JOINTS', -3: 'OLD_HEADER_TIMESTAMP',
                -4: 'PATH_TOLERANCE_VIOLATED', -5: 'GOAL_TOLERANCE_VIOLATED'}
