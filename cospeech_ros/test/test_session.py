@@ -259,12 +259,15 @@ def test_a_stream_stamped_off_the_ros_clock_plays_as_soon_as_possible(bundle):
     assert min(hop.first for hop in hops) == pytest.approx(session.settings.lead_time)
 
 
-def test_a_synchronised_hop_planned_from_the_measured_joints_joins_within_the_limits(bundle):
+@pytest.mark.parametrize('latency', [0.0, 0.45])
+def test_a_hop_planned_from_the_measured_joints_joins_within_the_limits(bundle, latency):
+    """From the measured joints, and from the commanded state, which the shipped controller
+    joins from (interpolate_from_desired_state). 0.45 s: a latency the pipeline cannot quite
+    meet, so hops come late and their first points as soon as allowed."""
     from cospeech_ros.streaming.session import DELIVERY_S, SessionSettings
 
     robot = RobotConfig.load('sim')
-    # a latency the pipeline cannot quite meet: hops come late, first points as soon as allowed
-    session = GestureSession(bundle, robot, SessionSettings(latency=0.45))
+    session = GestureSession(bundle, robot, SessionSettings(latency=latency))
     features = speech_features(80)
     for seq, frame in enumerate(features):
         stamp = 10 ** 9 + round((seq + 0.5) * FRAME_NS)
@@ -275,11 +278,14 @@ def test_a_synchronised_hop_planned_from_the_measured_joints_joins_within_the_li
             measured = np.where(arm > (lim.lower + lim.upper) / 2, lim.lower, lim.upper) * 0.95
             session.joint_states(measured, now)
         for hop in session.prosody(frame, seq, stamp, True, now):
+            commanded = session.playback.sample(now / 1e9)
             session.sent(hop, now)
             if seq >= 50 and 'desync' in {c for c, _ in session.report.warnings}:
-                # the message may land up to DELIVERY_S after its stamp (now)
-                speed = np.abs(hop.positions[0] - measured) / (hop.first - DELIVERY_S)
-                assert np.all(speed <= robot.limits.velocity * (1 + 1e-9))
+                # stamped now, the message may land up to DELIVERY_S later (stamped 0: on arrival)
+                span = hop.first - (DELIVERY_S if hop.stamp_ns else 0.0)
+                for state in (measured, commanded):
+                    speed = np.abs(hop.positions[0] - state) / span
+                    assert np.all(speed <= robot.limits.velocity * (1 + 1e-9))
                 return
     pytest.fail('the measured joints never caused a replan')
 

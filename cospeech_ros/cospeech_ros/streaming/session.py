@@ -280,8 +280,11 @@ class GestureSession:
                                            age + first + len(carry) * FRAME_PERIOD)
         if gap is not None:
             carry = []
-            if sync:       # planned a step from the measured joints: give the join that step's time
-                first = max(first, FRAME_PERIOD + DELIVERY_S)
+            # planned a step from the measured joints; the controller may join from its commanded
+            # state instead (interpolate_from_desired_state): time enough for either join
+            delivery = DELIVERY_S if sync else 0.0
+            first = max(first, FRAME_PERIOD + delivery,
+                        self._join_time(positions[0], now_ns / 1e9) + delivery)
             self.report.warn('desync', f'the arm is {gap:.2f} rad from where the last trajectories '
                                        f'should have put it (did the controller reject them?): going '
                                        f'on from its measured position')
