@@ -4,9 +4,9 @@ Runs `cospeech-say` (the nodes as processes, speech_node playing to WAV files wi
 every block) on a few sentences, then again with each next sentence sent 1.5 s into the one
 playing, and prints the per-word |offset| between a word's sound and the motion generated from
 it (target: p95 <= 40 ms), and the delays from a barge-in to the end of the old sound and to
-gesture_node's glide (target: <= 100 ms).
+gesture_node's glide (target: <= 100 ms). `make bench` puts its tables in docs/performance.md.
 
-    scripts/env.sh python bench/bench_speech_sync.py [--latency 0.7]
+    scripts/env.sh python bench/bench_speech_sync.py [--latency 0.7] [--json out.json]
 """
 
 from __future__ import annotations
@@ -24,10 +24,11 @@ SENTENCES = [
     'When my pitch goes up, my hands go a little higher, and when I speak louder they move more.',
     'Thank you for listening to me. Have a wonderful day, and see you again soon!',
 ]
+INTERRUPT_AFTER_S = 1.5
 
 
-def say(out: Path, latency: float | None, interrupt: float | None) -> dict:
-    command = ['cospeech-say', *SENTENCES, '-o', str(out)]
+def say(out: Path, sentences: list[str], latency: float | None, interrupt: float | None) -> dict:
+    command = ['cospeech-say', *sentences, '-o', str(out)]
     if latency is not None:
         command += ['--latency', str(latency)]
     if interrupt:
@@ -38,27 +39,49 @@ def say(out: Path, latency: float | None, interrupt: float | None) -> dict:
     return json.loads((out / 'summary.json').read_text())
 
 
-def main() -> None:
+def section(result: dict) -> list[str]:
+    """The Markdown of docs/performance.md's section from this benchmark's result."""
+    w = result['offsets']
+    sound = [d['sound_ms'] for d in result['barge_ins'] if d['sound_ms'] is not None]
+    motion = [d['motion_ms'] for d in result['barge_ins'] if d['motion_ms'] is not None]
+    return ['## Speech and gestures in sync', '',
+            '`bench/bench_speech_sync.py`: `cospeech-say` with the nodes as processes, gesture_node\'s '
+            f'`latency` {result["latency_s"]} s, speech_node playing to WAV files with the ROS time of '
+            f'every 20 ms block, {result["sentences"]} sentences through the Say action; then the same, '
+            f'each next one sent {result["interrupt_after_s"]} s into the one playing (barge-in). A '
+            "word's offset is the time its motion plays (the SkeletonFrame of the audio frame holding "
+            "its onset, espeak-ng's word timing) minus the time its first sample was played; positive: "
+            'the gesture lags. A barge-in is timed from the new goal to the end of the old sound\'s last '
+            "20 ms block, and to gesture_node's glide to rest (its trajectory stamped 0). Targets: "
+            '|offset| p95 <= 40 ms, barge-in <= 100 ms.', '',
+            '| sentences | words | abs offset p50 / p95 / max ms | mean offset ms |',
+            '| --- | --- | --- | --- |',
+            f'| {result["sentences"]} | {w["words"]} | {w["abs_p50_ms"]} / {w["abs_p95_ms"]} / '
+            f'{w["abs_max_ms"]} | {w["mean_ms"]} |', '',
+            '| barge-ins | new goal -> end of the old sound ms (max) | '
+            'new goal -> glide trajectory ms (max) |',
+            '| --- | --- | --- |',
+            f'| {len(result["barge_ins"])} | {", ".join(map(str, sound))} ({max(sound, default=None)}) | '
+            f'{", ".join(map(str, motion))} ({max(motion, default=None)}) |', '']
+
+
+def main(argv=None) -> dict:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument('--latency', type=float, help="gesture_node's latency (default: the YAML's)")
-    args = p.parse_args()
+    p.add_argument('--latency', type=float, default=0.7, help="gesture_node's latency (speech:=true's)")
+    p.add_argument('--sentences', type=int, default=len(SENTENCES), help='how many of the five')
+    p.add_argument('--json', help='write the result here (make bench: out/bench/speech_sync.json)')
+    args = p.parse_args(argv)
+    sentences = SENTENCES[:args.sentences]
     with tempfile.TemporaryDirectory() as tmp:
-        whole = say(Path(tmp) / 'whole', args.latency, None)
-        barge = say(Path(tmp) / 'barge', args.latency, 1.5)
-    w = whole['all_words']
-    print('| sentences | words | abs offset p50 / p95 / max ms | mean offset ms |')
-    print('| --- | --- | --- | --- |')
-    print(f"| {len(whole['sentences'])} | {w['words']} | {w['abs_p50_ms']} / {w['abs_p95_ms']} / "
-          f"{w['abs_max_ms']} | {w['mean_ms']} |")
-    print()
-    delays = barge['barge_ins']
-    sound = [d['sound_ms'] for d in delays if d['sound_ms'] is not None]
-    motion = [d['motion_ms'] for d in delays if d['motion_ms'] is not None]
-    print('| barge-ins | new goal -> end of the old sound ms (max) | '
-          'new goal -> glide trajectory ms (max) |')
-    print('| --- | --- | --- |')
-    print(f'| {len(delays)} | {", ".join(map(str, sound))} ({max(sound)}) | '
-          f'{", ".join(map(str, motion))} ({max(motion)}) |')
+        whole = say(Path(tmp) / 'whole', sentences, args.latency, None)
+        barge = say(Path(tmp) / 'barge', sentences, args.latency, INTERRUPT_AFTER_S)
+    result = {'latency_s': args.latency, 'sentences': len(sentences),
+              'interrupt_after_s': INTERRUPT_AFTER_S, 'offsets': whole['all_words'],
+              'barge_ins': barge['barge_ins']}
+    print('\n'.join(section(result)))
+    if args.json:
+        Path(args.json).write_text(json.dumps(result, indent=1))
+    return result
 
 
 if __name__ == '__main__':

@@ -20,6 +20,7 @@ python bench/bench_latency.py --minutes "$LATENCY_MINUTES" --lookahead-frames 6 
   --json "$OUT/latency_hop1.json"
 python bench/bench_latency.py --minutes "$LATENCY_MINUTES" --lookahead-frames 6 --load 1 \
   --json "$OUT/latency_load.json"
+python bench/bench_speech_sync.py --json "$OUT/speech_sync.json"
 printf '{"date": "%s", "seconds": %d}\n' "$(date -u +%Y-%m-%dT%H:%MZ)" $(( $(date +%s) - start )) > "$OUT/meta.json"
 python bench/report.py "$OUT" -o docs/performance.md --notes docs/performance-notes.md \
   --figure figures/lookahead_quality.png --command "LATENCY_MINUTES=$LATENCY_MINUTES make bench"

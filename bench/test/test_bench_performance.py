@@ -17,6 +17,7 @@ import bench_footprint
 import bench_latency
 import bench_lookahead_quality
 import bench_offline
+import bench_speech_sync
 import report
 
 
@@ -31,6 +32,7 @@ def results(tmp_path_factory):
                         '--json', str(out / 'latency.json')])
     bench_footprint.main(['--repeats', '1', '--calls', '2', '--warmup', '1',
                           '--json', str(out / 'footprint.json')])
+    bench_speech_sync.main(['--sentences', '2', '--json', str(out / 'speech_sync.json')])
     return out
 
 
@@ -86,12 +88,19 @@ def test_footprint_times_start_up_and_the_service(results):
     assert f['generate_gesture_10s']['calls'] == 2 and f['generate_gesture_10s']['frames'] == 199
 
 
+def test_speech_sync_times_every_word_and_each_barge_in(results):
+    s = read(results, 'speech_sync')
+    assert s['sentences'] == 2 and s['offsets']['words'] >= 20
+    assert len(s['barge_ins']) == 1
+    assert s['barge_ins'][0]['sound_ms'] is not None and s['barge_ins'][0]['motion_ms'] is not None
+
+
 def test_report_has_a_section_per_result(results, tmp_path):
     notes = tmp_path / 'notes.md'
     notes.write_text('## What the numbers say\n\nanalysis')
     text = report.main([str(results), '-o', str(tmp_path / 'performance.md'), '--notes', str(notes),
                         '--figure', 'quality.png'])
     for heading in ('End-to-end streaming latency', 'Quality against lookahead',
-                    'Real-time factor', 'Footprint', 'What the numbers say'):
+                    'Real-time factor', 'Footprint', 'Speech and gestures in sync', 'What the numbers say'):
         assert f'## {heading}' in text
     assert 'nan' not in text.lower().replace('nanosec', '')
