@@ -100,7 +100,7 @@ def main(argv=None) -> dict:
     n = len(real)
     real_frames = np.concatenate(real)
     print(f'{n} takes, {len(real_frames)} frames; KDE fits ...', flush=True)
-    off_kde = kde_log_likelihood(np.concatenate(offline), real_frames, n, seed=SEED)
+    off_kde = kde_log_likelihood(np.concatenate(offline), real_frames, n)
     hands = JOINT_GROUPS['hands']
     rows = []
     for la in tqdm(args.lookahead_frames, desc='KDE per lookahead', unit='setting'):

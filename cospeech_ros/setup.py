@@ -32,6 +32,7 @@ setup(
             'cospeech-generate = cospeech_ros.cli.generate:main',
             'cospeech-synth-corpus = cospeech_ros.cli.synth_corpus:main',
             'cospeech-evaluate = cospeech_ros.cli.evaluate:main',
+            'cospeech-select = cospeech_ros.cli.select:main',
             'cospeech-bag = cospeech_ros.cli.bag:main',
             'cospeech-import-authors-model = cospeech_ros.cli.import_authors_model:main',
             'cospeech-bringup = cospeech_ros.nodes.bringup:main',

@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
+from sklearn.model_selection import GridSearchCV, KFold
+from sklearn.neighbors import KernelDensity
 
 from cospeech_ros.data.dataset import Dataset
 from cospeech_ros.data.prepare import find_corpus_takes, prepare_dataset
-from cospeech_ros.evaluation import metrics
+from cospeech_ros.evaluation import metrics, selection
 from cospeech_ros.evaluation.known_answer import detect_modes, frame_labels, known_answer_metrics, load_truth
 from cospeech_ros.evaluation.probes import hand_height_and_size, tone
 from cospeech_ros.evaluation.report import EvaluationSettings, evaluate, fixed_bandwidth_key, write_markdown
@@ -37,6 +40,33 @@ def test_kde_scores_its_own_data_above_a_shifted_copy():
     shifted = metrics.kde_log_likelihood(data + 3.0, data, sequences=10)
     assert own.mean > shifted.mean
     assert own.standard_error > 0 and 0.1 <= own.bandwidth <= 10
+
+
+def _takes_of_smooth_motion(rng, takes=6, frames=60, dims=3):
+    """Random walks: like motion, a frame is close to its neighbours, a take far from another."""
+    return np.concatenate([np.cumsum(rng.normal(0, 0.3, size=(frames, dims)), axis=0)
+                           + rng.normal(0, 5, size=dims) for _ in range(takes)])
+
+
+def test_kde_bandwidth_is_the_authors_contiguous_three_fold_search():
+    rng = np.random.default_rng(5)
+    fit, real = _takes_of_smooth_motion(rng), _takes_of_smooth_motion(rng)
+    score = metrics.kde_log_likelihood(fit, real, sequences=6)
+    # calculate_kde.py, as the authors call it, on the same arrays
+    grid = GridSearchCV(KernelDensity(), {'bandwidth': np.logspace(-1, 1, 20)}, cv=3).fit(fit)
+    assert score.bandwidth == grid.best_params_['bandwidth']
+    assert np.isclose(score.mean, grid.best_estimator_.score_samples(real).mean())
+    # and by hand: three contiguous folds in frame order, the bandwidth of the best mean
+    # held-out log-likelihood
+    folds = np.array_split(np.arange(len(fit)), 3)
+    held_out = [np.mean([KernelDensity(bandwidth=h).fit(np.delete(fit, f, 0)).score(fit[f])
+                         for f in folds]) for h in np.logspace(-1, 1, 20)]
+    assert score.bandwidth == np.logspace(-1, 1, 20)[int(np.argmax(held_out))]
+    # shuffled folds (the old protocol) judge a kernel on the neighbours of its own frames and
+    # pick a narrower one
+    shuffled = GridSearchCV(KernelDensity(), {'bandwidth': np.logspace(-1, 1, 20)},
+                            cv=KFold(3, shuffle=True, random_state=0)).fit(fit)
+    assert shuffled.best_params_['bandwidth'] < score.bandwidth
 
 
 def test_kde_with_a_given_bandwidth_is_a_gaussian_mixture_on_the_fitted_frames():
@@ -189,7 +219,8 @@ def test_synth_prepare_train_generate_evaluate_end_to_end(synth, tmp_path):
                       EvaluationSettings(runs=2, samples=2, probe_seeds=2), chunk_frames=(20, 40),
                       progress=False)
     labels = [r['model'] for r in result['table3']]
-    assert labels == ['Ground truth', 'Baseline (deterministic)', 'CGAN *', 'Unrolled-CGAN *',
+    assert labels == ['Ground truth', 'Oracle (independent truth draws)',
+                      'Baseline (deterministic)', 'CGAN *', 'Unrolled-CGAN *',
                       'Proposed (F = 20) **', 'Proposed (F = 40) **']
     truth = result['table3'][0]['log_likelihood']
     assert all(np.isfinite(r['log_likelihood']) for r in result['table3'])
@@ -200,7 +231,28 @@ def test_synth_prepare_train_generate_evaluate_end_to_end(synth, tmp_path):
         expected = metrics.kde_log_likelihood(real, real, sequences=1, bandwidth=h).mean
         assert np.isclose(result['table3'][0][fixed_bandwidth_key(h)], expected)
         assert all(np.isfinite(r[fixed_bandwidth_key(h)]) for r in result['table3'])
+    # the oracle: fitted on the truth's draws 1 and 2 of every test take, in turn
+    test_set_names = [test_set.names[i] for i in test_set.indices('test')]
+    draws = {t.name: t.samples for t in load_truth(synth, test_set_names)}
+    oracle = result['table3'][1]
+    assert oracle['runs'] == 2
+    for h in metrics.SENSITIVITY_BANDWIDTHS:
+        expected = np.mean([metrics.kde_log_likelihood(
+            np.concatenate([draws[n][k, :len(test_set.poses[i])]
+                            for n, i in zip(test_set_names, test_set.indices('test'))]),
+            real, sequences=1, bandwidth=h).mean for k in (1, 2)])
+        assert np.isclose(oracle[fixed_bandwidth_key(h)], expected)
+    assert result['table3'][0][fixed_bandwidth_key(0.1)] > oracle[fixed_bandwidth_key(0.1)]
+    # the shipped row (no F chosen: 40) against the baseline, at Table 3's and each bandwidth
+    assert [(c['model'], c['bandwidth']) for c in result['versus_baseline']] == [
+        ('Proposed (F = 40) **', 'cross-validated (Table 3)')] + [
+        ('Proposed (F = 40) **', f'h = {h:g} cm') for h in metrics.SENSITIVITY_BANDWIDTHS]
     score = {r['model']: r['log_likelihood'] for r in result['table3']}
+    for c in result['versus_baseline'][1:]:
+        h = float(c['bandwidth'].split()[2])
+        column = {r['model']: r[fixed_bandwidth_key(h)] for r in result['table3']}
+        assert np.isclose(c['difference'], column['Proposed (F = 40) **']
+                          - column['Baseline (deterministic)'])
     best_proposed = max(['Proposed (F = 20) **', 'Proposed (F = 40) **'], key=score.get)
     assert [(c['better'], c['worse']) for c in result['ordering']] == [
         ('Ground truth', best_proposed), (best_proposed, 'Unrolled-CGAN *'),
@@ -237,3 +289,58 @@ def test_score_by_label_is_each_kinds_mean_whatever_the_sign():
     assert out['rows']['model'] == {'pause': 1.5, 'right': -2.0, 'left': -0.5, 'both': 0.5, 'none': 0.5}
     empty = score_by_label({'model': scores[:2]}, labels[:2])['rows']['model']
     assert empty['right'] == -1.0 and np.isnan(empty['left'])
+
+
+def test_choose_takes_the_best_dev_kde_among_those_with_the_truths_mode_shares():
+    def candidate(label, score, tv):
+        return selection.Candidate(label, label, 40, {h: score for h in
+                                                      selection.REPORTED_BANDWIDTHS_CM}, tv)
+
+    best_kde_wrong_modes = candidate('a', -10.0, 0.3)
+    good = candidate('b', -20.0, 0.05)
+    worse = candidate('c', -30.0, 0.08)
+    assert selection.choose([best_kde_wrong_modes, good, worse]) is good
+    assert selection.choose([best_kde_wrong_modes, candidate('d', -50.0, 0.2)]).label == 'd'
+    assert selection.choose([candidate('e', -5.0, None), good]).label == 'e'   # no truth
+
+
+def test_selection_reads_dev_only_and_writes_the_choice_with_its_chunk_length(synth, tmp_path):
+    ds, _ = prepare_dataset(find_corpus_takes(synth), dev_fraction=0.3, test_fraction=0.3,
+                            progress=False)
+    assert ds.indices('dev') and ds.indices('test')
+    ds.save(tmp_path / 'data.npz')
+    trainer = Trainer(Dataset.load(tmp_path / 'data.npz'),
+                      TrainConfig(variant='cgan', iterations=2, batch_size=4, snapshot_every=1,
+                                  ema_decay=0.5), tmp_path / 'run', progress=False)
+    trainer.run()
+    assert len(trainer.snapshots()) == 2
+
+    def select(dataset_path):
+        return selection.select_snapshot(Dataset.load(dataset_path), trainer.snapshots(), synth,
+                                         runs=1, chunk_frames=(None, 20)).as_dict()
+
+    chosen = select(tmp_path / 'data.npz')
+    assert len(chosen['candidates']) == 4 and chosen['dev_takes'] == [
+        ds.names[i] for i in ds.indices('dev')]
+    assert all(c['mode_tv'] is not None for c in chosen['candidates'])
+    # another test split (motion and speech replaced) cannot change the selection or its numbers
+    rng = np.random.default_rng(0)
+    other = Dataset.load(tmp_path / 'data.npz')
+    for i in other.indices('test'):
+        other.poses[i] = rng.normal(size=other.poses[i].shape) * 30
+        other.features[i] = rng.normal(size=other.features[i].shape)
+    other.save(tmp_path / 'other_test.npz')
+    assert select(tmp_path / 'other_test.npz') == chosen
+    # another dev split does change the numbers (the selection measures dev)
+    for i in other.indices('dev'):
+        other.poses[i] = other.poses[i] + 5.0
+    other.save(tmp_path / 'other_dev.npz')
+    assert select(tmp_path / 'other_dev.npz')['candidates'] != chosen['candidates']
+    # the CLI: the chosen bundle carries its F; the evidence beside it
+    from cospeech_ros.cli.select import main as select_main
+    select_main([str(tmp_path / 'run'), '--dataset', str(tmp_path / 'data.npz'), '--corpus',
+                 str(synth), '-o', str(tmp_path / 'chosen.safetensors'), '--runs', '1'])
+    evidence = json.loads((tmp_path / 'selection.json').read_text())
+    bundle = load_bundle(tmp_path / 'chosen.safetensors')
+    assert bundle.chunk_frames == (evidence['chosen']['chunk_frames'] or 0)
+    assert bundle.meta['generation']['snapshot'] == Path(evidence['chosen']['path']).name

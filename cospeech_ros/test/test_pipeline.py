@@ -182,7 +182,7 @@ def test_variety_loss_is_the_l1_of_the_closest_draw(dataset, tmp_path, chunk):
 
     trainer.rng.bit_generator.state = rng_state
     speech, real, lengths = trainer.batcher.sample(4)
-    noise = trainer.batcher.noise(speech.shape[0], 12, config.noise_size, chunk)
+    noise = trainer.batcher.noise(config.noise_size, chunk, draws=3)
     changes = (noise[1:] != noise[:-1]).any(-1).any(-1).nonzero().flatten() + 1
     assert changes.tolist() == (list(range(chunk, len(noise), chunk)) if chunk else [])
     with torch.no_grad():
@@ -208,6 +208,86 @@ def test_variety_loss_is_the_l1_of_the_closest_draw(dataset, tmp_path, chunk):
         TrainConfig(variety_samples=-1)
     with pytest.raises(ValueError, match='noise_chunk_frames'):
         TrainConfig(noise_chunk_frames=-1)
+
+
+def test_ema_is_the_stated_average_and_is_what_ships_and_resumes(dataset, tmp_path):
+    """ema_1 = G_1, ema_k = d ema_(k-1) + (1 - d) G_k after every G step, by hand."""
+    decay = 0.8
+    config = TrainConfig(variant='cgan', iterations=4, batch_size=4, ema_decay=decay,
+                         snapshot_every=2, checkpoint_every=2)
+    trainer = Trainer(Dataset.load(dataset), config, tmp_path / 'a', progress=False)
+    expected = None
+    for _ in range(4):
+        trainer.step()
+        g = {k: v.detach().double().clone() for k, v in trainer.G.state_dict().items()}
+        expected = g if expected is None else {k: decay * expected[k] + (1 - decay) * g[k]
+                                               for k in g}
+    averaged = trainer.G_ema.module.state_dict()
+    for key, value in expected.items():
+        torch.testing.assert_close(averaged[key].double(), value, rtol=0, atol=1e-6)
+    assert any(not torch.allclose(averaged[k], v) for k, v in trainer.G.state_dict().items())
+    bundle = load_bundle(trainer.export_bundle())
+    assert bundle.meta['training']['weights'] == 'ema'
+    np.testing.assert_array_equal(bundle.generator.o_fc[0], averaged['o_fc.weight'].numpy().T)
+    # resumed halfway, the average is the one of the straight run; snapshots every 2
+    Trainer(Dataset.load(dataset), TrainConfig(**{**config.__dict__, 'iterations': 2}),
+            tmp_path / 'b', progress=False).run()
+    resumed = Trainer(Dataset.load(dataset), config, tmp_path / 'b', progress=False)
+    resumed.run(resume=True)
+    for key, value in resumed.G_ema.module.state_dict().items():
+        torch.testing.assert_close(value, averaged[key], rtol=0, atol=1e-6)
+    assert [p.name for p in resumed.snapshots()] == ['iteration-00002.safetensors',
+                                                     'iteration-00004.safetensors']
+    with pytest.raises(ValueError, match='ema_decay'):
+        TrainConfig(ema_decay=1.0)
+
+
+def test_warm_start_trains_g_alone_on_the_variety_loss_then_the_gan(dataset, tmp_path):
+    config = TrainConfig(variant='unrolled', iterations=3, batch_size=4, unroll_steps=1,
+                         variety_samples=2, variety_weight=2.0, pretrain_iterations=2)
+    trainer = Trainer(Dataset.load(dataset), config, tmp_path, progress=False)
+    d_before = {k: v.clone() for k, v in trainer.D.state_dict().items()}
+    warm = [trainer.step() for _ in range(2)]
+    assert all('d_real' not in row for row in warm)
+    assert all(row['g_loss'] == pytest.approx(2.0 * row['variety_l1'], rel=1e-6) for row in warm)
+    for key, value in trainer.D.state_dict().items():
+        assert torch.equal(value, d_before[key])          # D is not trained in the warm start
+    gan = trainer.step()
+    assert 'd_real' in gan and gan['g_loss'] > 2.0 * gan['variety_l1']   # + the adversarial term
+    with pytest.raises(ValueError, match='variety-samples'):
+        TrainConfig(pretrain_iterations=5)
+
+
+@pytest.mark.parametrize('variant', ['unrolled', 'deterministic'])
+def test_torchrun_with_two_processes_trains_what_one_process_does(dataset, tmp_path, variant):
+    """DDP (gloo) over 2 processes, each on half the global batch = one process on all of it."""
+    flags = ['--variant', variant, '--iterations', '3', '--batch-size', '4', '--seed', '3',
+             '--no-progress', '--checkpoint-every', '1']
+    if variant == 'unrolled':
+        flags += ['--unroll-steps', '1', '--variety-samples', '2', '--noise-chunk-frames', '7',
+                  '--pretrain-iterations', '1', '--ema-decay', '0.5']
+    env = {**os.environ, 'OMP_NUM_THREADS': '1'}
+    torchrun = [sys.executable, '-m', 'torch.distributed.run', '--standalone',
+                '--nproc-per-node', '2', '-m', 'cospeech_ros.cli.train']
+    subprocess.run([*torchrun, str(dataset), '-o', str(tmp_path / 'ddp'), *flags], check=True,
+                   env=env, timeout=300)
+    subprocess.run([sys.executable, '-m', 'cospeech_ros.cli.train', str(dataset), '-o',
+                    str(tmp_path / 'one'), *flags], check=True, env=env, timeout=300)
+    ddp = torch.load(tmp_path / 'ddp' / 'checkpoint.pt', weights_only=True)
+    one = torch.load(tmp_path / 'one' / 'checkpoint.pt', weights_only=True)
+    assert ddp['iteration'] == one['iteration'] == 3
+    for part in ('G', 'D', 'G_ema'):
+        assert ddp[part].keys() == one[part].keys()
+        for key in one[part]:
+            if one[part][key].is_floating_point():
+                torch.testing.assert_close(ddp[part][key], one[part][key], rtol=1e-4, atol=1e-5)
+    for a, b in zip(ddp['history'], one['history']):     # the global batch's losses
+        assert a['g_loss'] == pytest.approx(b['g_loss'], rel=1e-4)
+    # a batch that does not split over the processes is refused with what to do
+    bad = subprocess.run([*torchrun, str(dataset), '-o', str(tmp_path / 'bad'), *flags[:4],
+                          '--batch-size', '3', '--no-progress'], env=env, timeout=300,
+                         capture_output=True, text=True)
+    assert bad.returncode != 0 and 'multiple of 2' in bad.stderr
 
 
 def test_generation_is_seeded_and_finite(dataset, tmp_path, speech_wav):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from cospeech_ros.cli.common import fail, parser
 from cospeech_ros.data.dataset import Dataset
-from cospeech_ros.model.train import VARIANTS, TrainConfig, Trainer
+from cospeech_ros.model.train import VARIANTS, TrainConfig, Trainer, distributed, init_distributed
 
 EXAMPLES = """\
   cospeech-train data.npz -o runs/unrolled                       # Table 1 settings
@@ -12,6 +12,9 @@ EXAMPLES = """\
   cospeech-train data.npz -o runs/baseline --variant deterministic
   cospeech-train data.npz -o runs/unrolled --variety-samples 6    # + variety loss (Social GAN)
   cospeech-train data.npz -o runs/unrolled --resume --iterations 3000   # continue a run
+  torchrun --nproc-per-node 4 $(which cospeech-train) data.npz -o runs/unrolled  # 4 GPUs
+  cospeech-train data.npz -o runs/cgan --variant cgan --variety-samples 6 \
+      --pretrain-iterations 300 --ema-decay 0.99 --snapshot-every 100   # then cospeech-select
 """
 
 
@@ -39,6 +42,14 @@ def main(argv=None) -> None:
     p.add_argument('--noise-chunk-frames', type=int, default=defaults.noise_chunk_frames,
                    help='training noise re-drawn every N frames (0 = one vector per take, the '
                         'paper); with the variety loss the closest draw is chosen per chunk')
+    p.add_argument('--pretrain-iterations', type=int, default=defaults.pretrain_iterations,
+                   help='first N iterations: G alone on the variety loss (a warm start; not in '
+                        'the paper; needs --variety-samples)')
+    p.add_argument('--ema-decay', type=float, default=defaults.ema_decay,
+                   help="ship an exponential moving average of G's weights (e.g. 0.99; 0 = the "
+                        'last iterate, the paper)')
+    p.add_argument('--snapshot-every', type=int, default=defaults.snapshot_every,
+                   help='write G to output/snapshots/ every N iterations, for cospeech-select')
     p.add_argument('--no-restore', action='store_true',
                    help="don't restore D after unrolling (what the authors' train.py does)")
     p.add_argument('--seed', type=int, default=defaults.seed)
@@ -48,6 +59,7 @@ def main(argv=None) -> None:
     p.add_argument('--resume', action='store_true', help='continue from output/checkpoint.pt')
     p.add_argument('--no-progress', action='store_true')
     args = p.parse_args(argv)
+    init_distributed()
     try:
         config = TrainConfig(variant=args.variant, iterations=args.iterations,
                              batch_size=args.batch_size, lr_g=args.lr_g, lr_d=args.lr_d,
@@ -55,6 +67,8 @@ def main(argv=None) -> None:
                              variety_samples=args.variety_samples,
                              variety_weight=args.variety_weight,
                              noise_chunk_frames=args.noise_chunk_frames,
+                             pretrain_iterations=args.pretrain_iterations,
+                             ema_decay=args.ema_decay, snapshot_every=args.snapshot_every,
                              restore_discriminator=not args.no_restore, seed=args.seed,
                              device=args.device, bf16=args.bf16,
                              checkpoint_every=args.checkpoint_every)
@@ -63,8 +77,9 @@ def main(argv=None) -> None:
         bundle = trainer.run(resume=args.resume)
     except ValueError as err:
         fail(str(err))
-    print(f'{bundle}: {config.variant} model after {trainer.iteration} iterations '
-          f'(losses in {trainer.out_dir / "losses.csv"})')
+    if distributed()[0] == 0:
+        print(f'{bundle}: {config.variant} model after {trainer.iteration} iterations '
+              f'(losses in {trainer.out_dir / "losses.csv"})')
 
 
 if __name__ == '__main__':

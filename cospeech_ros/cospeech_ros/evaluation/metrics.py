@@ -18,10 +18,9 @@ from cospeech_ros.motion.skeleton import JOINT_NAMES, as_joints
 from cospeech_ros.timebase import FRAME_RATE
 
 BANDWIDTHS = np.logspace(-1, 1, 20)
-# Table 3 again with one bandwidth for every row (cm): cross-validated on generated frames, the
-# bandwidth lands at the bottom of BANDWIDTHS for every model, where a switch of the chosen
-# bandwidth moves a score more than the motion does and a score is mostly the nearest-neighbour
-# distance; these show whether the ordering holds at coarser scales too.
+# Table 3 again with one bandwidth for every row (cm): the cross-validated bandwidth differs from
+# row to row, and a switch of it can move a score more than the motion does; one common
+# bandwidth per column compares the motions under the same estimator, at several scales.
 SENSITIVITY_BANDWIDTHS = (0.1, 0.3, 1.0, 3.0)
 JOINT_GROUPS = {
     'all joints': list(range(len(JOINT_NAMES))),
@@ -40,18 +39,18 @@ class KdeScore:
 
 
 def kde_log_likelihood(fit_frames: np.ndarray, score_frames: np.ndarray, sequences: int,
-                       seed: int = 0, bandwidth: float | None = None) -> KdeScore:
+                       bandwidth: float | None = None) -> KdeScore:
     """KDE log-likelihood of `score_frames` under a density fitted on `fit_frames`.
 
-    Gaussian kernel, bandwidth by 3-fold CV over logspace(-1, 1, 20): the authors'
-    calculate_kde.py. A given `bandwidth` skips the search (to compare two outputs under the
-    same estimator: a switch of the chosen bandwidth moves the score more than the motion does).
+    Gaussian kernel, bandwidth by 3-fold CV over logspace(-1, 1, 20) on the frames in their
+    order: the authors' calculate_kde.py. Its folds are contiguous blocks of whole takes, so a
+    bandwidth is judged on motion it has not seen; shuffled, every frame's neighbours 50 ms away
+    sit in the other folds and the search picks the narrowest kernel. A given `bandwidth` skips
+    the search (to compare two outputs under the same estimator).
     """
     if bandwidth is None:
-        rng = np.random.default_rng(seed)
-        fit = fit_frames[rng.permutation(len(fit_frames))]   # CV folds are contiguous otherwise
         grid = GridSearchCV(KernelDensity(), {'bandwidth': BANDWIDTHS}, cv=3)
-        grid.fit(fit)
+        grid.fit(fit_frames)
         kde = grid.best_estimator_
     else:
         kde = KernelDensity(bandwidth=bandwidth).fit(fit_frames)

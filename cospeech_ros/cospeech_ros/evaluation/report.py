@@ -32,8 +32,9 @@ class Row:
     """One Table 3 row: a model and how its noise is drawn (None = replicated, F = inf)."""
 
     label: str
-    bundle: ModelBundle | None          # None = the ground truth
+    bundle: ModelBundle | None          # None = the ground truth (or the oracle)
     chunk_frames: int | None = None
+    oracle: bool = False                # fitted on the truth's other draws (known answer)
 
 
 @dataclass
@@ -46,9 +47,15 @@ class EvaluationSettings:
     extra: dict = field(default_factory=dict)
 
 
-def table_rows(models: dict[str, ModelBundle], chunk_frames=CHUNK_FRAMES) -> list[Row]:
-    """The paper's rows, for the models that are given."""
+ORACLE = 'Oracle (independent truth draws)'
+
+
+def table_rows(models: dict[str, ModelBundle], chunk_frames=CHUNK_FRAMES,
+               oracle: bool = False) -> list[Row]:
+    """The paper's rows, for the models that are given (+ the oracle on a known answer)."""
     rows = [Row('Ground truth', None)]
+    if oracle:
+        rows.append(Row(ORACLE, None, oracle=True))
     if 'deterministic' in models:
         rows.append(Row('Baseline (deterministic)', models['deterministic']))
     if 'cgan' in models:
@@ -61,6 +68,16 @@ def table_rows(models: dict[str, ModelBundle], chunk_frames=CHUNK_FRAMES) -> lis
 
 def _generate(bundle: ModelBundle, features: list[np.ndarray], chunk_frames, seed: int):
     return [generate_poses(bundle, f, seed + 7919 * i, chunk_frames) for i, f in enumerate(features)]
+
+
+def proposed_label(models: dict[str, ModelBundle]) -> str | None:
+    """The row of the model as shipped: the unrolled CGAN with the F chosen on dev (else 40)."""
+    if 'unrolled' not in models:
+        return None
+    chosen = models['unrolled'].chunk_frames
+    if chosen == 0:
+        return 'Unrolled-CGAN *'
+    return f'Proposed (F = {40 if chosen is None else chosen}) **'
 
 
 def evaluate(dataset: Dataset, models: dict[str, ModelBundle], out_dir: str | Path,
@@ -79,36 +96,53 @@ def evaluate(dataset: Dataset, models: dict[str, ModelBundle], out_dir: str | Pa
     real_frames = np.concatenate(real)
     result = {'test_takes': len(test), 'test_frames': len(real_frames), 'table3': [],
               'velocity': {}, 'settings': vars(settings) | {'chunk_frames': list(chunk_frames)}}
+    takes = None
+    if corpus is not None and (Path(corpus) / 'truth' / 'meta.json').is_file():
+        takes = load_truth(corpus, names)
+        if [t.name for t in takes] != names:
+            takes = None           # not this dataset's corpus: no known answer
+    chosen = models['unrolled'].chunk_frames if 'unrolled' in models else None
+    if chosen and chosen not in chunk_frames:
+        chunk_frames = (*chunk_frames, chosen)
 
     # Table 3: KDE fitted on generated frames, scored on the real test frames, 5 runs.
     generated_40, per_frame = {}, {}
-    rows = table_rows(models, chunk_frames)
+    per_frame_fixed: dict[str, dict[float, np.ndarray]] = {}
+    rows = table_rows(models, chunk_frames, oracle=takes is not None)
     for row in tqdm(rows, desc='Table 3', unit='row', disable=not progress):
         scores, fixed = [], {h: [] for h in metrics.SENSITIVITY_BANDWIDTHS}
-        for run in range(settings.runs):
+        draws = len(takes[0].samples) - 1 if row.oracle else settings.runs
+        for run in range(min(settings.runs, draws)):
             seed = settings.seed + 1000 * run
-            if row.bundle is None:
+            if row.oracle:         # truth draw 1 + run of every test take (draw 0 is `real`)
+                fit = np.concatenate([t.samples[1 + run, :len(r)] for t, r in zip(takes, real)])
+            elif row.bundle is None:
                 fit = real_frames
             else:
                 seqs = _generate(row.bundle, features, row.chunk_frames, seed)
                 fit = np.concatenate(seqs)
                 if run == 0:
                     generated_40.setdefault(row.label, seqs)
-            scores.append(metrics.kde_log_likelihood(fit, real_frames, len(test), seed))
+            scores.append(metrics.kde_log_likelihood(fit, real_frames, len(test)))
             for h, values in fixed.items():
                 values.append(metrics.kde_log_likelihood(fit, real_frames, len(test),
-                                                         bandwidth=h).mean)
-            if row.bundle is None:
-                break              # the ground-truth row has no randomness but the CV split
+                                                         bandwidth=h).per_frame)
+            if row.bundle is None and not row.oracle:
+                break              # the ground-truth row: the real frames, no randomness
         per_frame[row.label] = np.mean([s.per_frame for s in scores], axis=0)
+        per_frame_fixed[row.label] = {h: np.mean(v, axis=0) for h, v in fixed.items()}
         result['table3'].append({
             'model': row.label, 'log_likelihood': float(np.mean([s.mean for s in scores])),
             'standard_error': float(np.mean([s.standard_error for s in scores])),
             'bandwidth': float(np.median([s.bandwidth for s in scores])), 'runs': len(scores)}
             | {fixed_bandwidth_key(h): float(np.mean(v)) for h, v in fixed.items()})
 
-    result['ordering'] = ordering_checks(result['table3'], per_frame, [len(r) for r in real],
-                                         settings.seed)
+    lengths = [len(r) for r in real]
+    result['ordering'] = ordering_checks(result['table3'], per_frame, lengths, settings.seed)
+    shipped = proposed_label(models)
+    if shipped and 'Baseline (deterministic)' in per_frame:
+        result['versus_baseline'] = versus_baseline(shipped, per_frame, per_frame_fixed,
+                                                    lengths, settings.seed)
 
     # Fig. 2: velocity histograms, real vs proposed (F = 40) vs baseline, Hellinger distances.
     compared = {'Ground truth': real}
@@ -119,20 +153,19 @@ def evaluate(dataset: Dataset, models: dict[str, ModelBundle], out_dir: str | Pa
                                          settings.histogram_bins)
 
     # Known-answer metrics (only for a synthetic corpus with truth/).
-    if corpus is not None and (Path(corpus) / 'truth' / 'meta.json').is_file():
-        takes = load_truth(corpus, names)
+    if takes is not None:
         result['known_answer'] = {}
         by_name = {name: dataset.features[i] for name, i in zip(names, test)}
         for row in rows:
-            if row.bundle is None or row.chunk_frames not in (None, 40):
+            if row.bundle is None or (row.chunk_frames not in (None, 40)
+                                      and row.label != shipped):
                 continue
             generated = {t.name: np.stack([generate_poses(row.bundle, by_name[t.name],
                                                           settings.seed + k, row.chunk_frames)
                                            for k in range(settings.samples)]) for t in takes}
             result['known_answer'][row.label] = known_answer_metrics(takes, generated)
-        if [t.name for t in takes] == names:
-            labels = np.concatenate([frame_labels(t, len(r)) for t, r in zip(takes, real)])
-            result['score_by_mode'] = score_by_label(per_frame, labels)
+        labels = np.concatenate([frame_labels(t, len(r)) for t, r in zip(takes, real)])
+        result['score_by_mode'] = score_by_label(per_frame, labels)
 
     # Figs. 6, 8, 9 for the proposed model (or the best model given).
     subject = models.get('unrolled') or models.get('cgan') or models.get('deterministic')
@@ -173,6 +206,25 @@ def ordering_checks(table3: list[dict], per_frame: dict[str, np.ndarray], length
                        'low': low, 'high': high,
                        'holds': 'yes' if low > 0 else 'no' if high < 0 else 'not decided'})
     return checks
+
+
+def versus_baseline(shipped: str, per_frame: dict, per_frame_fixed: dict, lengths: list[int],
+                    seed: int) -> list[dict]:
+    """The shipped row minus the baseline: Table 3's protocol and each common bandwidth.
+
+    Each with the paired bootstrap over the test takes.
+    """
+    baseline = 'Baseline (deterministic)'
+    pairs = [('cross-validated (Table 3)', per_frame[shipped], per_frame[baseline])]
+    pairs += [(f'h = {h:g} cm', per_frame_fixed[shipped][h], per_frame_fixed[baseline][h])
+              for h in metrics.SENSITIVITY_BANDWIDTHS]
+    out = []
+    for bandwidth, a, b in pairs:
+        difference, low, high = metrics.paired_difference(a, b, lengths, seed)
+        out.append({'model': shipped, 'bandwidth': bandwidth, 'difference': difference,
+                    'low': low, 'high': high,
+                    'holds': 'yes' if low > 0 else 'no' if high < 0 else 'not decided'})
+    return out
 
 
 def score_by_label(per_frame: dict[str, np.ndarray], labels: np.ndarray) -> dict:
@@ -230,7 +282,13 @@ def write_markdown(result: dict, path: str | Path, command: str, notes: str = ''
               '| model | log-likelihood | standard error | bandwidth |', '| --- | --- | --- | --- |']
     lines += [f'| {r["model"]} | {r["log_likelihood"]:.2f} | {r["standard_error"]:.2f} | '
               f'{r["bandwidth"]:.3g} |' for r in result['table3']]
-    lines += ['', '\\* replicated noise (one vector per utterance); \\*\\* Algorithm 1 noise.', '']
+    lines += ['', '\\* replicated noise (one vector per utterance); \\*\\* Algorithm 1 noise. '
+              'Each row: a KDE fitted on that row\'s frames for the test speech, its bandwidth '
+              'by 3-fold cross-validation on those frames in order (the authors\' '
+              'calculate_kde.py), scored on the real test frames. Ground truth: fitted on the '
+              'real frames themselves (in-sample, as the paper defines it). Oracle: fitted on '
+              'the known answer\'s other draws for the same speech (truth/<ID>.npz samples '
+              '1..K-1, one per run), what a perfect generator scores.', '']
     lines += ['### The paper\'s ordering, pair by pair', '',
               '| claim | difference per frame | 95 % interval | holds |', '| --- | --- | --- | --- |']
     lines += [f'| {c["better"]} > {c["worse"]} | {c["difference"]:.1f} | '
@@ -239,6 +297,15 @@ def write_markdown(result: dict, path: str | Path, command: str, notes: str = ''
               'frames; the interval is a bootstrap over the test takes (whole takes resampled: '
               'frames of one take are not independent). "not decided": the interval contains 0.',
               '']
+    if result.get('versus_baseline'):
+        shipped = result['versus_baseline'][0]['model']
+        lines += [f'### {shipped} against the baseline', '',
+                  '| bandwidth | difference per frame | 95 % interval | better |',
+                  '| --- | --- | --- | --- |']
+        lines += [f'| {c["bandwidth"]} | {c["difference"]:.1f} | [{c["low"]:.1f}, '
+                  f'{c["high"]:.1f}] | {c["holds"]} |' for c in result['versus_baseline']]
+        lines += ['', 'The model as shipped (its F chosen on dev) minus the baseline, per real '
+                  'frame, with the same bootstrap.', '']
     bandwidths = metrics.SENSITIVITY_BANDWIDTHS
     lines += ['### The same with one bandwidth for every row', '',
               '| model | ' + ' | '.join(f'h = {h:g} cm' for h in bandwidths) + ' |',

@@ -49,6 +49,11 @@ class ModelBundle:
     def noise_size(self) -> int:
         return self.generator.noise_size
 
+    @property
+    def chunk_frames(self) -> int | None:
+        """Algorithm 1's F chosen on dev by cospeech-select (0 = one noise vector); None = none."""
+        return self.meta.get('generation', {}).get('chunk_frames')
+
     def generate(self, features: np.ndarray, noise: np.ndarray | None) -> np.ndarray:
         """Unscaled features (T, 6) and per-frame noise (T, noise_size) -> poses (T, 33) cm."""
         features = np.asarray(features)
@@ -95,6 +100,18 @@ def save_bundle(path: str | Path, generator, speech_scaler: MinMaxScaler,
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     safetensors.numpy.save_file(tensors, str(path), metadata={'cospeech_bundle': json.dumps(meta)})
+
+
+def copy_with_meta(source: str | Path, target: str | Path, **sections) -> Path:
+    """A copy of a bundle file whose JSON header has `sections` added (e.g. generation=...)."""
+    with safetensors.safe_open(str(source), framework='np') as f:
+        meta = json.loads(f.metadata()['cospeech_bundle'])
+    tensors = safetensors.numpy.load_file(str(source))
+    target = Path(target)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    safetensors.numpy.save_file(tensors, str(target),
+                                metadata={'cospeech_bundle': json.dumps(meta | sections)})
+    return target
 
 
 def load_bundle(path: str | Path) -> ModelBundle:

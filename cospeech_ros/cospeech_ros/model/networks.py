@@ -100,8 +100,13 @@ class Discriminator(nn.Module):
                       dim=-1)
         return self.o_fc(bilstm(self.rnn, x, lengths))
 
-    def forward(self, pose, speech, lengths=None):
-        return torch.sigmoid(self.logits(pose, speech, lengths))
+    def forward(self, pose, speech, lengths=None, logits: bool = False):
+        """Probabilities per frame, or with `logits` the pre-sigmoid scores.
+
+        (DistributedDataParallel wraps forward only, so the D step calls this.)
+        """
+        scores = self.logits(pose, speech, lengths)
+        return scores if logits else torch.sigmoid(scores)
 
 
 def generator_of_bundle(path: str) -> Generator:

@@ -4,6 +4,12 @@ Whole sequences, batched: a batch is padded to its longest take, every loss is a
 masked to the real frames (mean over each take's frames, then over the batch, as the authors'
 per-sequence BCELoss), and real and fake poses go through D in one call. Padding never changes
 a take's outputs (see networks.bilstm).
+
+Under torchrun (WORLD_SIZE > 1) every process draws the same global batch and noise from the
+same seed and trains on its own contiguous share of the takes; G and D are wrapped in
+DistributedDataParallel, whose gradient all-reduce (mean) makes each step the single-process
+step on the global batch (every loss is a mean over takes), so the weights stay identical on
+every process and only rank 0 writes files.
 """
 
 from __future__ import annotations
@@ -17,7 +23,9 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import torch.distributed as dist
 import torch.nn.functional as F
+from torch.nn.parallel import DistributedDataParallel
 from tqdm import tqdm
 
 from cospeech_ros.data.dataset import Dataset
@@ -60,6 +68,18 @@ class TrainConfig:
     # p = 0.5 of keeping the last). With the variety loss the closest draw is then chosen per
     # N-frame chunk, so one take's phrases can each find their own mode. Not in the paper.
     noise_chunk_frames: int = 0
+    # Warm start: the first N iterations train G alone on the variety loss (the closest of
+    # `variety_samples` draws, per noise chunk; no D). That is multiple-choice learning: the
+    # draws learn the modes and how each follows the prosody within minutes, as the L1 baseline
+    # does, before the adversarial game sets how often each mode is drawn. Not in the paper: 0.
+    pretrain_iterations: int = 0
+    # G's weights averaged over iterations (Yazici et al. 2019): ema = decay * ema + (1 - decay)
+    # * G after every G step; the average is what snapshots and model.safetensors hold. A GAN's
+    # last iterate oscillates around the game's solution; the average sits nearer it. 0 = off.
+    ema_decay: float = 0.0
+    # Every N iterations G (its average with ema_decay) is written to snapshots/ for selection
+    # on the dev split (model/selection.py). 0 = none.
+    snapshot_every: int = 0
     noise_size: int = 10
     hidden_size: int = 128
     seed: int = 0
@@ -90,11 +110,43 @@ class TrainConfig:
             raise ValueError('the variety loss needs noise: use it with --variant unrolled or cgan')
         if self.unroll_steps < 0:
             raise ValueError(f'unroll_steps must be >= 0, got {self.unroll_steps}')
+        if self.pretrain_iterations < 0 or self.snapshot_every < 0:
+            raise ValueError(f'pretrain_iterations and snapshot_every must be >= 0, got '
+                             f'{self.pretrain_iterations} and {self.snapshot_every}')
+        if self.pretrain_iterations and not self.variety_samples:
+            raise ValueError('pretraining trains the variety loss: give --variety-samples too')
+        if not 0.0 <= self.ema_decay < 1.0:
+            raise ValueError(f'ema_decay must be in [0, 1), got {self.ema_decay}')
+
+
+def distributed() -> tuple[int, int]:
+    """(rank, world size) of this process; (0, 1) when not under torchrun."""
+    if dist.is_available() and dist.is_initialized():
+        return dist.get_rank(), dist.get_world_size()
+    return 0, 1
+
+
+def init_distributed() -> None:
+    """Join torchrun's process group when there is one (WORLD_SIZE > 1).
+
+    NCCL on GPUs, gloo on CPUs.
+    """
+    import os
+
+    if int(os.environ.get('WORLD_SIZE', '1')) <= 1 or dist.is_initialized():
+        return
+    if torch.cuda.is_available():
+        torch.cuda.set_device(int(os.environ.get('LOCAL_RANK', '0')))
+        dist.init_process_group('nccl')
+    else:
+        dist.init_process_group('gloo')
 
 
 def resolve_device(name: str) -> torch.device:
     if name == 'auto':
-        return torch.device('cuda' if torch.cuda.is_available() else 'cpu')
+        if torch.cuda.is_available():
+            return torch.device('cuda', torch.cuda.current_device())
+        return torch.device('cpu')
     device = torch.device(name)
     if device.type == 'cuda' and not torch.cuda.is_available():
         raise ValueError('--device cuda but no CUDA device is available; use --device cpu')
@@ -105,11 +157,15 @@ class SequenceBatcher:
     """Scaled takes on the device; samples padded, time-major batches with lengths.
 
     Takes are grouped by length into `buckets`; a batch comes from one group, chosen with
-    probability proportional to its size, so every take is still drawn uniformly.
+    probability proportional to its size, so every take is still drawn uniformly. With
+    `shard = (rank, world)` the global batch is drawn and this process gets its share.
     """
 
     def __init__(self, speech: list[np.ndarray], poses: list[np.ndarray], device: torch.device,
-                 rng: np.random.Generator, buckets: int = 1) -> None:
+                 rng: np.random.Generator, buckets: int = 1, shard: tuple[int, int] = (0, 1)
+                 ) -> None:
+        self.rank, self.world = shard
+        self._steps = self._local_steps = self._batch = 0
         self.speech = [torch.as_tensor(s, dtype=torch.float32, device=device) for s in speech]
         self.poses = [torch.as_tensor(p, dtype=torch.float32, device=device) for p in poses]
         self.lengths = np.array([len(s) for s in speech])
@@ -119,23 +175,41 @@ class SequenceBatcher:
         self.buckets = [b for b in np.array_split(order, max(1, min(buckets, len(order)))) if len(b)]
         self._bucket_p = np.array([len(b) for b in self.buckets]) / len(order)
 
+    def local_size(self, batch_size: int) -> int:
+        if batch_size % self.world:
+            raise ValueError(f'batch size {batch_size} does not split over {self.world} '
+                             f'processes: give a multiple of {self.world}')
+        return batch_size // self.world
+
     def sample(self, batch_size: int, with_poses: bool = True):
+        """A global batch of `batch_size` takes; returns this process's share of it."""
         bucket = self.buckets[self.rng.choice(len(self.buckets), p=self._bucket_p)] \
             if len(self.buckets) > 1 else self.buckets[0]
         idx = bucket[self.rng.integers(0, len(bucket), size=batch_size)]
+        self._steps, self._batch = int(self.lengths[idx].max()), batch_size
+        share = self.local_size(batch_size)
+        idx = idx[self.rank * share:(self.rank + 1) * share]
+        self._local_steps = int(self.lengths[idx].max())
         lengths = torch.as_tensor(self.lengths[idx], device=self.device)
         speech = torch.nn.utils.rnn.pad_sequence([self.speech[i] for i in idx])
         poses = torch.nn.utils.rnn.pad_sequence([self.poses[i] for i in idx]) if with_poses else None
         return speech, poses, lengths
 
-    def noise(self, steps: int, batch_size: int, noise_size: int, chunk_frames: int = 0
-              ) -> torch.Tensor:
-        """(steps, batch, noise): one vector per take, or a fresh one every `chunk_frames`."""
+    def noise(self, noise_size: int, chunk_frames: int = 0, draws: int = 1) -> torch.Tensor:
+        """Noise for the last batch: (T, draws * B, noise), draw j of take b at column j * B + b.
+
+        One vector per take, or a fresh one every `chunk_frames`. The global batch's noise is
+        drawn and this process's columns and padded length are kept.
+        """
+        steps = self._steps
         chunk = chunk_frames or steps
         chunks = -(-steps // chunk)
-        z = torch.as_tensor(self.rng.standard_normal((chunks, batch_size, noise_size)),
-                            dtype=torch.float32, device=self.device)
-        return z.repeat_interleave(chunk, dim=0)[:steps]
+        z = self.rng.standard_normal((chunks, draws * self._batch, noise_size))
+        share = self.local_size(self._batch)
+        z = z.reshape(chunks, draws, self._batch, noise_size)[
+            :, :, self.rank * share:(self.rank + 1) * share].reshape(chunks, -1, noise_size)
+        z = torch.as_tensor(z, dtype=torch.float32, device=self.device)
+        return z.repeat_interleave(chunk, dim=0)[:self._local_steps]
 
 
 def frame_mask(steps: int, lengths: torch.Tensor) -> torch.Tensor:
@@ -189,18 +263,33 @@ class Trainer:
         train = dataset.indices('train')
         torch.manual_seed(config.seed)
         self.rng = np.random.default_rng(config.seed)
+        self.rank, self.world = distributed()
         self.batcher = SequenceBatcher(
             [self.speech_scaler.transform(dataset.features[i]) for i in train],
             [self.pose_scaler.transform(dataset.poses[i]) for i in train], self.device, self.rng,
-            config.length_buckets or max(1, len(train) // (2 * config.batch_size)))
+            config.length_buckets or max(1, len(train) // (2 * config.batch_size)),
+            (self.rank, self.world))
+        self.batcher.local_size(config.batch_size)      # fails early when it does not split
         noise = 0 if config.variant == 'deterministic' else config.noise_size
         self.G = Generator(noise_size=noise, hidden_size=config.hidden_size).to(self.device)
         betas = (config.beta1, config.beta2)
         self.opt_g = torch.optim.Adam(self.G.parameters(), lr=config.lr_g, betas=betas)
+        self.G_ema = None
+        if config.ema_decay:
+            self.G_ema = torch.optim.swa_utils.AveragedModel(
+                self.G, multi_avg_fn=torch.optim.swa_utils.get_ema_multi_avg_fn(config.ema_decay),
+                use_buffers=True)
         self.D = self.opt_d = None
         if config.variant != 'deterministic':
             self.D = Discriminator(hidden_size=config.hidden_size).to(self.device)
             self.opt_d = torch.optim.Adam(self.D.parameters(), lr=config.lr_d, betas=betas)
+        # what the gradient steps call: the modules, or their DDP wrappers under torchrun
+        # (self.G and self.D stay the plain modules: checkpoints and bundles have one layout)
+        self.G_train, self.D_train = self.G, self.D
+        if self.world > 1:
+            self.G_train = DistributedDataParallel(self.G)
+            if self.D is not None:
+                self.D_train = DistributedDataParallel(self.D)
         self.iteration = 0
         self.history: list[dict] = []
 
@@ -211,23 +300,34 @@ class Trainer:
     def _d_step(self) -> tuple[float, float]:
         cfg = self.config
         speech, real, lengths = self.batcher.sample(cfg.batch_size)
-        noise = self.batcher.noise(speech.shape[0], cfg.batch_size, cfg.noise_size,
-                                   cfg.noise_chunk_frames)
+        noise = self.batcher.noise(cfg.noise_size, cfg.noise_chunk_frames)
         with torch.no_grad(), self._autocast():
             fake = self.G(speech, noise, lengths)
         with self._autocast():
-            logits = self.D.logits(torch.cat([real, fake.to(real.dtype)], 1),
-                                   torch.cat([speech, speech], 1), torch.cat([lengths, lengths]))
-        b = cfg.batch_size
+            logits = self.D_train(torch.cat([real, fake.to(real.dtype)], 1),
+                                  torch.cat([speech, speech], 1), torch.cat([lengths, lengths]),
+                                  logits=True)
+        b = real.shape[1]
         loss_real = masked_bce(logits[:, :b], cfg.real_label, lengths)
         loss_fake = masked_bce(logits[:, b:], 0.0, lengths)
         self.opt_d.zero_grad(set_to_none=True)
         (loss_real + loss_fake).backward()
         self.opt_d.step()
-        return loss_real.item(), loss_fake.item()
+        return self._mean_over_processes(loss_real.item(), loss_fake.item())
 
-    def _g_step(self) -> tuple[float, float | None]:
-        """One G update; returns its loss and, with the variety loss, that term alone."""
+    def _mean_over_processes(self, *values: float) -> tuple[float, ...]:
+        """Losses of the global batch for the log (each process has its share's)."""
+        if self.world == 1:
+            return values
+        t = torch.tensor(values, dtype=torch.float64, device=self.device)
+        dist.all_reduce(t)
+        return tuple((t / self.world).tolist())
+
+    def _g_step(self, adversarial: bool = True) -> tuple[float, float | None]:
+        """One G update; returns its loss and, with the variety loss, that term alone.
+
+        Not `adversarial`: the variety loss alone (the warm start).
+        """
         cfg = self.config
         draws = cfg.variety_samples
         speech, real, lengths = self.batcher.sample(
@@ -236,25 +336,35 @@ class Trainer:
         variety = None
         with self._autocast():
             if cfg.variant == 'deterministic':
-                loss = masked_mean((self.G(speech, None, lengths).float() - real).abs(), lengths)
+                loss = masked_mean((self.G_train(speech, None, lengths).float() - real).abs(),
+                                   lengths)
             else:
                 if draws:   # draw j of take b sits at column j * B + b
                     speech, lengths = speech.repeat(1, draws, 1), lengths.repeat(draws)
-                noise = self.batcher.noise(speech.shape[0], speech.shape[1], cfg.noise_size,
-                                           cfg.noise_chunk_frames)
-                fake = self.G(speech, noise, lengths)
-                self.D.requires_grad_(False)
-                logits = self.D.logits(fake, speech, lengths)
-                self.D.requires_grad_(True)
+                noise = self.batcher.noise(cfg.noise_size, cfg.noise_chunk_frames, max(draws, 1))
+                fake = self.G_train(speech, noise, lengths)
+                if adversarial:
+                    self.D.requires_grad_(False)
+                    logits = self.D.logits(fake, speech, lengths)
+                    self.D.requires_grad_(True)
         if cfg.variant != 'deterministic':
-            loss = masked_bce(logits, 1.0, lengths)
+            loss = masked_bce(logits, 1.0, lengths) if adversarial else 0.0
             if draws:
-                variety = closest_draw_l1(fake.float(), real, lengths[:cfg.batch_size], draws,
+                variety = closest_draw_l1(fake.float(), real, lengths[:real.shape[1]], draws,
                                           cfg.noise_chunk_frames)
                 loss = loss + cfg.variety_weight * variety
         loss.backward()
         self.opt_g.step()
-        return loss.item(), None if variety is None else variety.item()
+        if self.G_ema is not None:
+            self.G_ema.update_parameters(self.G)
+        if variety is None:
+            return self._mean_over_processes(loss.item())[0], None
+        return self._mean_over_processes(loss.item(), variety.item())
+
+    @property
+    def shipped_generator(self) -> Generator:
+        """What snapshots and the bundle hold: G's average when there is one, else G."""
+        return self.G_ema.module if self.G_ema is not None else self.G
 
     def step(self) -> dict:
         cfg = self.config
@@ -262,6 +372,8 @@ class Trainer:
         row = {'iteration': self.iteration + 1}
         if cfg.variant == 'deterministic':
             row['g_loss'] = self._g_step()[0]
+        elif self.iteration < cfg.pretrain_iterations:
+            row['g_loss'], row['variety_l1'] = self._g_step(adversarial=False)
         else:
             row['d_real'], row['d_fake'] = self._d_step()
             unroll = cfg.unroll_steps if cfg.variant == 'unrolled' else 0
@@ -288,6 +400,7 @@ class Trainer:
             'config': dataclasses.asdict(self.config),
             'iteration': self.iteration,
             'G': self.G.state_dict(), 'opt_g': self.opt_g.state_dict(),
+            'G_ema': self.G_ema.state_dict() if self.G_ema is not None else {},
             'D': self.D.state_dict() if self.D else {},
             'opt_d': self.opt_d.state_dict() if self.opt_d else {},
             'torch_rng': torch.get_rng_state(),
@@ -317,6 +430,8 @@ class Trainer:
                              f'use another output folder or the same settings')
         self.G.load_state_dict(state['G'])
         self.opt_g.load_state_dict(state['opt_g'])
+        if self.G_ema is not None:
+            self.G_ema.load_state_dict(state['G_ema'])
         if self.D is not None:
             self.D.load_state_dict(state['D'])
             self.opt_d.load_state_dict(state['opt_d'])
@@ -357,30 +472,45 @@ class Trainer:
     def export_bundle(self, path: str | Path | None = None) -> Path:
         path = Path(path) if path else self.out_dir / 'model.safetensors'
         kind = 'deterministic' if self.config.variant == 'deterministic' else 'cgan'
-        training = dataclasses.asdict(self.config) | {'iterations_done': self.iteration}
+        training = dataclasses.asdict(self.config) | {'iterations_done': self.iteration,
+                                                      'weights': 'ema' if self.G_ema else 'last'}
         provenance = {'dataset': self.dataset.provenance.get('settings', {}),
                       'train_takes': len(self.dataset.indices('train')),
                       'train_frames': int(self.batcher.lengths.sum()),
                       'dataset_takes': [t.get('name') for t in
                                         self.dataset.provenance.get('takes', [])][:2000]}
-        save_bundle(path, self.G.cpu(), self.speech_scaler, self.pose_scaler,
-                    build_meta(kind, self.G, training, provenance))
-        self.G.to(self.device)
+        generator = self.shipped_generator
+        save_bundle(path, generator, self.speech_scaler, self.pose_scaler,
+                    build_meta(kind, generator, training, provenance))
         return path
 
+    def snapshot_path(self, iteration: int) -> Path:
+        return self.out_dir / 'snapshots' / f'iteration-{iteration:05d}.safetensors'
+
+    def snapshots(self) -> list[Path]:
+        return sorted((self.out_dir / 'snapshots').glob('iteration-*.safetensors'))
+
     def run(self, resume: bool = False) -> Path:
-        if resume and self.load_checkpoint():
+        """Train to `iterations`; returns the bundle's path (written by rank 0 only)."""
+        if resume and self.load_checkpoint() and self.rank == 0:
             print(f'resumed {self.config.variant} from iteration {self.iteration}')
+        writes = self.rank == 0
         bar = tqdm(total=self.config.iterations, initial=self.iteration, desc=self.config.variant,
-                   unit='it', disable=not self.progress)
+                   unit='it', disable=not self.progress or not writes)
         while self.iteration < self.config.iterations:
             row = self.step()
             bar.update(1)
             bar.set_postfix({k: f'{v:.3f}' for k, v in row.items() if k.endswith(('loss', 'real',
                                                                                    'fake'))})
+            if not writes:
+                continue
+            if self.config.snapshot_every and self.iteration % self.config.snapshot_every == 0:
+                self.export_bundle(self.snapshot_path(self.iteration))
             if self.iteration % self.config.checkpoint_every == 0:
                 self.save_checkpoint()
         bar.close()
+        if not writes:
+            return self.out_dir / 'model.safetensors'
         self.save_checkpoint()
         self.plot_losses()
         return self.export_bundle()

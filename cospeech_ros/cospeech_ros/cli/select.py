@@ -1,0 +1,83 @@
+"""cospeech-select: the training snapshot and Algorithm 1 chunk length to ship, chosen on dev."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from tqdm import tqdm
+
+from cospeech_ros.cli.common import fail, parser
+from cospeech_ros.data.dataset import Dataset
+from cospeech_ros.evaluation import selection
+from cospeech_ros.model.bundle import BundleError, copy_with_meta, load_bundle
+
+EXAMPLES = """\
+  cospeech-select runs/unrolled --dataset data.npz --corpus corpus/ \\
+      --baseline runs/deterministic/model.safetensors -o runs/unrolled/selected.safetensors
+"""
+
+
+def adversarial_snapshots(run: Path) -> list[Path]:
+    """The run's snapshots after its warm start (those are the GAN's; before, no D trained)."""
+    out = []
+    for path in sorted((run / 'snapshots').glob('iteration-*.safetensors')):
+        training = load_bundle(path).meta.get('training', {})
+        if training.get('iterations_done', 0) > training.get('pretrain_iterations', 0):
+            out.append(path)
+    return out
+
+
+def print_table(result: selection.Selection) -> None:
+    hs = selection.REPORTED_BANDWIDTHS_CM
+    print(f'{"candidate":<28} {"F":>4} ' + ' '.join(f'{f"KDE {h:g} cm":>11}' for h in hs)
+          + f' {"mode TV":>8} {"APD cm":>7}')
+    rows = result.candidates + ([result.baseline] if result.baseline else [])
+    for c in rows:
+        mark = ' <- chosen' if c is result.chosen else ''
+        tv = '' if c.mode_tv is None else f'{c.mode_tv:.3f}'
+        apd = '' if c.apd_cm is None else f'{c.apd_cm:.1f}'
+        f = '-' if c.chunk_frames is None else str(c.chunk_frames)
+        print(f'{c.label:<28} {f:>4} ' + ' '.join(f'{c.kde[h]:11.1f}' for h in hs)
+              + f' {tv:>8} {apd:>7}{mark}')
+
+
+def main(argv=None) -> None:
+    p = parser('cospeech-select', 'Measure every snapshot of a training run (cospeech-train '
+               '--snapshot-every) with every Algorithm 1 chunk length on the dev split, choose '
+               'one by the criterion in docs/evaluation.md, and write it as a bundle that '
+               'carries its chunk length, with selection.json (the evidence) beside it.',
+               EXAMPLES)
+    p.add_argument('run', help='the cospeech-train output folder (its snapshots/ are read)')
+    p.add_argument('--dataset', required=True, help='the dataset the run was trained on')
+    p.add_argument('--corpus', help='the cospeech-synth-corpus folder: mode shares on dev too')
+    p.add_argument('--baseline', help='a bundle to measure the same way (e.g. the deterministic '
+                                      'baseline)')
+    p.add_argument('-o', '--output', required=True, help='the chosen bundle to write')
+    p.add_argument('--runs', type=int, default=3, help='draws per dev take for the KDE')
+    args = p.parse_args(argv)
+    try:
+        snapshots = adversarial_snapshots(Path(args.run))
+        if not snapshots:
+            raise ValueError(f'{args.run}/snapshots/ holds no snapshot after the warm start: '
+                             f'train with --snapshot-every N')
+        result = selection.select_snapshot(
+            Dataset.load(args.dataset), snapshots, args.corpus, args.baseline, runs=args.runs,
+            progress=lambda jobs: tqdm(jobs, desc='dev', unit='candidate'))
+        chosen = result.chosen
+        copy_with_meta(chosen.path, args.output, generation={
+            'chunk_frames': chosen.chunk_frames or 0, 'selected_on': 'dev',
+            'snapshot': Path(chosen.path).name, 'criterion': result.as_dict()['criterion']})
+    except (BundleError, ValueError) as err:
+        fail(str(err))
+    evidence = Path(args.output).with_name('selection.json')
+    evidence.write_text(json.dumps(result.as_dict(), indent=1))
+    print_table(result)
+    verdict = {True: 'beats the baseline on dev at every bandwidth',
+               False: 'does NOT beat the baseline on dev at every bandwidth', None: ''}
+    print(f'{args.output}: {chosen.label}, F = {chosen.chunk_frames or "one vector"} '
+          f'{verdict[result.beats_baseline]} (evidence: {evidence})')
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,141 @@
+"""Which training snapshot, with which Algorithm 1 chunk length F, to ship: chosen on dev only.
+
+A GAN's iterates hop between modes, so no fixed iteration count is reliably good; the trainer
+writes snapshots (model/train.py, `snapshot_every`) and this picks one by a criterion measured on
+the dev split, never on test (docs/evaluation.md states it):
+
+* the dev motion's KDE log-likelihood at one common bandwidth (`BANDWIDTH_CM`) under a density
+  fitted on the candidate's generated dev motion (mean of `runs` draws): one bandwidth for every
+  candidate, so a kernel switch cannot decide (docs/evaluation.md);
+* on a synthetic corpus with its truth, only candidates whose dev mode shares are within total
+  variation `MAX_MODE_TV` of the truth's qualify (if none does, the lowest TV wins).
+
+The highest KDE among the qualified wins. The other common bandwidths are reported beside it,
+and a baseline given is measured the same way, so "does it beat the baseline on dev" is a row
+of the same table.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from cospeech_ros.data.dataset import Dataset
+from cospeech_ros.evaluation import metrics
+from cospeech_ros.evaluation.known_answer import known_answer_metrics, load_truth
+from cospeech_ros.model.bundle import ModelBundle, load_bundle
+from cospeech_ros.model.generate import generate_poses
+
+BANDWIDTH_CM = 1.0
+REPORTED_BANDWIDTHS_CM = (0.3, 1.0, 3.0)
+MAX_MODE_TV = 0.10
+CHUNK_FRAMES = (None, 20, 30, 40, 50, 60)      # None = one noise vector per take
+
+
+@dataclass
+class Candidate:
+    label: str                    # the snapshot's file name, or 'baseline'
+    path: str
+    chunk_frames: int | None
+    kde: dict[float, float]       # bandwidth (cm) -> mean dev log-likelihood per frame
+    mode_tv: float | None = None  # None without a truth
+    apd_cm: float | None = None
+
+    @property
+    def score(self) -> float:
+        return self.kde[BANDWIDTH_CM]
+
+
+@dataclass
+class Selection:
+    chosen: Candidate
+    candidates: list[Candidate]
+    baseline: Candidate | None = None
+    dev_takes: list[str] = field(default_factory=list)
+
+    @property
+    def beats_baseline(self) -> bool | None:
+        """Above the baseline on dev at every reported bandwidth (None: no baseline given)."""
+        if self.baseline is None:
+            return None
+        return all(self.chosen.kde[h] > self.baseline.kde[h] for h in REPORTED_BANDWIDTHS_CM)
+
+    def as_dict(self) -> dict:
+        def row(c: Candidate) -> dict:
+            return {'label': c.label, 'path': c.path, 'chunk_frames': c.chunk_frames,
+                    'kde': {f'{h:g}': v for h, v in c.kde.items()}, 'mode_tv': c.mode_tv,
+                    'apd_cm': c.apd_cm}
+        return {'criterion': f'max dev KDE log-likelihood at {BANDWIDTH_CM:g} cm among '
+                             f'candidates with dev mode TV <= {MAX_MODE_TV}',
+                'dev_takes': self.dev_takes, 'chosen': row(self.chosen),
+                'baseline': row(self.baseline) if self.baseline else None,
+                'beats_baseline': self.beats_baseline,
+                'candidates': [row(c) for c in self.candidates]}
+
+
+class DevJudge:
+    """Measures bundles on the dev split of a dataset (and its truth, when there is one)."""
+
+    def __init__(self, dataset: Dataset, corpus: str | Path | None = None, runs: int = 3,
+                 samples: int = 5, seed: int = 0) -> None:
+        dev = dataset.indices('dev')
+        if not dev:
+            raise ValueError('the dataset has no dev takes: prepare it with --dev-fraction > 0 '
+                             'to select a snapshot')
+        self.names = [dataset.names[i] for i in dev]
+        self.features = [dataset.features[i] for i in dev]
+        self.real = np.concatenate([dataset.poses[i] for i in dev])
+        self.runs, self.samples, self.seed = runs, samples, seed
+        self.truth = None
+        if corpus is not None and (Path(corpus) / 'truth' / 'meta.json').is_file():
+            self.truth = load_truth(corpus, self.names)
+
+    def measure(self, bundle: ModelBundle, label: str, chunk_frames: int | None) -> Candidate:
+        kde = {h: [] for h in REPORTED_BANDWIDTHS_CM}
+        for run in range(self.runs):
+            seed = self.seed + 1000 * run
+            fit = np.concatenate([generate_poses(bundle, f, seed + 7919 * i, chunk_frames)
+                                  for i, f in enumerate(self.features)])
+            for h in kde:
+                kde[h].append(metrics.kde_log_likelihood(fit, self.real, len(self.names),
+                                                         bandwidth=h).mean)
+        candidate = Candidate(label, bundle.path, chunk_frames,
+                              {h: float(np.mean(v)) for h, v in kde.items()})
+        if self.truth is not None:
+            by_name = dict(zip(self.names, self.features))
+            generated = {t.name: np.stack([generate_poses(bundle, by_name[t.name], self.seed + k,
+                                                          chunk_frames)
+                                           for k in range(self.samples)]) for t in self.truth}
+            known = known_answer_metrics(self.truth, generated)
+            candidate.mode_tv = known['mode_total_variation']
+            candidate.apd_cm = known['model']['apd_cm']
+        return candidate
+
+
+def choose(candidates: list[Candidate]) -> Candidate:
+    """The criterion of the module docstring."""
+    if not candidates:
+        raise ValueError('no candidates to choose from')
+    qualified = [c for c in candidates if c.mode_tv is None or c.mode_tv <= MAX_MODE_TV]
+    if not qualified:
+        return min(candidates, key=lambda c: (c.mode_tv, -c.score))
+    return max(qualified, key=lambda c: c.score)
+
+
+def select_snapshot(dataset: Dataset, snapshots: list[str | Path], corpus=None,
+                    baseline: str | Path | None = None, chunk_frames=CHUNK_FRAMES,
+                    runs: int = 3, progress=None) -> Selection:
+    """Measure every (snapshot, F) on dev and choose; `progress` wraps an iterable (tqdm)."""
+    judge = DevJudge(dataset, corpus, runs)
+    jobs = [(Path(s), f) for s in snapshots for f in chunk_frames]
+    candidates = []
+    bundles: dict[Path, ModelBundle] = {}
+    for path, f in (progress(jobs) if progress else jobs):
+        bundle = bundles.setdefault(path, load_bundle(path))
+        if not bundle.noise_size and f is not None:
+            continue              # a deterministic snapshot has no noise to schedule
+        candidates.append(judge.measure(bundle, path.stem, f))
+    reference = judge.measure(load_bundle(baseline), 'baseline', None) if baseline else None
+    return Selection(choose(candidates), candidates, reference, judge.names)
