@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
 # make eval: the paper's evaluation of the three models of `make model` -> docs/evaluation.md.
+# The GANs are evaluated as selected on dev (their snapshot and chunk length).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-out/model}
-for run in deterministic cgan unrolled; do
-  [[ -f "$OUT/runs/$run/model.safetensors" ]] || { echo "[eval] $OUT/runs/$run is missing: run make model first" >&2; exit 1; }
+for bundle in deterministic/model cgan/selected unrolled/selected; do
+  [[ -f "$OUT/runs/$bundle.safetensors" ]] || { echo "[eval] $OUT/runs/$bundle.safetensors is missing: run make model first" >&2; exit 1; }
 done
 cospeech-evaluate "$OUT/data.npz" -o docs --corpus "$OUT/corpus" \
   --deterministic "$OUT/runs/deterministic/model.safetensors" \
-  --cgan "$OUT/runs/cgan/model.safetensors" \
-  --unrolled "$OUT/runs/unrolled/model.safetensors" --notes-file docs/evaluation-notes.md
+  --cgan "$OUT/runs/cgan/selected.safetensors" \
+  --unrolled "$OUT/runs/unrolled/selected.safetensors" --notes-file docs/evaluation-notes.md

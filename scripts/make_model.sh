@@ -1,27 +1,33 @@
 #!/usr/bin/env bash
 # make model: rebuild the shipped default model from scratch, on CPU, seeded.
 #   synthetic corpus -> dataset -> three trainings (deterministic baseline, plain CGAN, unrolled
-#   CGAN = the proposed model) -> the package's default (the baseline for now; see the end).
-# Each training resumes from its checkpoint, so an interrupted `make model` continues.
-# The settings (scaled from Table 1: about 15 min for the baseline, then 2 h for the two GANs
-# side by side on 2 CPU cores; CGAN_ITERATIONS=600 UNROLLED_ITERATIONS=300 fit an hour but
-# have not learned the modes yet) are explained in docs/evaluation.md.
+#   CGAN = the proposed model) -> each GAN's snapshot and Algorithm 1 chunk length chosen on the
+#   dev split (cospeech-select) -> the package's default: the proposed model when it beats the
+#   baseline on dev, else the baseline.
+# Each training resumes from its checkpoint, so an interrupted `make model` continues. About
+# 1.5 h on 2 CPU cores (docs/evaluation.md): the baseline, then the two GANs side by side.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-out/model}
 SEED=${SEED:-0}
 DET_ITERATIONS=${DET_ITERATIONS:-2000}
-CGAN_ITERATIONS=${CGAN_ITERATIONS:-1600}
-UNROLLED_ITERATIONS=${UNROLLED_ITERATIONS:-700}
-# Both GANs add the variety loss (draws per take, its weight), with training noise re-drawn
-# every 40 frames and G's learning rate at 3e-4: the paper's objective (VARIETY=0
-# NOISE_CHUNK_FRAMES=0 LR_G=1e-4) collapses at these lengths (docs/evaluation.md).
+CGAN_ITERATIONS=${CGAN_ITERATIONS:-700}
+UNROLLED_ITERATIONS=${UNROLLED_ITERATIONS:-600}
+# What the GANs add to the paper's objective (each a flag of cospeech-train; docs/evaluation.md
+# says what each did): a warm start of G alone on the variety loss, the variety loss (6 draws,
+# weight 10, the closest per 40-frame noise chunk), G's learning rate 3e-4, an EMA of G's
+# weights (decay 0.99) and a snapshot every 50 iterations for the selection on dev.
+# PRETRAIN=0 VARIETY=0 NOISE_CHUNK_FRAMES=0 LR_G=1e-4 EMA=0 trains the paper's objective.
+PRETRAIN=${PRETRAIN:-300}
 VARIETY=${VARIETY:-6}
 VARIETY_WEIGHT=${VARIETY_WEIGHT:-10}
 NOISE_CHUNK_FRAMES=${NOISE_CHUNK_FRAMES:-40}
 LR_G=${LR_G:-3e-4}
+EMA=${EMA:-0.99}
+SNAPSHOT_EVERY=${SNAPSHOT_EVERY:-50}
 GAN_FLAGS=(--bf16 --variety-samples "$VARIETY" --variety-weight "$VARIETY_WEIGHT"
-           --noise-chunk-frames "$NOISE_CHUNK_FRAMES" --lr-g "$LR_G" --resume)
+           --noise-chunk-frames "$NOISE_CHUNK_FRAMES" --lr-g "$LR_G" --pretrain-iterations "$PRETRAIN"
+           --ema-decay "$EMA" --snapshot-every "$SNAPSHOT_EVERY" --resume)
 mkdir -p "$OUT"
 if [[ ! -f "$OUT/corpus/truth/meta.json" ]]; then
   cospeech-synth-corpus "$OUT/corpus" --seed "$SEED"
@@ -42,9 +48,22 @@ OMP_NUM_THREADS=$THREADS cospeech-train "$OUT/data.npz" -o "$OUT/runs/unrolled" 
   --variant unrolled --iterations "$UNROLLED_ITERATIONS" --seed "$SEED" "${GAN_FLAGS[@]}"
 wait "$cgan" || { echo "[model] the plain CGAN failed: see $OUT/runs/cgan.log" >&2; exit 1; }
 trap - EXIT
-# The shipped default is the deterministic baseline for now: at these iteration counts it is the
-# best at a common KDE bandwidth and the only model that follows f0 (docs/evaluation.md).
-# DEFAULT=unrolled ships the proposed model instead.
-DEFAULT=${DEFAULT:-deterministic}
-cp "$OUT/runs/$DEFAULT/model.safetensors" cospeech_ros/cospeech_ros/models/default.safetensors
-echo "[model] cospeech_ros/cospeech_ros/models/default.safetensors <- $OUT/runs/$DEFAULT (rebuild: make setup)"
+# Each GAN's snapshot and chunk length, chosen on dev (never test); the evidence is printed and
+# kept in $OUT/runs/<run>/selection.json.
+BASELINE="$OUT/runs/deterministic/model.safetensors"
+for run in cgan unrolled; do
+  echo "[model] $run: the snapshot and F chosen on the dev split"
+  cospeech-select "$OUT/runs/$run" --dataset "$OUT/data.npz" --corpus "$OUT/corpus" \
+    --baseline "$BASELINE" -o "$OUT/runs/$run/selected.safetensors"
+done
+# The proposed model ships when it beats the baseline on dev at every common bandwidth
+# (DEFAULT=deterministic or DEFAULT=unrolled forces one).
+DEFAULT=${DEFAULT:-auto}
+if [[ "$DEFAULT" == auto ]]; then
+  beats=$(python -c "import json,sys; print(json.load(open(sys.argv[1]))['beats_baseline'])" \
+          "$OUT/runs/unrolled/selection.json")
+  DEFAULT=$([[ "$beats" == True ]] && echo unrolled || echo deterministic)
+fi
+SHIPPED="$OUT/runs/$DEFAULT/$([[ "$DEFAULT" == deterministic ]] && echo model || echo selected).safetensors"
+cp "$SHIPPED" cospeech_ros/cospeech_ros/models/default.safetensors
+echo "[model] cospeech_ros/cospeech_ros/models/default.safetensors <- $SHIPPED (rebuild: make setup)"

@@ -20,7 +20,7 @@ gesture_node:
     lookahead_frames: 6     # 0.3 s of future prosody before a frame is final
     hop_frames: 2           # a trajectory every 100 ms
     blend_frames: 4
-    chunk_frames: 40        # Algorithm 1's F (0 = one noise vector per stream)
+    chunk_frames: -1        # Algorithm 1's F: -1 = the model's own (chosen on dev), 0 = one noise vector
     seed: 0
     rest_after: 1.0         # s without voice before gliding to rest
     transition: 0.6         # s to glide to or from rest

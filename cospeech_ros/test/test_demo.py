@@ -6,6 +6,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 pytest.importorskip('rclpy', reason='rclpy is not importable: run the tests through make test')
@@ -14,6 +15,20 @@ from inputs import espeak
 from ros_env import isolated_ros_env
 from rosbags.highlevel import AnyReader
 from test_nodes import random_bundle
+
+
+def test_repetitions_are_aligned_by_their_audio_stamps():
+    from cospeech_ros.cli.demo import repetition_distance_cm, repetition_motions
+
+    start, period = 10**9, 3.0
+    pose = np.zeros((11, 3))
+    frames = [(start + int((r * period + k * 0.05) * 1e9), pose + r * 0.02 * (k % 2))
+              for r in range(2) for k in range(20)] + [(0, pose + 9)]       # + a glide's held pose
+    motions = repetition_motions(frames, start, period, 2)
+    assert [sorted(m) for m in motions] == [list(range(20))] * 2
+    # repetition 2 is 2 cm off in every coordinate on odd frames: sqrt(3) * 2 cm on half of them
+    assert repetition_distance_cm(motions) == pytest.approx(np.sqrt(3) * 2 / 2)
+    assert repetition_distance_cm(motions[:1]) is None
 
 
 def test_demo_leaves_what_a_person_wants_to_look_at(tmp_path):
@@ -28,6 +43,10 @@ def test_demo_leaves_what_a_person_wants_to_look_at(tmp_path):
     assert summary['prosody_frames'] > 40 and summary['trajectories_accepted'] > 5
     assert summary['trajectories_rejected'] == 0 and summary['limit_violations'] == 0
     assert (out / 'joints.png').stat().st_size > 10_000
+    # spoken twice: a stochastic model (this random one) moves differently the second time
+    assert summary['repetitions'] == 2 and summary['model_kind'] == 'cgan'
+    assert summary['repetition_distance_cm'] > 0.5
+    assert (out / 'repeat.png').stat().st_size > 10_000
     probe = subprocess.run(['ffprobe', '-v', 'error', '-show_entries', 'stream=codec_type', '-of',
                             'csv=p=0', str(out / 'demo.mp4')], capture_output=True, text=True)
     assert probe.stdout.split() == ['video', 'audio']

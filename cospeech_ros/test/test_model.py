@@ -171,3 +171,20 @@ def test_bad_bundles_fail_with_the_reason(tmp_path):
     missing = {k: v for k, v in tensors.items() if k != 'scaler.pose.max'}
     with pytest.raises(BundleError, match='scaler'):
         load_bundle(variant('m', tensors=missing))
+
+
+def test_chunk_frames_come_from_the_request_or_the_models_choice(tmp_path):
+    from cospeech_ros.model.bundle import copy_with_meta
+    from cospeech_ros.model.generate import chunk_frames_for
+
+    plain = load_bundle(_bundle(tmp_path)[0])
+    assert plain.chunk_frames is None and chunk_frames_for(plain) == 40
+    chosen = load_bundle(copy_with_meta(plain.path, tmp_path / 'chosen.safetensors',
+                                        generation={'chunk_frames': 20}))
+    assert chunk_frames_for(chosen) == 20 and chunk_frames_for(chosen, 50) == 50
+    assert chunk_frames_for(chosen, 0) is None
+    one_vector = load_bundle(copy_with_meta(plain.path, tmp_path / 'one.safetensors',
+                                            generation={'chunk_frames': 0}))
+    assert chunk_frames_for(one_vector) is None
+    with pytest.raises(ValueError, match='chunk_frames'):
+        chunk_frames_for(plain, -2)

@@ -2,12 +2,15 @@
 
 Brings up prosody_node, gesture_node and sim_arm_node (the same as cospeech-bringup
 --sim-arm), streams the speech into /robot_speech in 20 ms chunks at real time with a progress bar,
-records every topic into a rosbag2 (MCAP) bag, and leaves in the output folder:
+records every topic into a rosbag2 (MCAP) bag. The utterance is spoken twice (--repeat), with a
+pause, so the same speech shows the model's two motions for it. Leaves in the output folder:
 
     demo.mp4          the generated skeleton next to the simulated robot, with the speech
     joints.png        the robot's joint angles against f0 and intensity over time
+    repeat.png        the hands' heights in each repetition of the utterance, over each other
     bag/              all topics (ros2 bag play bag/ on a ROS install)
-    summary.json      frames, trajectories accepted/rejected, limit violations, latency
+    summary.json      frames, trajectories accepted/rejected, limit violations, latency, and
+                      the distance between the repetitions' motions
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cospeech_ros.cli.common import parser
+from cospeech_ros.cli.common import fail, parser
 from cospeech_ros.plotting import pyplot
 from cospeech_ros.timebase import FRAME_PERIOD
 
@@ -35,15 +38,58 @@ TEXT = ('Hello! I am a robot. When I speak, my arms move with the rhythm of my v
         'higher when my pitch goes up, and bigger when I speak louder.')
 
 
-def speech(out: Path, wav: str | None) -> Path:
-    if wav:
-        return Path(wav)
-    path = out / 'utterance.wav'
-    subprocess.run(['espeak-ng', '-v', 'en-us', '-s', '150', '-w', str(path), TEXT], check=True)
-    return path
+PAUSE_S = 2.5     # between repetitions: longer than gesture_node's rest_after and its context
 
 
-def run(out: Path, wav: str | None, model: str, realtime: float) -> dict:
+def speech(out: Path, wav: str | None, repeat: int) -> tuple[Path, float]:
+    """The WAV to stream (the utterance `repeat` times with pauses) and one repetition's period."""
+    from cospeech_ros.features.audio import Audio, read_wav, write_wav
+
+    once = Path(wav) if wav else out / 'utterance.wav'
+    if not wav:
+        subprocess.run(['espeak-ng', '-v', 'en-us', '-s', '150', '-w', str(once), TEXT], check=True)
+    audio = read_wav(once)
+    period = audio.duration + PAUSE_S
+    if repeat == 1:
+        return once, period
+    pause = np.zeros(round(PAUSE_S * audio.sample_rate))
+    samples = np.concatenate([np.concatenate([audio.samples, pause])] * (repeat - 1)
+                             + [audio.samples])
+    path = out / f'utterance_x{repeat}.wav'
+    write_wav(path, Audio(samples, audio.sample_rate))
+    return path, period
+
+
+def repetition_motions(frames: list[tuple[int, np.ndarray]], start_ns: int, period_s: float,
+                       repeat: int) -> list[dict[int, np.ndarray]]:
+    """Skeleton frames ((audio stamp ns, (11, 3) m)) -> per repetition {frame index: pose}.
+
+    The held pose of a glide (audio stamp 0) belongs to none.
+    """
+    out = [{} for _ in range(repeat)]
+    for stamp, pose in frames:
+        if stamp <= 0:
+            continue
+        t = (stamp - start_ns) * 1e-9
+        r = int(t // period_s)
+        if 0 <= r < repeat:
+            out[r][round((t - r * period_s) / FRAME_PERIOD)] = pose
+    return out
+
+
+def repetition_distance_cm(motions: list[dict[int, np.ndarray]]) -> float | None:
+    """Mean over the frames both have of the mean joint distance of repetitions 1 and 2 (cm)."""
+    if len(motions) < 2:
+        return None
+    common = sorted(set(motions[0]) & set(motions[1]))
+    if not common:
+        return None
+    a = np.stack([motions[0][k] for k in common])
+    b = np.stack([motions[1][k] for k in common])
+    return float(np.mean(np.linalg.norm(a - b, axis=-1)) * 100)
+
+
+def run(out: Path, wav: str | None, model: str, realtime: float, repeat: int = 2) -> dict:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.executors import SingleThreadedExecutor
@@ -61,7 +107,7 @@ def run(out: Path, wav: str | None, model: str, realtime: float) -> dict:
     from cospeech_ros_msgs.msg import AudioChunk, Prosody, SkeletonFrame
 
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    wav_path = speech(out, wav)
+    wav_path, period = speech(out, wav, repeat)
     audio = read_wav(wav_path)
     rclpy.init()
     nodes = build_nodes(model=model, use_sim_arm=True)
@@ -119,7 +165,8 @@ def run(out: Path, wav: str | None, model: str, realtime: float) -> dict:
         node.destroy_node()
     rclpy.try_shutdown()
     return {'audio': audio, 'wav': wav_path, 'log': log, 'start_wall': started,
-            'start_ns': start_ns, 'bag_messages': recorder.count, 'robot': nodes[1].robot}
+            'start_ns': start_ns, 'bag_messages': recorder.count, 'robot': nodes[1].robot,
+            'period': period, 'repeat': repeat, 'model': nodes[1].bundle}
 
 
 def summarise(result: dict, out: Path) -> dict:
@@ -140,9 +187,51 @@ def summarise(result: dict, out: Path) -> dict:
         'first_motion_after_first_voiced_frame_s':
             round(moving[0] - voiced[0], 3) if moving and voiced else None,
         'bag_messages': result['bag_messages'],
+        'repetitions': result['repeat'],
+        'model_kind': result['model'].kind,
+        'repetition_distance_cm': _round(repetition_distance_cm(_motions(result))),
     }
     (out / 'summary.json').write_text(json.dumps(summary, indent=1))
     return summary
+
+
+def _round(value: float | None) -> float | None:
+    return None if value is None else round(value, 2)
+
+
+def _motions(result: dict) -> list[dict[int, np.ndarray]]:
+    from cospeech_ros.ros.stamps import to_ns
+
+    frames = [(to_ns(m.audio_stamp), np.array([(p.x, p.y, p.z) for p in m.positions]))
+              for _, m in result['log']['skeleton']]
+    return repetition_motions(frames, result['start_ns'], result['period'], result['repeat'])
+
+
+def plot_repetitions(result: dict, out: Path) -> Path:
+    """Each hand's height over one repetition's time, one line per repetition."""
+    from cospeech_ros.motion.skeleton import JOINT_NAMES
+
+    plt = pyplot()
+    motions = _motions(result)
+    fig, axes = plt.subplots(2, 1, figsize=(12, 5), dpi=90, sharex=True)
+    for ax, hand in zip(axes, ('RightHand', 'LeftHand')):
+        j = JOINT_NAMES.index(hand)
+        for r, motion in enumerate(motions):
+            frames = sorted(motion)
+            ax.plot(np.array(frames) * FRAME_PERIOD, [motion[k][j, 2] * 100 for k in frames],
+                    label=f'repetition {r + 1}', lw=1.5)
+        ax.set_ylabel(f'{hand} height (cm)')
+        ax.grid(alpha=0.3)
+    axes[0].legend()
+    axes[1].set_xlabel('time since the repetition started (s, audio clock)')
+    distance = repetition_distance_cm(motions)
+    fig.suptitle(f'the same speech twice ({result["model"].kind} model): mean joint distance '
+                 + ('n/a' if distance is None else f'{distance:.1f} cm'))
+    fig.tight_layout()
+    path = out / 'repeat.png'
+    fig.savefig(path)
+    plt.close(fig)
+    return path
 
 
 def plot_joints(result: dict, out: Path) -> Path:
@@ -240,12 +329,19 @@ def main(argv=None) -> None:
     p.add_argument('--wav', help='speech to use (default: an espeak-ng sentence)')
     p.add_argument('--model', default='', help='model bundle (default: the shipped one)')
     p.add_argument('--realtime', type=float, default=1.0, help='speed of the audio stream')
+    p.add_argument('--repeat', type=int, default=2,
+                   help='how many times the utterance is spoken (a stochastic model moves '
+                        'differently each time)')
     args = p.parse_args(argv)
+    if args.repeat < 1:
+        fail('--repeat must be >= 1')
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
-    result = run(out, args.wav, args.model, args.realtime)
+    result = run(out, args.wav, args.model, args.realtime, args.repeat)
     summary = summarise(result, out)
     plot_joints(result, out)
+    if args.repeat > 1:
+        plot_repetitions(result, out)
     render_video(result, out)
     print(json.dumps(summary, indent=1))
     print(f'look at {out}/demo.mp4, {out}/joints.png; the bag is {out}/bag')

@@ -9,7 +9,7 @@ import numpy as np
 from cospeech_ros.cli.common import fail, parser, save_table
 from cospeech_ros.features.audio import AudioFormatError, read_wav
 from cospeech_ros.model.bundle import BundleError
-from cospeech_ros.model.generate import generate_from_audio, load_model
+from cospeech_ros.model.generate import MODEL_CHUNK_FRAMES, chunk_frames_for, generate_from_audio, load_model
 from cospeech_ros.motion.preview import render_preview
 from cospeech_ros.motion.skeleton import JOINT_NAMES
 from cospeech_ros.timebase import FRAME_RATE
@@ -31,20 +31,22 @@ def main(argv=None) -> None:
     p.add_argument('-o', '--output', required=True, help='.npy or .csv')
     p.add_argument('--model', help='model bundle (.safetensors); default: the shipped model')
     p.add_argument('--seed', type=int, default=0, help='noise seed (sample k uses seed + k)')
-    p.add_argument('--chunk-frames', type=int, default=40,
-                   help='noise chunk length F of Algorithm 1 (frames)')
+    p.add_argument('--chunk-frames', type=int, default=MODEL_CHUNK_FRAMES,
+                   help="noise chunk length F of Algorithm 1 (frames); -1 = the model's own "
+                        '(chosen on dev), else 40')
     p.add_argument('--replicated', action='store_true',
                    help='one noise vector for the whole utterance (F = infinity)')
     p.add_argument('--samples', type=int, default=1, help='how many motions to draw')
     p.add_argument('--preview', help='also write a stick-figure MP4 with the audio (sample 0)')
     args = p.parse_args(argv)
-    if args.samples < 1 or args.chunk_frames < 1:
-        fail('--samples and --chunk-frames must be >= 1')
+    if args.samples < 1 or args.chunk_frames == 0 or args.chunk_frames < -1:
+        fail('--samples must be >= 1 and --chunk-frames -1 or >= 1 (--replicated for one vector)')
     try:
         bundle = load_model(args.model)
         audio = read_wav(args.wav)
         poses = generate_from_audio(bundle, audio, args.seed,
-                                    None if args.replicated else args.chunk_frames, args.samples)
+                                    None if args.replicated else
+                                    chunk_frames_for(bundle, args.chunk_frames), args.samples)
     except (BundleError, AudioFormatError, ValueError) as err:
         fail(str(err))
     header = [f'{j}_{a}' for j in JOINT_NAMES for a in 'xyz']

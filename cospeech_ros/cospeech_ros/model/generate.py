@@ -13,6 +13,22 @@ from cospeech_ros.model.bundle import BundleError, ModelBundle, load_bundle
 from cospeech_ros.model.noise import noise_sequence
 
 DEFAULT_BUNDLE_NAME = 'default.safetensors'
+DEFAULT_CHUNK_FRAMES = 40          # Algorithm 1's F for a model that did not choose one on dev
+MODEL_CHUNK_FRAMES = -1            # a request for the model's own F
+
+
+def chunk_frames_for(bundle: ModelBundle, requested: int = MODEL_CHUNK_FRAMES) -> int | None:
+    """Algorithm 1's F to generate with (None = one noise vector).
+
+    `requested` frames, 0 for one vector, or -1 for the F chosen for the model on dev
+    (cospeech-select), else 40.
+    """
+    if requested == MODEL_CHUNK_FRAMES:
+        requested = DEFAULT_CHUNK_FRAMES if bundle.chunk_frames is None else bundle.chunk_frames
+    if requested < 0:
+        raise ValueError(f'chunk_frames must be -1 (the model\'s), 0 (one noise vector) or a '
+                         f'number of frames, got {requested}')
+    return requested or None
 
 
 def default_bundle_path() -> Path:

@@ -29,7 +29,7 @@ from visualization_msgs.msg import MarkerArray
 
 from cospeech_ros.features.audio import Audio, AudioFormatError
 from cospeech_ros.features.prosody import ProsodyError, extract_prosody
-from cospeech_ros.model.generate import generate_poses, load_model
+from cospeech_ros.model.generate import MODEL_CHUNK_FRAMES, chunk_frames_for, generate_poses, load_model
 from cospeech_ros.motion.skeleton import to_rep103_metres
 from cospeech_ros.retarget.robot import RobotConfig
 from cospeech_ros.ros.audio import decode_chunk
@@ -81,7 +81,9 @@ class GestureNode(Node):
             'future frames a frame waits for before it is emitted', 0, 60))
         declare('hop_frames', defaults.hop_frames, int_param('frames per generator run', 1, 20))
         declare('blend_frames', defaults.blend_frames, int_param('cross-fade length at a seam', 0, 60))
-        declare('chunk_frames', 40, int_param("Algorithm 1's F; 0 = replicated noise", 0, 1000))
+        declare('chunk_frames', MODEL_CHUNK_FRAMES, int_param(
+            "Algorithm 1's F in frames; -1 = the model's own (chosen on dev), 0 = one noise "
+            'vector per utterance', -1, 1000))
         declare('seed', 0, int_param('noise seed', 0, 2**31 - 1))
         declare('rest_after', 1.0, float_param('seconds without voice before returning to rest', 0.1, 30.0))
         declare('transition', 0.6, float_param('seconds to glide to or from rest', 0.05, 5.0))
@@ -159,7 +161,8 @@ class GestureNode(Node):
         p = lambda name: self.get_parameter(name).value  # noqa: E731
         lookahead = p('lookahead_frames')
         stream = StreamSettings(p('context_frames'), lookahead, p('hop_frames'),
-                                min(p('blend_frames'), lookahead), p('chunk_frames') or None, p('seed'))
+                                min(p('blend_frames'), lookahead),
+                                chunk_frames_for(self.bundle, p('chunk_frames')), p('seed'))
         return SessionSettings(stream, p('rest_after'), p('transition'), p('lead_time'),
                                p('resync_threshold'), latency=p('latency'))
 
@@ -270,7 +273,8 @@ class GestureNode(Node):
             response.success, response.message = False, 'the audio is shorter than one 50 ms frame'
             return response
         seed = None if request.seed < 0 else int(request.seed)
-        chunk_frames = int(request.chunk_frames) or (self.get_parameter('chunk_frames').value or None)
+        chunk_frames = int(request.chunk_frames) or \
+            chunk_frames_for(self.bundle, self.get_parameter('chunk_frames').value)
         poses = generate_poses(self.bundle, prosody.features, seed, chunk_frames)
         start_ns = to_ns(request.start_stamp)
         now = self.now_ns()
