@@ -344,3 +344,9 @@ def test_selection_reads_dev_only_and_writes_the_choice_with_its_chunk_length(sy
     bundle = load_bundle(tmp_path / 'chosen.safetensors')
     assert bundle.chunk_frames == (evidence['chosen']['chunk_frames'] or 0)
     assert bundle.meta['generation']['snapshot'] == Path(evidence['chosen']['path']).name
+    # beside it, never chosen: the last iterate without the weight average, at the chosen F
+    (last,) = evidence['references']
+    assert last['label'] == 'last iterate 2, no EMA'
+    assert last['chunk_frames'] == evidence['chosen']['chunk_frames']
+    np.testing.assert_array_equal(load_bundle(last['path']).generator.o_fc[0],
+                                  trainer.G.state_dict()['o_fc.weight'].numpy().T)

@@ -18,6 +18,40 @@ EXAMPLES = """\
 """
 
 
+def references(run: Path, folder: Path) -> dict[str, Path]:
+    """What the choice is compared with, as bundles (written into `folder`).
+
+    The warm start's end and, for a run with the weight average, its last iterate (G itself,
+    from the checkpoint).
+    """
+    import torch
+
+    from cospeech_ros.model.bundle import build_meta, save_bundle
+    from cospeech_ros.model.networks import Generator
+
+    out = {}
+    snapshots = sorted((run / 'snapshots').glob('iteration-*.safetensors'))
+    warm = [p for p in snapshots if load_bundle(p).meta['training'].get('iterations_done') ==
+            load_bundle(p).meta['training'].get('pretrain_iterations')]
+    if warm:
+        out['end of the warm start'] = warm[0]
+    checkpoint = run / 'checkpoint.pt'
+    if snapshots and checkpoint.is_file():
+        state = torch.load(checkpoint, map_location='cpu', weights_only=True)
+        if state['config'].get('ema_decay') and state.get('G_ema'):
+            template = load_bundle(snapshots[-1])
+            m = template.meta['model']
+            G = Generator(m['speech_size'], m['noise_size'], m['pose_size'], m['hidden_size'])
+            G.load_state_dict(state['G'])
+            path = folder / 'last-iterate.safetensors'
+            training = template.meta['training'] | {'iterations_done': state['iteration'],
+                                                    'weights': 'last'}
+            save_bundle(path, G, template.speech_scaler, template.pose_scaler,
+                        build_meta(template.kind, G, training, template.meta['provenance']))
+            out[f'last iterate {state["iteration"]}, no EMA'] = path
+    return out
+
+
 def adversarial_snapshots(run: Path) -> list[Path]:
     """The run's snapshots after its warm start (those are the GAN's; before, no D trained)."""
     out = []
@@ -32,7 +66,7 @@ def print_table(result: selection.Selection) -> None:
     hs = selection.REPORTED_BANDWIDTHS_CM
     print(f'{"candidate":<28} {"F":>4} ' + ' '.join(f'{f"KDE {h:g} cm":>11}' for h in hs)
           + f' {"mode TV":>8} {"APD cm":>7}')
-    rows = result.candidates + ([result.baseline] if result.baseline else [])
+    rows = result.candidates + ([result.baseline] if result.baseline else []) + result.references
     for c in rows:
         mark = ' <- chosen' if c is result.chosen else ''
         tv = '' if c.mode_tv is None else f'{c.mode_tv:.3f}'
@@ -63,7 +97,8 @@ def main(argv=None) -> None:
                              f'train with --snapshot-every N')
         result = selection.select_snapshot(
             Dataset.load(args.dataset), snapshots, args.corpus, args.baseline, runs=args.runs,
-            progress=lambda jobs: tqdm(jobs, desc='dev', unit='candidate'))
+            progress=lambda jobs: tqdm(jobs, desc='dev', unit='candidate'),
+            references=references(Path(args.run), Path(args.output).parent))
         chosen = result.chosen
         copy_with_meta(chosen.path, args.output, generation={
             'chunk_frames': chosen.chunk_frames or 0, 'selected_on': 'dev',

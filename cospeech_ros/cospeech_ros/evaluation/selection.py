@@ -54,6 +54,7 @@ class Selection:
     candidates: list[Candidate]
     baseline: Candidate | None = None
     dev_takes: list[str] = field(default_factory=list)
+    references: list[Candidate] = field(default_factory=list)   # measured, never chosen
 
     @property
     def beats_baseline(self) -> bool | None:
@@ -72,7 +73,8 @@ class Selection:
                 'dev_takes': self.dev_takes, 'chosen': row(self.chosen),
                 'baseline': row(self.baseline) if self.baseline else None,
                 'beats_baseline': self.beats_baseline,
-                'candidates': [row(c) for c in self.candidates]}
+                'candidates': [row(c) for c in self.candidates],
+                'references': [row(c) for c in self.references]}
 
 
 class DevJudge:
@@ -126,8 +128,13 @@ def choose(candidates: list[Candidate]) -> Candidate:
 
 def select_snapshot(dataset: Dataset, snapshots: list[str | Path], corpus=None,
                     baseline: str | Path | None = None, chunk_frames=CHUNK_FRAMES,
-                    runs: int = 3, progress=None) -> Selection:
-    """Measure every (snapshot, F) on dev and choose; `progress` wraps an iterable (tqdm)."""
+                    runs: int = 3, progress=None,
+                    references: dict[str, str | Path] | None = None) -> Selection:
+    """Measure every (snapshot, F) on dev and choose; `progress` wraps an iterable (tqdm).
+
+    `references` ({label: bundle}) are measured with the chosen F beside the candidates (e.g.
+    the last iterate without the weight average) and never chosen.
+    """
     judge = DevJudge(dataset, corpus, runs)
     jobs = [(Path(s), f) for s in snapshots for f in chunk_frames]
     candidates = []
@@ -138,4 +145,7 @@ def select_snapshot(dataset: Dataset, snapshots: list[str | Path], corpus=None,
             continue              # a deterministic snapshot has no noise to schedule
         candidates.append(judge.measure(bundle, path.stem, f))
     reference = judge.measure(load_bundle(baseline), 'baseline', None) if baseline else None
-    return Selection(choose(candidates), candidates, reference, judge.names)
+    chosen = choose(candidates)
+    others = [judge.measure(load_bundle(path), label, chosen.chunk_frames)
+              for label, path in (references or {}).items()]
+    return Selection(chosen, candidates, reference, judge.names, others)
