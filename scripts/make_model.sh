@@ -11,7 +11,7 @@ cd "$(dirname "$0")/.."
 OUT=${OUT:-out/model}
 SEED=${SEED:-0}
 DET_ITERATIONS=${DET_ITERATIONS:-2000}
-CGAN_ITERATIONS=${CGAN_ITERATIONS:-700}
+CGAN_ITERATIONS=${CGAN_ITERATIONS:-550}
 UNROLLED_ITERATIONS=${UNROLLED_ITERATIONS:-600}
 # What the GANs add to the paper's objective (each a flag of cospeech-train; docs/evaluation.md
 # says what each did): a warm start of G alone on the variety loss, the variety loss (6 draws,

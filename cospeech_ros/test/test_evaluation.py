@@ -302,6 +302,9 @@ def test_choose_takes_the_best_dev_kde_among_those_with_the_truths_mode_shares()
     assert selection.choose([best_kde_wrong_modes, good, worse]) is good
     assert selection.choose([best_kde_wrong_modes, candidate('d', -50.0, 0.2)]).label == 'd'
     assert selection.choose([candidate('e', -5.0, None), good]).label == 'e'   # no truth
+    # none within 0.10: those within 0.05 of the lowest TV compete on the KDE
+    assert selection.choose([candidate('x', -10.0, 0.22), candidate('y', -5.0, 0.25),
+                             candidate('z', -1.0, 0.40)]).label == 'y'
 
 
 def test_selection_reads_dev_only_and_writes_the_choice_with_its_chunk_length(synth, tmp_path):

@@ -8,7 +8,8 @@ the dev split, never on test (docs/evaluation.md states it):
   fitted on the candidate's generated dev motion (mean of `runs` draws): one bandwidth for every
   candidate, so a kernel switch cannot decide (docs/evaluation.md);
 * on a synthetic corpus with its truth, only candidates whose dev mode shares are within total
-  variation `MAX_MODE_TV` of the truth's qualify (if none does, the lowest TV wins).
+  variation `MAX_MODE_TV` of the truth's qualify, or, when none is, those within
+  `MODE_TV_TOLERANCE` of the lowest TV (the sampling noise of a TV on a few dev takes).
 
 The highest KDE among the qualified wins. The other common bandwidths are reported beside it,
 and a baseline given is measured the same way, so "does it beat the baseline on dev" is a row
@@ -31,6 +32,7 @@ from cospeech_ros.model.generate import generate_poses
 BANDWIDTH_CM = 1.0
 REPORTED_BANDWIDTHS_CM = (0.3, 1.0, 3.0)
 MAX_MODE_TV = 0.10
+MODE_TV_TOLERANCE = 0.05
 CHUNK_FRAMES = (None, 20, 30, 40, 50, 60)      # None = one noise vector per take
 
 
@@ -69,7 +71,8 @@ class Selection:
                     'kde': {f'{h:g}': v for h, v in c.kde.items()}, 'mode_tv': c.mode_tv,
                     'apd_cm': c.apd_cm}
         return {'criterion': f'max dev KDE log-likelihood at {BANDWIDTH_CM:g} cm among '
-                             f'candidates with dev mode TV <= {MAX_MODE_TV}',
+                             f'candidates with dev mode TV <= max({MAX_MODE_TV}, lowest TV + '
+                             f'{MODE_TV_TOLERANCE})',
                 'dev_takes': self.dev_takes, 'chosen': row(self.chosen),
                 'baseline': row(self.baseline) if self.baseline else None,
                 'beats_baseline': self.beats_baseline,
@@ -120,9 +123,9 @@ def choose(candidates: list[Candidate]) -> Candidate:
     """The criterion of the module docstring."""
     if not candidates:
         raise ValueError('no candidates to choose from')
-    qualified = [c for c in candidates if c.mode_tv is None or c.mode_tv <= MAX_MODE_TV]
-    if not qualified:
-        return min(candidates, key=lambda c: (c.mode_tv, -c.score))
+    measured = [c.mode_tv for c in candidates if c.mode_tv is not None]
+    bound = max(MAX_MODE_TV, min(measured) + MODE_TV_TOLERANCE) if measured else 0.0
+    qualified = [c for c in candidates if c.mode_tv is None or c.mode_tv <= bound]
     return max(qualified, key=lambda c: c.score)
 
 
