@@ -2,8 +2,8 @@
 # make model: rebuild the shipped default model from scratch, on CPU, seeded.
 #   synthetic corpus -> dataset -> three trainings (deterministic baseline, plain CGAN, unrolled
 #   CGAN = the proposed model) -> each GAN's snapshot and Algorithm 1 chunk length chosen on the
-#   dev split (cospeech-select) -> the package's default: the proposed model when it beats the
-#   baseline on dev, else the baseline.
+#   dev split (cospeech-select) -> the package's default: the best of them that beats the
+#   baseline on dev (the proposed model first), else the baseline.
 # Each training resumes from its checkpoint, so an interrupted `make model` continues. About
 # 1.5 h on 2 CPU cores (docs/evaluation.md): the baseline, then the two GANs side by side.
 set -euo pipefail
@@ -56,13 +56,18 @@ for run in cgan unrolled; do
   cospeech-select "$OUT/runs/$run" --dataset "$OUT/data.npz" --corpus "$OUT/corpus" \
     --baseline "$BASELINE" -o "$OUT/runs/$run/selected.safetensors"
 done
-# The proposed model ships when it beats the baseline on dev at every common bandwidth
-# (DEFAULT=deterministic or DEFAULT=unrolled forces one).
+# The default: the proposed model when it beats the baseline on dev at every common bandwidth,
+# else the plain CGAN (Algorithm 1 with its F) when it does, else the baseline
+# (DEFAULT=deterministic, cgan or unrolled forces one).
 DEFAULT=${DEFAULT:-auto}
 if [[ "$DEFAULT" == auto ]]; then
-  beats=$(python -c "import json,sys; print(json.load(open(sys.argv[1]))['beats_baseline'])" \
-          "$OUT/runs/unrolled/selection.json")
-  DEFAULT=$([[ "$beats" == True ]] && echo unrolled || echo deterministic)
+  DEFAULT=deterministic
+  for run in cgan unrolled; do
+    beats=$(python -c "import json,sys; print(json.load(open(sys.argv[1]))['beats_baseline'])" \
+            "$OUT/runs/$run/selection.json")
+    [[ "$beats" == True ]] && DEFAULT=$run
+  done
+  echo "[model] beats the baseline on dev and ships: $DEFAULT"
 fi
 SHIPPED="$OUT/runs/$DEFAULT/$([[ "$DEFAULT" == deterministic ]] && echo model || echo selected).safetensors"
 cp "$SHIPPED" cospeech_ros/cospeech_ros/models/default.safetensors

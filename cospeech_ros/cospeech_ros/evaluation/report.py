@@ -60,6 +60,9 @@ def table_rows(models: dict[str, ModelBundle], chunk_frames=CHUNK_FRAMES,
         rows.append(Row('Baseline (deterministic)', models['deterministic']))
     if 'cgan' in models:
         rows.append(Row('CGAN *', models['cgan']))
+        if models['cgan'].chunk_frames:          # its F chosen on dev: Algorithm 1 on it too
+            f = models['cgan'].chunk_frames
+            rows.append(Row(f'CGAN (F = {f}) **', models['cgan'], f))
     if 'unrolled' in models:
         rows.append(Row('Unrolled-CGAN *', models['unrolled']))
         rows += [Row(f'Proposed (F = {f}) **', models['unrolled'], f) for f in chunk_frames]
@@ -71,13 +74,26 @@ def _generate(bundle: ModelBundle, features: list[np.ndarray], chunk_frames, see
 
 
 def proposed_label(models: dict[str, ModelBundle]) -> str | None:
-    """The row of the model as shipped: the unrolled CGAN with the F chosen on dev (else 40)."""
+    """The row of the proposed model as it ships.
+
+    The unrolled CGAN with the F chosen on dev (else 40).
+    """
     if 'unrolled' not in models:
         return None
     chosen = models['unrolled'].chunk_frames
     if chosen == 0:
         return 'Unrolled-CGAN *'
     return f'Proposed (F = {40 if chosen is None else chosen}) **'
+
+
+def selected_labels(models: dict[str, ModelBundle]) -> list[str]:
+    """The rows of the GANs as they ship (with the F chosen on dev)."""
+    labels = []
+    if 'cgan' in models and models['cgan'].chunk_frames is not None:
+        f = models['cgan'].chunk_frames
+        labels.append(f'CGAN (F = {f}) **' if f else 'CGAN *')
+    proposed = proposed_label(models)
+    return labels + ([proposed] if proposed else [])
 
 
 def evaluate(dataset: Dataset, models: dict[str, ModelBundle], out_dir: str | Path,
@@ -139,10 +155,10 @@ def evaluate(dataset: Dataset, models: dict[str, ModelBundle], out_dir: str | Pa
 
     lengths = [len(r) for r in real]
     result['ordering'] = ordering_checks(result['table3'], per_frame, lengths, settings.seed)
-    shipped = proposed_label(models)
-    if shipped and 'Baseline (deterministic)' in per_frame:
-        result['versus_baseline'] = versus_baseline(shipped, per_frame, per_frame_fixed,
-                                                    lengths, settings.seed)
+    selected = selected_labels(models)
+    if selected and 'Baseline (deterministic)' in per_frame:
+        result['versus_baseline'] = [c for label in selected for c in versus_baseline(
+            label, per_frame, per_frame_fixed, lengths, settings.seed)]
 
     # Fig. 2: velocity histograms, real vs proposed (F = 40) vs baseline, Hellinger distances.
     compared = {'Ground truth': real}
@@ -158,7 +174,7 @@ def evaluate(dataset: Dataset, models: dict[str, ModelBundle], out_dir: str | Pa
         by_name = {name: dataset.features[i] for name, i in zip(names, test)}
         for row in rows:
             if row.bundle is None or (row.chunk_frames not in (None, 40)
-                                      and row.label != shipped):
+                                      and row.label not in selected):
                 continue
             generated = {t.name: np.stack([generate_poses(row.bundle, by_name[t.name],
                                                           settings.seed + k, row.chunk_frames)
@@ -298,14 +314,14 @@ def write_markdown(result: dict, path: str | Path, command: str, notes: str = ''
               'frames of one take are not independent). "not decided": the interval contains 0.',
               '']
     if result.get('versus_baseline'):
-        shipped = result['versus_baseline'][0]['model']
-        lines += [f'### {shipped} against the baseline', '',
-                  '| bandwidth | difference per frame | 95 % interval | better |',
-                  '| --- | --- | --- | --- |']
-        lines += [f'| {c["bandwidth"]} | {c["difference"]:.1f} | [{c["low"]:.1f}, '
-                  f'{c["high"]:.1f}] | {c["holds"]} |' for c in result['versus_baseline']]
-        lines += ['', 'The model as shipped (its F chosen on dev) minus the baseline, per real '
-                  'frame, with the same bootstrap.', '']
+        lines += ['### The GANs as selected against the baseline', '',
+                  '| model | bandwidth | difference per frame | 95 % interval | better |',
+                  '| --- | --- | --- | --- | --- |']
+        lines += [f'| {c["model"]} | {c["bandwidth"]} | {c["difference"]:.1f} | '
+                  f'[{c["low"]:.1f}, {c["high"]:.1f}] | {c["holds"]} |'
+                  for c in result['versus_baseline']]
+        lines += ['', 'Each GAN with its snapshot and F chosen on dev, minus the baseline, per '
+                  'real frame, with the same bootstrap ("yes": the interval is above 0).', '']
     bandwidths = metrics.SENSITIVITY_BANDWIDTHS
     lines += ['### The same with one bandwidth for every row', '',
               '| model | ' + ' | '.join(f'h = {h:g} cm' for h in bandwidths) + ' |',
