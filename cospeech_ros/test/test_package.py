@@ -205,8 +205,8 @@ def test_setup_says_why_it_ignores_a_ros_distro_without_rclpy(tmp_path):
     assert 'not found' in result.stderr
 
 
-def test_there_are_eleven_tools():
-    assert len(TOOLS) == 11, TOOLS
+def test_there_are_twelve_tools():
+    assert len(TOOLS) == 12, TOOLS
 
 
 @pytest.mark.parametrize('tool', TOOLS)

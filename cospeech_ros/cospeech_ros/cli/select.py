@@ -15,6 +15,7 @@ from cospeech_ros.model.bundle import BundleError, copy_with_meta, load_bundle
 EXAMPLES = """\
   cospeech-select runs/unrolled --dataset data.npz --corpus corpus/ \\
       --baseline runs/deterministic/model.safetensors -o runs/unrolled/selected.safetensors
+  cospeech-select runs/mine --dataset beat.npz -o mine.safetensors   # a real corpus: KDE only
 """
 
 
