@@ -32,8 +32,9 @@ def references(run: Path, folder: Path) -> dict[str, Path]:
 
     out = {}
     snapshots = sorted((run / 'snapshots').glob('iteration-*.safetensors'))
-    warm = [p for p in snapshots if load_bundle(p).meta['training'].get('iterations_done') ==
-            load_bundle(p).meta['training'].get('pretrain_iterations')]
+    trainings = [load_bundle(p).meta['training'] for p in snapshots]
+    warm = [p for p, t in zip(snapshots, trainings)
+            if t.get('iterations_done') == t.get('pretrain_iterations')]
     if warm:
         out['end of the warm start'] = warm[0]
     checkpoint = run / 'checkpoint.pt'
