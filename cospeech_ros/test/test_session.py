@@ -97,6 +97,24 @@ def test_an_utterance_whose_first_point_is_due_is_refused(bundle):
         session.utterance(poses, 1_000_000_000, 2_000_000_000)
 
 
+def test_an_utterance_held_past_its_planned_end_keeps_the_arm_until_released(bundle):
+    # a FollowJointTrajectory goal accepted late plays past the end utterance() planned: the
+    # glide to rest on the topic would abort it, so nothing goes out until its result came
+    robot, session, clock, _ = gesturing(bundle, 'sim')
+    clock.idle(3.0)
+    poses = generate_poses(bundle, speech_features(20, seed=1), 0, None)
+    hop = session.utterance(poses, 0, clock.now)
+    session.utterance_holds_until(2**63 - 1)
+    clock.send([hop])
+    sent_before = len(clock.sent)
+    clock.idle(3.0)                       # well past the 1 s it was planned to play
+    assert len(clock.sent) == sent_before
+    session.utterance_holds_until(clock.now)
+    clock.idle(3.0)
+    assert len(clock.sent) > sent_before  # then the stream glides to rest, as after any utterance
+    np.testing.assert_allclose(session.playback.sample(clock.now / 1e9), robot.rest, atol=1e-4)
+
+
 def test_mute_and_silence_glide_to_rest(bundle):
     robot = RobotConfig.load('nao')
     session = GestureSession(bundle, robot)

@@ -19,6 +19,7 @@ from ros_env import NodeProcess, isolated_ros_env  # noqa: E402
 from waiting import trajectories_ended_at, wait_until  # noqa: E402
 
 from cospeech_ros.retarget.robot import RobotConfig  # noqa: E402
+from cospeech_ros.ros.node_tools import LATENCY_QOS  # noqa: E402
 from cospeech_ros.speech.playout import SPEECH_LATENCY  # noqa: E402
 from cospeech_ros.speech.sync import word_offsets  # noqa: E402
 
@@ -30,7 +31,7 @@ def pipeline(tmp_path_factory):
     from rclpy.action import ActionClient
     from rclpy.executors import MultiThreadedExecutor
     from sensor_msgs.msg import JointState
-    from std_msgs.msg import String
+    from std_msgs.msg import Float64, String
     from trajectory_msgs.msg import JointTrajectory
 
     from cospeech_ros.ros.stamps import to_ns
@@ -60,11 +61,18 @@ def pipeline(tmp_path_factory):
     executor = MultiThreadedExecutor(num_threads=2)
     executor.add_node(node)
     threading.Thread(target=executor.spin, daemon=True).start()
+    latency = []
+    node.create_subscription(Float64, '/gesture_node/latency', lambda m: latency.append(m.data), LATENCY_QOS)
     try:
         assert client.wait_for_server(timeout_sec=60), nodes[3].output()[-3000:]
         wait_until(lambda: got['joints'], 30, 'sim_arm_node publishes joint states')
-        yield {'client': client, 'Say': Say, 'got': got, 'speech_dir': speech_dir, 'say': say_pub,
-               'nodes': nodes}
+        # gesture_node loads its model after speech_node is up: a goal sent before it subscribes
+        # to /prosody plays its first seconds without motion (CI saw 7 words of 16 lost)
+        wait_until(lambda: latency, 60, 'gesture_node publishes its latency')
+        pipeline = {'client': client, 'Say': Say, 'got': got, 'speech_dir': speech_dir, 'say': say_pub,
+                    'nodes': nodes}
+        warm_up(pipeline)
+        yield pipeline
     finally:
         executor.shutdown()
         node.destroy_node()
@@ -73,6 +81,15 @@ def pipeline(tmp_path_factory):
             process.stop()
         for process in nodes:
             assert 'Traceback' not in process.output(), process.output()[-3000:]
+
+
+def warm_up(pipeline) -> None:
+    """One short utterance through the whole graph, until its motion reaches this node."""
+    handle, _ = send(pipeline, text='Hello there.')
+    assert handle.accepted and result_of(handle).error_code == pipeline['Say'].Result.ROS_ENOERR
+    wait_until(lambda: any(audio for _, audio in pipeline['got']['skeleton']), 10,
+               "the warm-up utterance's motion on /skeleton")
+    at_rest(pipeline, 10)
 
 
 def send(pipeline, **goal):

@@ -301,7 +301,7 @@ class GestureNode(Node):
             return response
         summary = f'{len(poses)} frames ({len(poses) * FRAME_PERIOD:.2f} s)'
         if request.publish and self.action_client is not None:
-            response.success, response.message = await self._play_as_goal(hop, response.trajectory, now)
+            response.success, response.message = await self._play_as_goal(hop, response.trajectory)
             response.message = f'{summary}: {response.message}'
             return response
         if request.publish:
@@ -312,7 +312,7 @@ class GestureNode(Node):
         response.message = summary + (' published' if request.publish else '')
         return response
 
-    async def _play_as_goal(self, hop: Hop, trajectory: JointTrajectory, now: int) -> tuple[bool, str]:
+    async def _play_as_goal(self, hop: Hop, trajectory: JointTrajectory) -> tuple[bool, str]:
         """Send the utterance as a FollowJointTrajectory goal; (success, message) once it ends."""
         action = self.follow_joint_trajectory
         if not self.action_client.server_is_ready():
@@ -322,9 +322,16 @@ class GestureNode(Node):
         if not goal.accepted:
             self.session.utterance_refused()
             return False, 'the controller rejected the goal'
-        self.session.sent(hop, now)
+        # the goal plays from its acceptance, which a busy machine may delay past the utterance's
+        # planned end: until its result, the stream must not publish on the topic (the controller
+        # would abort the goal for it)
+        self.session.utterance_holds_until(2**63 - 1)
+        self.session.sent(hop, self.now_ns())
         self.published += 1
-        result = (await goal.get_result_async()).result
+        try:
+            result = (await goal.get_result_async()).result
+        finally:
+            self.session.utterance_holds_until(self.now_ns())
         text = f'controller error_code {result.error_code} ({ERROR_CODES.get(result.error_code, "?")})' + \
             (f': {result.error_string}' if result.error_string else '')
         return result.error_code == action.Result.SUCCESSFUL, f'played; {text}'

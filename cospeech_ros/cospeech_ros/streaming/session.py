@@ -402,6 +402,14 @@ class GestureSession:
         self.utterance_until_ns = start + len(poses) * FRAME_NS
         return Hop(positions, FRAME_PERIOD, start_ns, self.last_pose)
 
+    def utterance_holds_until(self, until_ns: int) -> None:
+        """The utterance owns the arm until `until_ns`.
+
+        A FollowJointTrajectory goal plays from when the controller accepted it, which may be well
+        after `utterance()`, until its result came.
+        """
+        self.utterance_until_ns = until_ns
+
     def utterance_refused(self) -> None:
         """The utterance from `utterance()` did not go out (refused): the stream goes on as before."""
         self.planner.retargeter.limiter, self.last_pose, self.utterance_until_ns = self._before_utterance
