@@ -7,6 +7,7 @@ import pytest
 
 from cospeech_ros.model.generate import generate_poses, load_model
 from cospeech_ros.retarget.limits import JointLimits, RateLimiter
+from cospeech_ros.retarget.playback import TrajectoryPlayback
 from cospeech_ros.retarget.robot import Retargeter, RobotConfig
 from cospeech_ros.streaming.session import FRAME_NS, LATE_S, TICK_FRAMES, GestureSession
 from cospeech_ros.timebase import FRAME_PERIOD
@@ -171,11 +172,11 @@ def test_shutdown_glides_to_rest_within_the_limits_in_one_trajectory(bundle):
 UPSTREAM_NS = 150_000_000     # Prosody arrives 150 ms after its stamp (prosody lookahead, hop)
 
 
-def synchronised(bundle, latency: float, seconds: float = 4.0):
+def synchronised(bundle, latency: float, seconds: float = 4.0, robot: RobotConfig | None = None):
     """A session with `latency` fed real-time Prosody: (session, [(sent ns, hop)])."""
     from cospeech_ros.streaming.session import SessionSettings
 
-    session = GestureSession(bundle, RobotConfig.load('sim'), SessionSettings(latency=latency))
+    session = GestureSession(bundle, robot or RobotConfig.load('sim'), SessionSettings(latency=latency))
     sent = []
     features = speech_features(round(seconds / FRAME_PERIOD))
     for seq, frame in enumerate(features):
@@ -217,6 +218,41 @@ def test_with_a_latency_each_frame_plays_at_its_audio_stamp_plus_latency(bundle,
         final.update({plays_at(hop, point): hop.positions[point] for _, point, _ in hop.frames})
     if latency > 0.7:     # hops come 300 ms before their first frame plays: points carried over
         assert checked > len(frames)
+
+
+@pytest.mark.parametrize('latency', [0.6, 0.8])
+@pytest.mark.parametrize('robot_name,slower', [('sim', 1.0), ('nao', 1.0), ('sim', 0.5), ('pepper', 0.5)])
+def test_joins_keep_every_frame_on_its_sound_within_the_velocity_limit(bundle, latency, robot_name, slower):
+    """Where a hop's first point is further from the controller than the velocity limit allows
+    in time: it was stretched a few ms late, and the next hop then dropped the final points
+    carried over from it (on the NAO with the shipped model, and at half the velocity limits).
+    Now such a hop is planned again from where the controller is, and carried points keep their
+    times: every frame on time, none dropped, every join within the limit."""
+    import dataclasses
+
+    from cospeech_ros.streaming.session import DELIVERY_S
+
+    robot = RobotConfig.load(robot_name)
+    robot = dataclasses.replace(robot, joints=tuple(dataclasses.replace(j, velocity=j.velocity * slower)
+                                                    for j in robot.joints))
+    session, sent = synchronised(bundle, latency, robot=robot)
+    frames = [(hop, point, audio) for _, hop in sent for audio, point, _ in hop.frames]
+    behind = np.array([plays_at(hop, point) - (audio + round(latency * 1e9)) for hop, point, audio in frames])
+    assert np.abs(behind).max() <= 1_000, behind.max() / 1e6
+    assert 'late' not in {cause for cause, _ in session.report.warnings}
+    final, playback = {}, TrajectoryPlayback(robot.rest)
+    for now, hop in sent:
+        times = {plays_at(hop, i): hop.positions[i] for i in range(len(hop.positions))}
+        for t, q in final.items():
+            if t >= now + 60_000_000 and hop.frames:
+                assert t in times and np.allclose(times[t], q), (now, t)
+        final.update({plays_at(hop, point): hop.positions[point] for _, point, _ in hop.frames})
+        for delay in (0.0, DELIVERY_S):       # landing now, or up to DELIVERY_S later
+            at = now / 1e9 + delay
+            speed = np.abs(hop.positions[0] - playback.sample(at)) / (hop.first - delay)
+            assert np.all(speed <= robot.limits.velocity * (1 + 1e-6)), (now, delay)
+        playback.replace(now / 1e9, (hop.stamp_ns or now) / 1e9,
+                         hop.first + FRAME_PERIOD * np.arange(len(hop.positions)), hop.positions)
 
 
 def test_a_latency_the_pipeline_cannot_meet_is_reported_with_how_late(bundle):

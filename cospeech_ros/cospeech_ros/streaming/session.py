@@ -261,14 +261,14 @@ class GestureSession:
         carry = []
         if sync:
             target_ns = self._audio_ns(index0) + round(s.latency * 1e9)
-            # the final points already sent that have not played: they lead this hop, since it
-            # replaces the running trajectory on arrival
-            carry = [(k, t, q) for k, t, q in self.pending if t >= now_ns + 2 * DELIVERY_NS and
-                     abs(target_ns - (index0 - k) * FRAME_NS - t) <= LATE_S * 1e9]
+            # the final points already sent that have not played: they lead this hop at their own
+            # times, since it replaces the running trajectory on arrival (a join that stretched
+            # their hop left them, and so this hop, some ms behind the schedule)
+            carry = [(k, t, q) for k, t, q in self.pending if t >= now_ns + 2 * DELIVERY_NS]
             if carry and carry[-1][0] != index0 - 1:
                 carry = []
-            # on the schedule, even when a join stretched the points carried over
-            first = max((target_ns - len(carry) * FRAME_NS - now_ns) / 1e9, DELIVERY_S)
+            start_ns = carry[0][1] if carry else target_ns
+            first = max((start_ns - now_ns) / 1e9, DELIVERY_S)
         measured, age = None, 0.0
         if self.measured is not None and (now_ns - self.measured[0]) / 1e9 < MEASURED_FRESH_S:
             measured, age = self.measured[1], max(0.0, (now_ns - self.measured[0]) / 1e9)
@@ -288,14 +288,20 @@ class GestureSession:
             self.report.warn('desync', f'the arm is {gap:.2f} rad from where the last trajectories '
                                        f'should have put it (did the controller reject them?): going '
                                        f'on from its measured position')
+        elif carry:
+            # the carried points are the running trajectory's own, at their own times: joining
+            # them is following it, so no join needs more time (checked as a join, they were
+            # stretched behind their sound, and the next hop dropped them)
+            self.report.clear('desync')
         else:
             self.report.clear('desync')
             t = now_ns / 1e9
-            late = self._join_time(carry[0][2] if carry else positions[0], t)
-            if late > first + 2 * DELIVERY_S:
-                # far from where the controller is (a hop that came very early or late): plan it
-                # again from there, with the controller's velocity
-                carry = []
+            late = self._join_time(positions[0], t)
+            delivery = DELIVERY_S if sync else 0.0
+            # held to its sound, a hop that cannot join in time; otherwise one far from where the
+            # controller is (it came very early or late): plan it again from there, with the
+            # controller's velocity (on time beats a few ms closer to the generated pose)
+            if late > first + (-DELIVERY_S if sync else 2 * DELIVERY_S):
                 self.planner.retargeter.limiter = before
                 self.planner.retargeter.limiter.position = self.playback.sample(t)
                 self.planner.retargeter.limiter.velocity = self._commanded_velocity(now_ns)
@@ -304,7 +310,7 @@ class GestureSession:
             # the first point a little later when the join needs it, so it stays within the
             # velocity limit from wherever the controller is when the message lands (stamped
             # now, a synchronised hop's delivery comes out of that time)
-            first = max(first, late + (DELIVERY_S if sync else 0.0))
+            first = max(first, late + delivery)
         if self.planner.retargeter.limiter.nonfinite_targets > before_nonfinite:
             self.report.warn('nonfinite', 'the retargeted pose has NaN or Inf angles (a degenerate '
                                           'skeleton): those joints hold their last target')
