@@ -2,8 +2,8 @@
 # make model: rebuild the shipped default model from scratch, on CPU, seeded.
 #   synthetic corpus -> dataset -> three trainings (deterministic baseline, plain CGAN, unrolled
 #   CGAN = the proposed model) -> each GAN's snapshot and Algorithm 1 chunk length chosen on the
-#   dev split (cospeech-select) -> the package's default (the baseline for now; DEFAULT=auto:
-#   the best of them that beats the baseline on dev, the proposed model first).
+#   dev split (cospeech-select) -> the package's default: the proposed model if it beats the
+#   baseline on dev, else the plain CGAN if it does, else the baseline.
 # Each training resumes from its checkpoint, so an interrupted `make model` continues. About
 # 1.5 h on 2 CPU cores (docs/evaluation.md): the baseline, then the two GANs side by side.
 set -euo pipefail
@@ -58,10 +58,8 @@ for run in cgan unrolled; do
 done
 # The default: the proposed model when it beats the baseline on dev at every common bandwidth,
 # else the plain CGAN (Algorithm 1 with its F) when it does, else the baseline
-# (DEFAULT=auto). Until GestureSession keeps the carried points across a stretched join with the
-# GANs' motion (docs/evaluation.md), the baseline stays the default: DEFAULT=auto applies the rule,
-# DEFAULT=cgan or unrolled forces one.
-DEFAULT=${DEFAULT:-deterministic}
+# (DEFAULT=auto, the default); DEFAULT=deterministic, cgan or unrolled forces one.
+DEFAULT=${DEFAULT:-auto}
 if [[ "$DEFAULT" == auto ]]; then
   DEFAULT=deterministic
   for run in cgan unrolled; do
@@ -73,4 +71,5 @@ if [[ "$DEFAULT" == auto ]]; then
 fi
 SHIPPED="$OUT/runs/$DEFAULT/$([[ "$DEFAULT" == deterministic ]] && echo model || echo selected).safetensors"
 cp "$SHIPPED" cospeech_ros/cospeech_ros/models/default.safetensors
-echo "[model] cospeech_ros/cospeech_ros/models/default.safetensors <- $SHIPPED (rebuild: make setup)"
+cp "$BASELINE" cospeech_ros/cospeech_ros/models/baseline.safetensors     # model:=baseline
+echo "[model] cospeech_ros/cospeech_ros/models/default.safetensors <- $SHIPPED, baseline.safetensors <- $BASELINE (rebuild: make setup)"

@@ -11,7 +11,7 @@ prosody_node:
                             # audio_common, AudioInfo on robot_speech_info) or AudioStamped (mgonzs13)
 gesture_node:
   ros__parameters:
-    model: ''               # empty = the model shipped in the package
+    model: ''               # a bundle, or a shipped one: default (empty; the stochastic CGAN) or baseline
     robot: sim              # sim, nao, pepper or a robot YAML file
     controller: ''          # empty = the robot config's controller name
     head: true              # false: leave the head joints to a gaze or attention system

@@ -188,3 +188,20 @@ def test_chunk_frames_come_from_the_request_or_the_models_choice(tmp_path):
     assert chunk_frames_for(one_vector) is None
     with pytest.raises(ValueError, match='chunk_frames'):
         chunk_frames_for(plain, -2)
+
+
+def test_the_shipped_models_by_name():
+    """The default is stochastic with the F chosen on dev; the deterministic baseline ships beside
+    it (model:=baseline); a bundle path still works and an unknown name is a clear error."""
+    from cospeech_ros.model.generate import chunk_frames_for, generate_poses, load_model
+
+    default, baseline = load_model(None), load_model('baseline')
+    assert load_model('default').path == default.path
+    assert default.kind in ('cgan', 'unrolled') and default.noise_size > 0
+    assert chunk_frames_for(default) == default.chunk_frames is not None
+    assert baseline.kind == 'deterministic' and load_model(baseline.path).kind == 'deterministic'
+    features = np.random.default_rng(0).normal(0, 0.01, (60, 6))
+    a, b = (generate_poses(default, features, seed, chunk_frames_for(default)) for seed in (1, 2))
+    assert np.abs(a - b).max() > 1.0       # cm: the same speech, two noise draws, two motions
+    with pytest.raises(BundleError):
+        load_model('no-such-model')

@@ -327,7 +327,8 @@ def main(argv=None) -> None:
     p = parser('cospeech-demo', __doc__, EXAMPLES)
     p.add_argument('-o', '--output', default='out/demo')
     p.add_argument('--wav', help='speech to use (default: an espeak-ng sentence)')
-    p.add_argument('--model', default='', help='model bundle (default: the shipped one)')
+    p.add_argument('--model', default='', help='model bundle, or a shipped one: default (the stochastic '
+                   'CGAN) or baseline (deterministic)')
     p.add_argument('--realtime', type=float, default=1.0, help='speed of the audio stream')
     p.add_argument('--repeat', type=int, default=2,
                    help='how many times the utterance is spoken (a stochastic model moves '

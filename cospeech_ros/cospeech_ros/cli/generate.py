@@ -29,7 +29,8 @@ def main(argv=None) -> None:
                'per sample.', EXAMPLES)
     p.add_argument('wav')
     p.add_argument('-o', '--output', required=True, help='.npy or .csv')
-    p.add_argument('--model', help='model bundle (.safetensors); default: the shipped model')
+    p.add_argument('--model', help='model bundle (.safetensors), or a shipped one: default (the '
+                                   'stochastic CGAN) or baseline (deterministic)')
     p.add_argument('--seed', type=int, default=0, help='noise seed (sample k uses seed + k)')
     p.add_argument('--chunk-frames', type=int, default=MODEL_CHUNK_FRAMES,
                    help="noise chunk length F of Algorithm 1 (frames); -1 = the model's own "

@@ -10,7 +10,7 @@ from tqdm import tqdm
 from cospeech_ros.cli.common import fail, parser
 from cospeech_ros.data.dataset import Dataset
 from cospeech_ros.evaluation import selection
-from cospeech_ros.model.bundle import BundleError, copy_with_meta, load_bundle
+from cospeech_ros.model.bundle import BundleError, copy_with_meta, load_bundle, read_meta
 
 EXAMPLES = """\
   cospeech-select runs/unrolled --dataset data.npz --corpus corpus/ \\
@@ -19,7 +19,14 @@ EXAMPLES = """\
 """
 
 
-def references(run: Path, folder: Path) -> dict[str, Path]:
+def snapshot_trainings(run: Path) -> list[tuple[Path, dict]]:
+    """The run's snapshots, oldest first, each with its header's training section."""
+    from cospeech_ros.model.train import snapshot_paths
+
+    return [(path, read_meta(path).get('training', {})) for path in snapshot_paths(run)]
+
+
+def references(run: Path, snapshots: list[tuple[Path, dict]], folder: Path) -> dict[str, Path]:
     """What the choice is compared with, as bundles (written into `folder`).
 
     The warm start's end and, for a run with the weight average, its last iterate (G itself,
@@ -31,17 +38,14 @@ def references(run: Path, folder: Path) -> dict[str, Path]:
     from cospeech_ros.model.networks import Generator
 
     out = {}
-    snapshots = sorted((run / 'snapshots').glob('iteration-*.safetensors'))
-    trainings = [load_bundle(p).meta['training'] for p in snapshots]
-    warm = [p for p, t in zip(snapshots, trainings)
-            if t.get('iterations_done') == t.get('pretrain_iterations')]
+    warm = [p for p, t in snapshots if t.get('iterations_done') == t.get('pretrain_iterations')]
     if warm:
         out['end of the warm start'] = warm[0]
     checkpoint = run / 'checkpoint.pt'
     if snapshots and checkpoint.is_file():
         state = torch.load(checkpoint, map_location='cpu', weights_only=True)
         if state['config'].get('ema_decay') and state.get('G_ema'):
-            template = load_bundle(snapshots[-1])
+            template = load_bundle(snapshots[-1][0])
             m = template.meta['model']
             G = Generator(m['speech_size'], m['noise_size'], m['pose_size'], m['hidden_size'])
             G.load_state_dict(state['G'])
@@ -54,14 +58,9 @@ def references(run: Path, folder: Path) -> dict[str, Path]:
     return out
 
 
-def adversarial_snapshots(run: Path) -> list[Path]:
-    """The run's snapshots after its warm start (those are the GAN's; before, no D trained)."""
-    out = []
-    for path in sorted((run / 'snapshots').glob('iteration-*.safetensors')):
-        training = load_bundle(path).meta.get('training', {})
-        if training.get('iterations_done', 0) > training.get('pretrain_iterations', 0):
-            out.append(path)
-    return out
+def adversarial_snapshots(snapshots: list[tuple[Path, dict]]) -> list[Path]:
+    """The snapshots after the warm start (those are the GAN's; before, no D trained)."""
+    return [p for p, t in snapshots if t.get('iterations_done', 0) > t.get('pretrain_iterations', 0)]
 
 
 def print_table(result: selection.Selection) -> None:
@@ -93,14 +92,15 @@ def main(argv=None) -> None:
     p.add_argument('--runs', type=int, default=3, help='draws per dev take for the KDE')
     args = p.parse_args(argv)
     try:
-        snapshots = adversarial_snapshots(Path(args.run))
+        trainings = snapshot_trainings(Path(args.run))
+        snapshots = adversarial_snapshots(trainings)
         if not snapshots:
             raise ValueError(f'{args.run}/snapshots/ holds no snapshot after the warm start: '
                              f'train with --snapshot-every N')
         result = selection.select_snapshot(
             Dataset.load(args.dataset), snapshots, args.corpus, args.baseline, runs=args.runs,
             progress=lambda jobs: tqdm(jobs, desc='dev', unit='candidate'),
-            references=references(Path(args.run), Path(args.output).parent))
+            references=references(Path(args.run), trainings, Path(args.output).parent))
         chosen = result.chosen
         copy_with_meta(chosen.path, args.output, generation={
             'chunk_frames': chosen.chunk_frames or 0, 'selected_on': 'dev',

@@ -102,10 +102,18 @@ def save_bundle(path: str | Path, generator, speech_scaler: MinMaxScaler,
     safetensors.numpy.save_file(tensors, str(path), metadata={'cospeech_bundle': json.dumps(meta)})
 
 
+def read_meta(path: str | Path) -> dict:
+    """A bundle's JSON header alone, without its weights (unchecked: load_bundle checks)."""
+    try:
+        with safetensors.safe_open(str(path), framework='np') as f:
+            return json.loads((f.metadata() or {})['cospeech_bundle'])
+    except Exception as err:  # safetensors raises several error types for corrupt files
+        raise BundleError(f'{path} has no readable cospeech_ros bundle header ({err})') from err
+
+
 def copy_with_meta(source: str | Path, target: str | Path, **sections) -> Path:
     """A copy of a bundle file whose JSON header has `sections` added (e.g. generation=...)."""
-    with safetensors.safe_open(str(source), framework='np') as f:
-        meta = json.loads(f.metadata()['cospeech_bundle'])
+    meta = read_meta(source)
     tensors = safetensors.numpy.load_file(str(source))
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)

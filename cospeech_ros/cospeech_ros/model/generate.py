@@ -31,19 +31,23 @@ def chunk_frames_for(bundle: ModelBundle, requested: int = MODEL_CHUNK_FRAMES) -
     return requested or None
 
 
-def default_bundle_path() -> Path:
-    return Path(str(resources.files('cospeech_ros') / 'models' / DEFAULT_BUNDLE_NAME))
+# the bundles shipped in the package, by the name a user may give instead of a path
+SHIPPED = {'default': DEFAULT_BUNDLE_NAME, 'baseline': 'baseline.safetensors'}
+
+
+def default_bundle_path(name: str = 'default') -> Path:
+    return Path(str(resources.files('cospeech_ros') / 'models' / SHIPPED[name]))
 
 
 def load_model(path: str | Path | None = None) -> ModelBundle:
-    """The bundle at `path`, or the default model shipped in the package."""
-    if path:
+    """The bundle at `path`, a shipped one by name (default, baseline), or the default."""
+    if path and str(path) not in SHIPPED:
         return load_bundle(path)
-    default = default_bundle_path()
-    if not default.is_file():
-        raise BundleError(f'no default model is shipped in this build ({default} is missing); '
-                          f'train one with cospeech-train and pass it with --model')
-    return load_bundle(default)
+    shipped = default_bundle_path(str(path or 'default'))
+    if not shipped.is_file():
+        raise BundleError(f'the {path or "default"} model is not shipped in this build ({shipped} is '
+                          f'missing); train one with cospeech-train and pass it with --model')
+    return load_bundle(shipped)
 
 
 def generate_poses(bundle: ModelBundle, features: np.ndarray, seed: int | None = None,

@@ -249,6 +249,11 @@ def masked_bce(logits: torch.Tensor, target: float, lengths: torch.Tensor) -> to
     return masked_mean(per_frame, lengths)
 
 
+
+def snapshot_paths(run: Path) -> list[Path]:
+    """A run folder's snapshots (--snapshot-every), oldest first."""
+    return sorted((Path(run) / 'snapshots').glob('iteration-*.safetensors'))
+
 class Trainer:
     """One training run; `run()` resumes from `out_dir/checkpoint.pt` when asked to."""
 
@@ -488,7 +493,7 @@ class Trainer:
         return self.out_dir / 'snapshots' / f'iteration-{iteration:05d}.safetensors'
 
     def snapshots(self) -> list[Path]:
-        return sorted((self.out_dir / 'snapshots').glob('iteration-*.safetensors'))
+        return snapshot_paths(self.out_dir)
 
     def run(self, resume: bool = False) -> Path:
         """Train to `iterations`; returns the bundle's path (written by rank 0 only)."""

@@ -64,8 +64,9 @@ class GestureNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__('gesture_node', **kwargs)
         declare = self.declare_parameter
-        declare('model', '', plain_param('model bundle (.safetensors); empty = the shipped default',
-                                        read_only=True))
+        declare('model', '', plain_param('model bundle (.safetensors), or a shipped one: default '
+                                        '(the stochastic CGAN) or baseline (deterministic); '
+                                        'empty = default', read_only=True))
         declare('robot', 'sim', plain_param('robot config: sim, nao, pepper or a YAML file',
                                            read_only=True))
         declare('controller', '', plain_param('controller name: trajectories go to '
