@@ -288,13 +288,12 @@ class GestureSession:
             self.report.warn('desync', f'the arm is {gap:.2f} rad from where the last trajectories '
                                        f'should have put it (did the controller reject them?): going '
                                        f'on from its measured position')
-        elif carry:
-            # the carried points are the running trajectory's own, at their own times: joining
-            # them is following it, so no join needs more time (checked as a join, they were
-            # stretched behind their sound, and the next hop dropped them)
-            self.report.clear('desync')
         else:
             self.report.clear('desync')
+        # carried points are the running trajectory's own, at their own times: joining them is
+        # following it, so only a hop without them has a join to check (checked as a join, they
+        # were stretched behind their sound, and the next hop dropped them)
+        if gap is None and not carry:
             t = now_ns / 1e9
             late = self._join_time(positions[0], t)
             delivery = DELIVERY_S if sync else 0.0
