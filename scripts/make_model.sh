@@ -1,11 +1,14 @@
 #!/usr/bin/env bash
 # make model: rebuild the shipped default model from scratch, on CPU, seeded.
-#   synthetic corpus -> dataset -> three trainings (deterministic baseline, plain CGAN, unrolled
+#   synthetic corpus -> dataset -> the three models (deterministic baseline, plain CGAN, unrolled
 #   CGAN = the proposed model) -> each GAN's snapshot and Algorithm 1 chunk length chosen on the
 #   dev split (cospeech-select) -> the package's default: the proposed model if it beats the
 #   baseline on dev, else the plain CGAN if it does, else the baseline.
+# The plain CGAN trains CGAN_SEEDS (three seeds, one after the other, while the unrolled run
+# takes about as long as the three) and its seeds' snapshots compete as one pool on dev: a GAN's
+# outcome varies from seed to seed more than from snapshot to snapshot (docs/evaluation.md).
 # Each training resumes from its checkpoint, so an interrupted `make model` continues. About
-# 1.5 h on 2 CPU cores (docs/evaluation.md): the baseline, then the two GANs side by side.
+# 2 h on 2 CPU cores (docs/evaluation.md): the baseline, then the GANs side by side.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-out/model}
@@ -13,6 +16,7 @@ SEED=${SEED:-0}
 DET_ITERATIONS=${DET_ITERATIONS:-2000}
 CGAN_ITERATIONS=${CGAN_ITERATIONS:-550}
 UNROLLED_ITERATIONS=${UNROLLED_ITERATIONS:-600}
+CGAN_SEEDS=${CGAN_SEEDS:-"$SEED $((SEED + 1)) $((SEED + 2))"}
 # What the GANs add to the paper's objective (each a flag of cospeech-train; docs/evaluation.md
 # says what each did): a warm start of G alone on the variety loss, the variety loss (6 draws,
 # weight 10, the closest per 40-frame noise chunk), G's learning rate 3e-4, an EMA of G's
@@ -37,25 +41,31 @@ cospeech-train "$OUT/data.npz" -o "$OUT/runs/deterministic" --variant determinis
   --iterations "$DET_ITERATIONS" --seed "$SEED" --resume
 # The two GANs train side by side, each on half the cores: on this 2-core machine that is one
 # thread each, how docs/evaluation.md's runs were made (another thread count can change the float
-# rounding, so the same count reproduces them). The plain CGAN's progress goes to its log.
+# rounding, so the same count reproduces them). The plain CGAN's progress goes to its logs.
 THREADS=$(( $(nproc) / 2 > 1 ? $(nproc) / 2 : 1 ))
-echo "[model] plain CGAN in the background: tail -f $OUT/runs/cgan.log"
-OMP_NUM_THREADS=$THREADS cospeech-train "$OUT/data.npz" -o "$OUT/runs/cgan" --variant cgan \
-  --iterations "$CGAN_ITERATIONS" --seed "$SEED" "${GAN_FLAGS[@]}" > "$OUT/runs/cgan.log" 2>&1 &
+mkdir -p "$OUT/runs/cgan"
+CGAN_RUNS=()
+for seed in $CGAN_SEEDS; do CGAN_RUNS+=("$OUT/runs/cgan/seed$seed"); done
+echo "[model] plain CGAN, seeds $CGAN_SEEDS, in the background: tail -f $OUT/runs/cgan/seed*.log"
+for seed in $CGAN_SEEDS; do
+  OMP_NUM_THREADS=$THREADS cospeech-train "$OUT/data.npz" -o "$OUT/runs/cgan/seed$seed" \
+    --variant cgan --iterations "$CGAN_ITERATIONS" --seed "$seed" "${GAN_FLAGS[@]}" \
+    > "$OUT/runs/cgan/seed$seed.log" 2>&1 || exit 1
+done &
 cgan=$!
-trap 'kill "$cgan" 2>/dev/null' EXIT
+trap 'seeds=$(pgrep -P "$cgan"); kill "$cgan" $seeds 2>/dev/null' EXIT   # the loop, then its training
 OMP_NUM_THREADS=$THREADS cospeech-train "$OUT/data.npz" -o "$OUT/runs/unrolled" \
   --variant unrolled --iterations "$UNROLLED_ITERATIONS" --seed "$SEED" "${GAN_FLAGS[@]}"
-wait "$cgan" || { echo "[model] the plain CGAN failed: see $OUT/runs/cgan.log" >&2; exit 1; }
+wait "$cgan" || { echo "[model] the plain CGAN failed: see $OUT/runs/cgan/seed*.log" >&2; exit 1; }
 trap - EXIT
 # Each GAN's snapshot and chunk length, chosen on dev (never test); the evidence is printed and
 # kept in $OUT/runs/<run>/selection.json.
 BASELINE="$OUT/runs/deterministic/model.safetensors"
-for run in cgan unrolled; do
-  echo "[model] $run: the snapshot and F chosen on the dev split"
-  cospeech-select "$OUT/runs/$run" --dataset "$OUT/data.npz" --corpus "$OUT/corpus" \
-    --baseline "$BASELINE" -o "$OUT/runs/$run/selected.safetensors"
-done
+SELECT=(--dataset "$OUT/data.npz" --corpus "$OUT/corpus" --baseline "$BASELINE")
+echo "[model] plain CGAN: the seed, snapshot and F chosen on the dev split"
+cospeech-select "${CGAN_RUNS[@]}" "${SELECT[@]}" -o "$OUT/runs/cgan/selected.safetensors"
+echo "[model] unrolled: the snapshot and F chosen on the dev split"
+cospeech-select "$OUT/runs/unrolled" "${SELECT[@]}" -o "$OUT/runs/unrolled/selected.safetensors"
 # The default: the proposed model when it beats the baseline on dev at every common bandwidth,
 # else the plain CGAN (Algorithm 1 with its F) when it does, else the baseline
 # (DEFAULT=auto, the default); DEFAULT=deterministic, cgan or unrolled forces one.

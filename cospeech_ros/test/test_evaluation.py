@@ -326,6 +326,11 @@ def test_selection_reads_dev_only_and_writes_the_choice_with_its_chunk_length(sy
     assert len(chosen['candidates']) == 4 and chosen['dev_takes'] == [
         ds.names[i] for i in ds.indices('dev')]
     assert all(c['mode_tv'] is not None for c in chosen['candidates'])
+    # the hand-height slope on f0 is reported beside them, the truth's own on dev too
+    assert all(c['f0_slope'] is not None for c in chosen['candidates'])
+    truth = load_truth(synth, chosen['dev_takes'])
+    assert chosen['truth_f0_slope'] == pytest.approx(known_answer_metrics(
+        truth, {t.name: t.samples for t in truth})['truth']['height_slope_cm_per_semitone'])
     # another test split (motion and speech replaced) cannot change the selection or its numbers
     rng = np.random.default_rng(0)
     other = Dataset.load(tmp_path / 'data.npz')
@@ -353,3 +358,45 @@ def test_selection_reads_dev_only_and_writes_the_choice_with_its_chunk_length(sy
     assert last['chunk_frames'] == evidence['chosen']['chunk_frames']
     np.testing.assert_array_equal(load_bundle(last['path']).generator.o_fc[0],
                                   trainer.G.state_dict()['o_fc.weight'].numpy().T)
+
+
+def test_the_snapshots_of_several_seeds_compete_as_one_pool(synth, tmp_path):
+    ds, _ = prepare_dataset(find_corpus_takes(synth), dev_fraction=0.3, test_fraction=0.3,
+                            progress=False)
+    ds.save(tmp_path / 'data.npz')
+    runs = [tmp_path / f'seed{seed}' for seed in (0, 1)]
+    for seed, run in enumerate(runs):
+        Trainer(Dataset.load(tmp_path / 'data.npz'),
+                TrainConfig(variant='cgan', iterations=2, batch_size=4, snapshot_every=1,
+                            ema_decay=0.5, pretrain_iterations=1, variety_samples=2,
+                            seed=seed),
+                run, progress=False).run()
+    from cospeech_ros.cli.select import main as select_main
+
+    def select(*folders, output):
+        select_main([*map(str, folders), '--dataset', str(tmp_path / 'data.npz'), '--corpus',
+                     str(synth), '-o', str(tmp_path / output / 'chosen.safetensors'),
+                     '--runs', '1'])
+        return json.loads((tmp_path / output / 'selection.json').read_text())
+
+    alone = [select(run, output=f'alone{i}') for i, run in enumerate(runs)]
+    pool = select(*runs, output='pool')
+    # each seed's snapshots measured as on their own (the warm start's are not candidates)
+    # and labelled with their run; the choice is the criterion's over all of them
+    assert [c['label'] for c in pool['candidates']][::6] == ['seed0/iteration-00002',
+                                                            'seed1/iteration-00002']
+    unlabel = [{**c, 'label': c['label'].split('/')[1]} for c in pool['candidates']]
+    assert unlabel == alone[0]['candidates'] + alone[1]['candidates']
+    best = selection.choose([selection.Candidate(c['label'], c['path'], c['chunk_frames'],
+                                                 {float(h): v for h, v in c['kde'].items()},
+                                                 c['mode_tv']) for c in pool['candidates']])
+    assert (pool['chosen']['label'], pool['chosen']['chunk_frames']) == (best.label,
+                                                                         best.chunk_frames)
+    chosen_seed = int(pool['chosen']['label'].split('/')[0].removeprefix('seed'))
+    assert load_bundle(tmp_path / 'pool' / 'chosen.safetensors').meta['training']['seed'] == chosen_seed
+    # the references of both runs, each named after its run
+    assert {r['label'] for r in pool['references']} == {
+        f'seed{s}: {what}' for s in (0, 1) for what in ('end of the warm start',
+                                                         'last iterate 2, no EMA')}
+    with pytest.raises(SystemExit):
+        select(runs[0], runs[0], output='same')      # two runs of one name: a clear error

@@ -210,6 +210,32 @@ def test_variety_loss_is_the_l1_of_the_closest_draw(dataset, tmp_path, chunk):
         TrainConfig(noise_chunk_frames=-1)
 
 
+def test_draw_mean_loss_is_the_l1_of_the_mean_of_the_draws(dataset, tmp_path):
+    """Without D (the warm start), G's loss is W_v * best-of-K L1 + W_m * L1 of the draws' mean."""
+    config = TrainConfig(variant='cgan', iterations=1, batch_size=4, variety_samples=3,
+                         variety_weight=0.5, draw_mean_weight=2.0, noise_chunk_frames=7,
+                         pretrain_iterations=1)
+    trainer = Trainer(Dataset.load(dataset), config, tmp_path, progress=False)
+    before = copy.deepcopy(trainer.G)
+    rng_state = copy.deepcopy(trainer.rng.bit_generator.state)
+    loss, variety = trainer._g_step(adversarial=False)
+
+    trainer.rng.bit_generator.state = rng_state
+    speech, real, lengths = trainer.batcher.sample(4)
+    noise = trainer.batcher.noise(config.noise_size, 7, draws=3)
+    with torch.no_grad():
+        fake = before(speech.repeat(1, 3, 1), noise, lengths.repeat(3)).numpy()
+    real, lengths = real.numpy(), lengths.numpy()
+    per_take = [np.abs(np.mean([fake[:lengths[b], j * 4 + b] for j in range(3)], axis=0)
+                       - real[:lengths[b], b]).mean() for b in range(4)]
+    assert loss == pytest.approx(0.5 * variety + 2.0 * np.mean(per_take), rel=1e-5)
+    assert np.mean(per_take) > 0
+    with pytest.raises(ValueError, match='draw_mean_weight'):
+        TrainConfig(variant='cgan', draw_mean_weight=1.0, variety_samples=1)
+    with pytest.raises(ValueError, match='draw_mean_weight'):
+        TrainConfig(variant='cgan', draw_mean_weight=-1.0, variety_samples=3)
+
+
 def test_ema_is_the_stated_average_and_is_what_ships_and_resumes(dataset, tmp_path):
     """ema_1 = G_1, ema_k = d ema_(k-1) + (1 - d) G_k after every G step, by hand."""
     decay = 0.8

@@ -15,6 +15,8 @@ from cospeech_ros.model.bundle import BundleError, copy_with_meta, load_bundle, 
 EXAMPLES = """\
   cospeech-select runs/unrolled --dataset data.npz --corpus corpus/ \\
       --baseline runs/deterministic/model.safetensors -o runs/unrolled/selected.safetensors
+  cospeech-select runs/cgan/seed0 runs/cgan/seed1 runs/cgan/seed2 --dataset data.npz \\
+      --corpus corpus/ -o runs/cgan/selected.safetensors   # the seeds' snapshots pooled
   cospeech-select runs/mine --dataset beat.npz -o mine.safetensors   # a real corpus: KDE only
 """
 
@@ -26,8 +28,8 @@ def snapshot_trainings(run: Path) -> list[tuple[Path, dict]]:
     return [(path, read_meta(path).get('training', {})) for path in snapshot_paths(run)]
 
 
-def references(run: Path, snapshots: list[tuple[Path, dict]], folder: Path) -> dict[str, Path]:
-    """What the choice is compared with, as bundles (written into `folder`).
+def references(run: Path, snapshots: list[tuple[Path, dict]]) -> dict[str, Path]:
+    """What the choice is compared with, as bundles (written into the run's folder).
 
     The warm start's end and, for a run with the weight average, its last iterate (G itself,
     from the checkpoint).
@@ -49,7 +51,7 @@ def references(run: Path, snapshots: list[tuple[Path, dict]], folder: Path) -> d
             m = template.meta['model']
             G = Generator(m['speech_size'], m['noise_size'], m['pose_size'], m['hidden_size'])
             G.load_state_dict(state['G'])
-            path = folder / 'last-iterate.safetensors'
+            path = run / 'last-iterate.safetensors'
             training = template.meta['training'] | {'iterations_done': state['iteration'],
                                                     'weights': 'last'}
             save_bundle(path, G, template.speech_scaler, template.pose_scaler,
@@ -65,16 +67,20 @@ def adversarial_snapshots(snapshots: list[tuple[Path, dict]]) -> list[Path]:
 
 def print_table(result: selection.Selection) -> None:
     hs = selection.REPORTED_BANDWIDTHS_CM
-    print(f'{"candidate":<28} {"F":>4} ' + ' '.join(f'{f"KDE {h:g} cm":>11}' for h in hs)
-          + f' {"mode TV":>8} {"APD cm":>7}')
+    print(f'{"candidate":<34} {"F":>4} ' + ' '.join(f'{f"KDE {h:g} cm":>11}' for h in hs)
+          + f' {"mode TV":>8} {"APD cm":>7} {"f0 slope":>8}')
     rows = result.candidates + ([result.baseline] if result.baseline else []) + result.references
     for c in rows:
         mark = ' <- chosen' if c is result.chosen else ''
         tv = '' if c.mode_tv is None else f'{c.mode_tv:.3f}'
         apd = '' if c.apd_cm is None else f'{c.apd_cm:.1f}'
+        f0 = '' if c.f0_slope is None else f'{c.f0_slope:.2f}'
         f = '-' if c.chunk_frames is None else str(c.chunk_frames)
-        print(f'{c.label:<28} {f:>4} ' + ' '.join(f'{c.kde[h]:11.1f}' for h in hs)
-              + f' {tv:>8} {apd:>7}{mark}')
+        print(f'{c.label:<34} {f:>4} ' + ' '.join(f'{c.kde[h]:11.1f}' for h in hs)
+              + f' {tv:>8} {apd:>7} {f0:>8}{mark}')
+    if result.truth_f0_slope is not None:
+        print(f'the truth on dev: f0 slope {result.truth_f0_slope:.2f} cm/semitone (reported, '
+              f'not a criterion)')
 
 
 def main(argv=None) -> None:
@@ -83,7 +89,8 @@ def main(argv=None) -> None:
                'one by the criterion in docs/evaluation.md, and write it as a bundle that '
                'carries its chunk length, with selection.json (the evidence) beside it.',
                EXAMPLES)
-    p.add_argument('run', help='the cospeech-train output folder (its snapshots/ are read)')
+    p.add_argument('run', nargs='+', help='cospeech-train output folders (their snapshots/ are '
+                                          'read); several (e.g. seeds) compete as one pool')
     p.add_argument('--dataset', required=True, help='the dataset the run was trained on')
     p.add_argument('--corpus', help='the cospeech-synth-corpus folder: mode shares on dev too')
     p.add_argument('--baseline', help='a bundle to measure the same way (e.g. the deterministic '
@@ -92,15 +99,23 @@ def main(argv=None) -> None:
     p.add_argument('--runs', type=int, default=3, help='draws per dev take for the KDE')
     args = p.parse_args(argv)
     try:
-        trainings = snapshot_trainings(Path(args.run))
-        snapshots = adversarial_snapshots(trainings)
-        if not snapshots:
-            raise ValueError(f'{args.run}/snapshots/ holds no snapshot after the warm start: '
-                             f'train with --snapshot-every N')
+        snapshots, compared = [], {}
+        pooled = len(args.run) > 1
+        if len({Path(run).name for run in args.run}) < len(args.run):
+            raise ValueError('the runs of a pool label their snapshots by folder name: give '
+                             'folders with different names (e.g. seed0 seed1)')
+        for run in map(Path, args.run):
+            trainings = snapshot_trainings(run)
+            found = adversarial_snapshots(trainings)
+            if not found:
+                raise ValueError(f'{run}/snapshots/ holds no snapshot after the warm start: '
+                                 f'train with --snapshot-every N')
+            snapshots += found
+            compared |= {(f'{run.name}: {label}' if pooled else label): path
+                         for label, path in references(run, trainings).items()}
         result = selection.select_snapshot(
             Dataset.load(args.dataset), snapshots, args.corpus, args.baseline, runs=args.runs,
-            progress=lambda jobs: tqdm(jobs, desc='dev', unit='candidate'),
-            references=references(Path(args.run), trainings, Path(args.output).parent))
+            progress=lambda jobs: tqdm(jobs, desc='dev', unit='candidate'), references=compared)
         chosen = result.chosen
         copy_with_meta(chosen.path, args.output, generation={
             'chunk_frames': chosen.chunk_frames or 0, 'selected_on': 'dev',

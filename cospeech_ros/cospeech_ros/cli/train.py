@@ -39,6 +39,9 @@ def main(argv=None) -> None:
                         'paper; 0 = off)')
     p.add_argument('--variety-weight', type=float, default=defaults.variety_weight,
                    help='weight of the variety loss (L1 of the closest draw) in G\'s loss')
+    p.add_argument('--draw-mean-weight', type=float, default=defaults.draw_mean_weight,
+                   help='weight of the L1 of the draws\' mean in G\'s loss (not in the paper; '
+                        'needs --variety-samples >= 2)')
     p.add_argument('--noise-chunk-frames', type=int, default=defaults.noise_chunk_frames,
                    help='training noise re-drawn every N frames (0 = one vector per take, the '
                         'paper); with the variety loss the closest draw is chosen per chunk')
@@ -66,6 +69,7 @@ def main(argv=None) -> None:
                              unroll_steps=args.unroll_steps, real_label=args.real_label,
                              variety_samples=args.variety_samples,
                              variety_weight=args.variety_weight,
+                             draw_mean_weight=args.draw_mean_weight,
                              noise_chunk_frames=args.noise_chunk_frames,
                              pretrain_iterations=args.pretrain_iterations,
                              ema_decay=args.ema_decay, snapshot_every=args.snapshot_every,

@@ -11,8 +11,9 @@ the dev split, never on test (docs/evaluation.md states it):
   variation `MAX_MODE_TV` of the truth's qualify, or, when none is, those within
   `MODE_TV_TOLERANCE` of the lowest TV (the sampling noise of a TV on a few dev takes).
 
-The highest KDE among the qualified wins. The other common bandwidths are reported beside it,
-and a baseline given is measured the same way, so "does it beat the baseline on dev" is a row
+The highest KDE among the qualified wins. The other common bandwidths, the APD and the hand
+height's slope on f0 are reported beside it (not criteria), and a baseline given is measured
+the same way, so "does it beat the baseline on dev" is a row
 of the same table.
 """
 
@@ -38,12 +39,13 @@ CHUNK_FRAMES = (None, 20, 30, 40, 50, 60)      # None = one noise vector per tak
 
 @dataclass
 class Candidate:
-    label: str                    # the snapshot's file name, or 'baseline'
+    label: str                    # the snapshot (<run>/<snapshot> in a pool of runs), 'baseline'
     path: str
     chunk_frames: int | None
     kde: dict[float, float]       # bandwidth (cm) -> mean dev log-likelihood per frame
     mode_tv: float | None = None  # None without a truth
     apd_cm: float | None = None
+    f0_slope: float | None = None  # hand height on f0, cm/semitone: reported, not a criterion
 
     @property
     def score(self) -> float:
@@ -57,6 +59,7 @@ class Selection:
     baseline: Candidate | None = None
     dev_takes: list[str] = field(default_factory=list)
     references: list[Candidate] = field(default_factory=list)   # measured, never chosen
+    truth_f0_slope: float | None = None    # the truth's own on dev (None without a truth)
 
     @property
     def beats_baseline(self) -> bool | None:
@@ -69,13 +72,13 @@ class Selection:
         def row(c: Candidate) -> dict:
             return {'label': c.label, 'path': c.path, 'chunk_frames': c.chunk_frames,
                     'kde': {f'{h:g}': v for h, v in c.kde.items()}, 'mode_tv': c.mode_tv,
-                    'apd_cm': c.apd_cm}
+                    'apd_cm': c.apd_cm, 'f0_slope': c.f0_slope}
         return {'criterion': f'max dev KDE log-likelihood at {BANDWIDTH_CM:g} cm among '
                              f'candidates with dev mode TV <= max({MAX_MODE_TV}, lowest TV + '
                              f'{MODE_TV_TOLERANCE})',
                 'dev_takes': self.dev_takes, 'chosen': row(self.chosen),
                 'baseline': row(self.baseline) if self.baseline else None,
-                'beats_baseline': self.beats_baseline,
+                'beats_baseline': self.beats_baseline, 'truth_f0_slope': self.truth_f0_slope,
                 'candidates': [row(c) for c in self.candidates],
                 'references': [row(c) for c in self.references]}
 
@@ -93,7 +96,7 @@ class DevJudge:
         self.features = [dataset.features[i] for i in dev]
         self.real = np.concatenate([dataset.poses[i] for i in dev])
         self.runs, self.samples, self.seed = runs, samples, seed
-        self.truth = None
+        self.truth, self.truth_f0_slope = None, None
         if corpus is not None and (Path(corpus) / 'truth' / 'meta.json').is_file():
             self.truth = load_truth(corpus, self.names)
 
@@ -116,6 +119,8 @@ class DevJudge:
             known = known_answer_metrics(self.truth, generated)
             candidate.mode_tv = known['mode_total_variation']
             candidate.apd_cm = known['model']['apd_cm']
+            candidate.f0_slope = known['model']['height_slope_cm_per_semitone']
+            self.truth_f0_slope = known['truth']['height_slope_cm_per_semitone']
         return candidate
 
 
@@ -135,20 +140,24 @@ def select_snapshot(dataset: Dataset, snapshots: list[str | Path], corpus=None,
                     references: dict[str, str | Path] | None = None) -> Selection:
     """Measure every (snapshot, F) on dev and choose; `progress` wraps an iterable (tqdm).
 
+    Snapshots of several runs (e.g. seeds) compete as one pool, each labelled with its run.
+
     `references` ({label: bundle}) are measured with the chosen F beside the candidates (e.g.
     the last iterate without the weight average) and never chosen.
     """
     judge = DevJudge(dataset, corpus, runs)
     jobs = [(Path(s), f) for s in snapshots for f in chunk_frames]
+    pooled = len({path.parent.parent for path, _ in jobs}) > 1
     candidates = []
     bundles: dict[Path, ModelBundle] = {}
     for path, f in (progress(jobs) if progress else jobs):
         bundle = bundles.setdefault(path, load_bundle(path))
         if not bundle.noise_size and f is not None:
             continue              # a deterministic snapshot has no noise to schedule
-        candidates.append(judge.measure(bundle, path.stem, f))
+        label = f'{path.parent.parent.name}/{path.stem}' if pooled else path.stem
+        candidates.append(judge.measure(bundle, label, f))
     reference = judge.measure(load_bundle(baseline), 'baseline', None) if baseline else None
     chosen = choose(candidates)
     others = [judge.measure(load_bundle(path), label, chosen.chunk_frames)
               for label, path in (references or {}).items()]
-    return Selection(chosen, candidates, reference, judge.names, others)
+    return Selection(chosen, candidates, reference, judge.names, others, judge.truth_f0_slope)

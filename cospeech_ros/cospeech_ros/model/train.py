@@ -63,6 +63,12 @@ class TrainConfig:
     # in the paper: 0 = Table 1.
     variety_samples: int = 0
     variety_weight: float = 1.0
+    # Draw-mean loss (ours, not in the paper): the L1 error of the mean of those draws, with
+    # this weight. The closest-draw term lets the noise choose a draw's hand height, so G can
+    # ignore f0 (docs/evaluation.md: no GAN follows it); the draws' mean is pulled onto the
+    # real motion as the L1 baseline's single output is (it follows f0), while the draws may
+    # still spread around it. 0 = off.
+    draw_mean_weight: float = 0.0
     # Training noise: 0 = one vector per take, replicated over its frames (Algorithm 2); N > 0 =
     # a fresh vector every N frames, as Algorithm 1 draws them at generation (there with
     # p = 0.5 of keeping the last). With the variety loss the closest draw is then chosen per
@@ -106,6 +112,9 @@ class TrainConfig:
                              f'{self.variety_samples} and {self.variety_weight}')
         if self.noise_chunk_frames < 0:
             raise ValueError(f'noise_chunk_frames must be >= 0, got {self.noise_chunk_frames}')
+        if self.draw_mean_weight < 0 or (self.draw_mean_weight and self.variety_samples < 2):
+            raise ValueError(f'draw_mean_weight must be >= 0 and needs variety_samples >= 2, '
+                             f'got {self.draw_mean_weight} with {self.variety_samples}')
         if self.variety_samples and self.variant == 'deterministic':
             raise ValueError('the variety loss needs noise: use it with --variant unrolled or cgan')
         if self.unroll_steps < 0:
@@ -243,6 +252,14 @@ def closest_draw_l1(fake: torch.Tensor, real: torch.Tensor, lengths: torch.Tenso
     return (best / lengths.to(best.dtype)).mean()
 
 
+def draw_mean_l1(fake: torch.Tensor, real: torch.Tensor, lengths: torch.Tensor,
+                 draws: int) -> torch.Tensor:
+    """L1 of the draws' mean: fake (T, K*B, D) laid out as for closest_draw_l1, real (T, B, D)."""
+    steps, batch = real.shape[0], real.shape[1]
+    mean = fake.view(steps, draws, batch, -1).mean(1)
+    return masked_mean((mean - real).abs(), lengths)
+
+
 def masked_bce(logits: torch.Tensor, target: float, lengths: torch.Tensor) -> torch.Tensor:
     per_frame = F.binary_cross_entropy_with_logits(
         logits.float(), torch.full_like(logits, target, dtype=torch.float32), reduction='none')
@@ -358,6 +375,9 @@ class Trainer:
                 variety = closest_draw_l1(fake.float(), real, lengths[:real.shape[1]], draws,
                                           cfg.noise_chunk_frames)
                 loss = loss + cfg.variety_weight * variety
+                if cfg.draw_mean_weight:
+                    loss = loss + cfg.draw_mean_weight * draw_mean_l1(
+                        fake.float(), real, lengths[:real.shape[1]], draws)
         loss.backward()
         self.opt_g.step()
         if self.G_ema is not None:
