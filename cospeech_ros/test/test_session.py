@@ -9,7 +9,7 @@ from cospeech_ros.model.generate import generate_poses, load_model
 from cospeech_ros.retarget.limits import JointLimits, RateLimiter
 from cospeech_ros.retarget.playback import TrajectoryPlayback
 from cospeech_ros.retarget.robot import Retargeter, RobotConfig
-from cospeech_ros.streaming.session import FRAME_NS, LATE_S, TICK_FRAMES, GestureSession
+from cospeech_ros.streaming.session import FRAME_NS, LATE_S, TICK_FRAMES, UNTIL_RELEASED, GestureSession
 from cospeech_ros.timebase import FRAME_PERIOD
 
 
@@ -105,7 +105,7 @@ def test_an_utterance_held_past_its_planned_end_keeps_the_arm_until_released(bun
     clock.idle(3.0)
     poses = generate_poses(bundle, speech_features(20, seed=1), 0, None)
     hop = session.utterance(poses, 0, clock.now)
-    session.utterance_holds_until(2**63 - 1)
+    session.utterance_holds_until(UNTIL_RELEASED)
     clock.send([hop])
     sent_before = len(clock.sent)
     clock.idle(3.0)                       # well past the 1 s it was planned to play

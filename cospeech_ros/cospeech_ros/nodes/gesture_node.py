@@ -46,7 +46,14 @@ from cospeech_ros.ros.node_tools import (
 from cospeech_ros.ros.stamps import time_msg, to_ns
 from cospeech_ros.ros.trajectory import make_trajectory, rejection_reason
 from cospeech_ros.streaming.gesture_stream import StreamSettings
-from cospeech_ros.streaming.session import FRAME_NS, TICK_FRAMES, GestureSession, Hop, SessionSettings
+from cospeech_ros.streaming.session import (
+    FRAME_NS,
+    TICK_FRAMES,
+    UNTIL_RELEASED,
+    GestureSession,
+    Hop,
+    SessionSettings,
+)
 from cospeech_ros.timebase import FRAME_PERIOD
 from cospeech_ros_msgs.msg import Prosody, SkeletonFrame
 from cospeech_ros_msgs.srv import GenerateGesture
@@ -326,7 +333,7 @@ class GestureNode(Node):
         # the goal plays from its acceptance, which a busy machine may delay past the utterance's
         # planned end: until its result, the stream must not publish on the topic (the controller
         # would abort the goal for it)
-        self.session.utterance_holds_until(2**63 - 1)
+        self.session.utterance_holds_until(UNTIL_RELEASED)
         self.session.sent(hop, self.now_ns())
         self.published += 1
         try:

@@ -47,6 +47,7 @@ SLACK = 1e-9             # rad: float noise allowed on a velocity bound
 # are checked, and planned, for any such delay up to this
 DELIVERY_S = 0.03
 DELIVERY_NS = round(DELIVERY_S * 1e9)
+UNTIL_RELEASED = 2**63 - 1   # ns: an utterance's hold with no end yet (int64's largest stamp)
 LATE_S = 0.01            # a synchronised hop later than this behind its sound is reported
 
 
@@ -408,7 +409,7 @@ class GestureSession:
         return Hop(positions, FRAME_PERIOD, start_ns, self.last_pose)
 
     def utterance_holds_until(self, until_ns: int) -> None:
-        """The utterance owns the arm until `until_ns`.
+        """The utterance owns the arm until `until_ns` (UNTIL_RELEASED: until the next call).
 
         A FollowJointTrajectory goal plays from when the controller accepted it, which may be well
         after `utterance()`, until its result came.
