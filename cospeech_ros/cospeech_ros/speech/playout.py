@@ -115,12 +115,15 @@ class WavSink(Sink):
 
         played = np.concatenate(self.blocks) if self.blocks else np.zeros(0, np.float32)
         write_wav(self.folder / f'{self.name}.wav', Audio(played.astype(np.float64), self.sample_rate))
-        (self.folder / f'{self.name}.json').write_text(json.dumps({
+        # written whole, then renamed: a reader polling the folder never sees a half-written record
+        partial = self.folder / f'.{self.name}.json.partial'
+        partial.write_text(json.dumps({
             'sample_rate': self.sample_rate, 'stamp_ns': playout.stamp_ns,
             'latency_ns': playout.latency_ns, 'outcome': playout.outcome,
             'total_samples': playout.total_samples, 'played_samples': playout.played_samples,
             'played': playout.played,
             'words': [[w.text, w.start, w.end] for w in speech.words]}, indent=0))
+        partial.replace(self.folder / f'{self.name}.json')
 
 
 class UtterancePlayer:
