@@ -169,6 +169,61 @@ def test_shutdown_glides_to_rest_within_the_limits_in_one_trajectory(bundle):
     assert session.to_rest(now + round(len(hop.positions) * FRAME_PERIOD * 1e9) + FRAME_NS) is None
 
 
+def test_a_tail_flushed_after_its_lookahead_played_goes_on_along_the_path(bundle, tmp_path):
+    # The stream's last hop carries its lookahead as predicted points; once Prosody stops, the
+    # tail comes flush_after later, when the controller has played those predictions. The frames
+    # due by then are left out and the rest play when their predictions would, so the arm goes
+    # on instead of turning back: test_launch_pipeline's sim arm lagged 0.52 rad behind that turn.
+    from inputs import espeak
+
+    from cospeech_ros.features.audio import read_wav
+    from cospeech_ros.features.prosody import extract_prosody
+    from cospeech_ros.model.generate import chunk_frames_for
+    from cospeech_ros.streaming.gesture_stream import StreamSettings
+    from cospeech_ros.streaming.session import SessionSettings
+
+    wav = espeak(tmp_path / 'en.wav', 'Hello! I am a robot, and when I speak my arms move with my voice.')
+    robot = RobotConfig.load('sim')
+    stream = StreamSettings(chunk_frames=chunk_frames_for(bundle, -1))   # as gesture_node runs
+    session = GestureSession(bundle, robot, SessionSettings(stream=stream))
+    clock = Clock(session)
+    arm = RateLimiter(robot.limits, 0.01, robot.rest)     # the arm, at 100 Hz
+    lag, t = [], 0
+
+    def follow():                         # the arm up to now, on what the controller commands
+        nonlocal t
+        while t < clock.now:
+            t += 10_000_000
+            target = session.playback.sample(t / 1e9)
+            lag.append(float(np.abs(target - arm.step(target)).max()))
+
+    for frame in extract_prosody(read_wav(wav)).features:
+        clock.speak([frame])
+        follow()
+    speech_end, (last_at, last) = clock.now, clock.sent[-1]
+    speaking = len(lag)
+    for _ in range(10):
+        clock.idle(TICK_FRAMES * FRAME_PERIOD)
+        follow()
+    at, tail = next((at, hop) for at, hop in clock.sent if at > speech_end)
+    assert tail.frames, 'the first hop after the speech should be its tail'
+
+    def when(hop, sent_ns, audio_ns):     # when the hop plays the frame of that audio stamp
+        audio0, point0, _ = hop.frames[0]
+        return sent_ns + round(hop.first * 1e9) + (point0 + (audio_ns - audio0) // FRAME_NS) * FRAME_NS
+
+    lead_ns = round(session.settings.lead_time * 1e9)
+    for audio, point, _ in tail.frames:
+        predicted = when(last, last_at, audio)
+        if point < 0:           # left out: its prediction had played by the tail's first point
+            assert predicted < at + lead_ns
+        elif predicted >= at + lead_ns - FRAME_NS // 2:       # it plays when its prediction would
+            assert abs(when(tail, at, audio) - predicted) <= FRAME_NS // 2
+    assert tail.frames[-1][1] >= 0, 'the last frame is always sent'
+    # (turning back: 0.28 rad; on the path: 0.09, as much as in the speech's fast moves)
+    assert max(lag[speaking:]) < 0.15, f'the arm lagged {max(lag[speaking:]):.3f} rad behind the tail'
+
+
 UPSTREAM_NS = 150_000_000     # Prosody arrives 150 ms after its stamp (prosody lookahead, hop)
 
 

@@ -20,7 +20,9 @@ utterance at once (barge-in): its remaining Prosody is dropped and the arm glide
 Every time is a ROS-clock time in integer nanoseconds, passed in (so simulated time works). The
 session also keeps what the controller is executing (retarget/playback.py, the released
 joint_trajectory_controller's rules), so that no trajectory's first point asks for more than
-the velocity limit from where the controller will be when it arrives.
+the velocity limit from where the controller will be when it arrives, and so that a hop that
+comes after the controller played its frames as predictions (the stream's tail) goes on from
+there instead of playing them again.
 """
 
 from __future__ import annotations
@@ -68,7 +70,9 @@ class Hop:
 
     header.stamp `stamp_ns` (0 = on arrival), a point every frame from `first` seconds, and the
     last final skeleton pose (cm) for the markers. `frames`: the new final frames, (audio stamp ns,
-    index of their point in `positions`, pose cm), for the skeleton topic.
+    index of their point in `positions`, pose cm), for the skeleton topic (a negative index: a
+    frame that played already as the previous hop's prediction, at that point's time).
+    `first_index`: the stream's frame index of the first point (None: not a stream's frames).
     """
 
     positions: np.ndarray
@@ -76,6 +80,7 @@ class Hop:
     stamp_ns: int = 0
     pose: np.ndarray | None = None
     frames: list = field(default_factory=list)
+    first_index: int | None = None
 
 
 class Reporter:
@@ -117,6 +122,9 @@ class GestureSession:
         self.drop_before_ns = 0          # Prosody stamped before this belongs to a stopped utterance
         self.stopping = False            # stopped: gliding to rest until voice comes again
         self.synchronised = False        # this stream's motion is held to audio + latency
+        # the running trajectory as the stream's frames: (index of its first point, when that
+        # plays ns, index of its last point); None when it is not the stream's (rest, utterance)
+        self.schedule: tuple[int, int, int] | None = None
 
     def configure(self, settings: SessionSettings) -> None:
         """New settings; the stream settings apply from the next stream."""
@@ -175,6 +183,7 @@ class GestureSession:
         self.streamer = GestureStreamer(self.bundle, self.settings.stream)
         self.stream_start_ns = stamp_ns - round((seq + 0.5) * FRAME_NS)
         self.pending = []
+        self.schedule = None
         self.behind_s = 0.0
         self.synchronised = self._can_synchronise(stamp_ns, now_ns)
         self.last_voiced_ns = None      # a new stream's clock may start anywhere (e.g. a replay)
@@ -223,6 +232,7 @@ class GestureSession:
         self.last_voiced_ns = None
         self.utterance_until_ns = 0
         self.pending = []
+        self.schedule = None
         self.stopping = True
         if self.last_pose is None:
             return []
@@ -270,6 +280,17 @@ class GestureSession:
                 carry = []
             start_ns = carry[0][1] if carry else target_ns
             first = max((start_ns - now_ns) / 1e9, DELIVERY_S)
+        played = 0 if sync or index0 is None else \
+            self._played_ahead(index0, len(frames), now_ns + round(first * 1e9))
+        if played:     # the rest at the times their predictions had
+            first = max(first, (self._scheduled_ns(index0 + played) - now_ns) / 1e9)
+            poses, activities = poses[played:], activities[played:]
+        before_first_ns = now_ns + round((first - FRAME_PERIOD) * 1e9)
+        if played or (not sync and self.playback.end_time < before_first_ns / 1e9):
+            # planned on from where the controller is then, position and velocity (holding, when
+            # its trajectory ended; the plan's own state was moving): the final frames may differ
+            # from the predicted ones, and the arm reaches them within its acceleration limit
+            self.planner.retargeter.limiter = self._retargeter_from_controller(before_first_ns).limiter
         measured, age = None, 0.0
         if self.measured is not None and (now_ns - self.measured[0]) / 1e9 < MEASURED_FRESH_S:
             measured, age = self.measured[1], max(0.0, (now_ns - self.measured[0]) / 1e9)
@@ -316,9 +337,10 @@ class GestureSession:
                                           'skeleton): those joints hold their last target')
         if carry:
             positions = np.vstack([np.array([q for _, _, q in carry]), positions])
-        n = len(carry)
+        n = len(carry) - played
         hop = Hop(positions, first, now_ns if sync else 0, poses[-1],
-                  [(self._audio_ns(k), n + j, pose) for j, (k, pose) in enumerate(frames) if k is not None])
+                  [(self._audio_ns(k), n + j, pose) for j, (k, pose) in enumerate(frames) if k is not None],
+                  None if index0 is None else index0 - n)
         if sync:
             first_ns = round(first * 1e9)
             start = carry[0][0] if carry else index0
@@ -332,6 +354,29 @@ class GestureSession:
             else:
                 self.report.clear('late')
         return [hop]
+
+    def _played_ahead(self, index0: int, count: int, first_ns: int) -> int:
+        """How many of a hop's `count` frames from `index0` the controller has played already.
+
+        A hop that comes late (the stream's tail, flushed once Prosody stopped; a stalled
+        generator) brings frames whose predictions the running trajectory has been playing: put
+        first at `first_ns`, they would play again, the arm turning back along its path (the
+        join then reverses it at once, faster than it can brake). The frames due by then are
+        left out, the last one always kept; joining the next is following the path.
+        """
+        if self.schedule is None:
+            return 0
+        played = 0
+        for k in range(index0, min(index0 + count - 1, self.schedule[2] + 1)):
+            if self._scheduled_ns(k) >= first_ns - FRAME_NS // 2:
+                break
+            played += 1
+        return played
+
+    def _scheduled_ns(self, index: int) -> int:
+        """When the running trajectory plays (or played) the stream's frame `index`."""
+        first_index, first_ns, _ = self.schedule
+        return first_ns + (index - first_index) * FRAME_NS
 
     def _audio_ns(self, index: int) -> int:
         """The audio stamp of frame `index`'s centre in the current stream."""
@@ -363,6 +408,8 @@ class GestureSession:
         start = hop.stamp_ns if hop.stamp_ns else now_ns
         times = hop.first + FRAME_PERIOD * np.arange(len(hop.positions))
         self.playback.replace(now_ns / 1e9, start / 1e9, times, hop.positions)
+        self.schedule = None if hop.first_index is None else \
+            (hop.first_index, start + round(hop.first * 1e9), hop.first_index + len(hop.positions) - 1)
 
     def to_rest(self, now_ns: int) -> Hop | None:
         """One trajectory from where the controller is to rest, for shutdown.
