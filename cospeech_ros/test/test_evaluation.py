@@ -396,7 +396,7 @@ def test_the_snapshots_of_several_seeds_compete_as_one_pool(synth, tmp_path):
     assert load_bundle(tmp_path / 'pool' / 'chosen.safetensors').meta['training']['seed'] == chosen_seed
     # the references of both runs, each named after its run
     assert {r['label'] for r in pool['references']} == {
-        f'seed{s}: {what}' for s in (0, 1) for what in ('end of the warm start',
+        f'seed{s}/{what}' for s in (0, 1) for what in ('end of the warm start',
                                                          'last iterate 2, no EMA')}
     with pytest.raises(SystemExit):
         select(runs[0], runs[0], output='same')      # two runs of one name: a clear error

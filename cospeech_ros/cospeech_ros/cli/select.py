@@ -111,7 +111,7 @@ def main(argv=None) -> None:
                 raise ValueError(f'{run}/snapshots/ holds no snapshot after the warm start: '
                                  f'train with --snapshot-every N')
             snapshots += found
-            compared |= {(f'{run.name}: {label}' if pooled else label): path
+            compared |= {(selection.pooled_label(run.name, label) if pooled else label): path
                          for label, path in references(run, trainings).items()}
         result = selection.select_snapshot(
             Dataset.load(args.dataset), snapshots, args.corpus, args.baseline, runs=args.runs,

@@ -109,28 +109,30 @@ def slope(rows: list[tuple[float, float]]) -> float:
     return float(np.polyfit(x, y, 1)[0])
 
 
+def sample_metrics(takes: list[TruthTake], samples: dict[str, np.ndarray]) -> dict:
+    """Mode shares, APD, slopes and beat consistency of K samples per take ({name: (K, T, 33)})."""
+    modes, apd, heights, strokes, bc = [], [], [], [], []
+    for take in takes:
+        n = min(samples[take.name].shape[1], len(take.prosody))
+        for s in samples[take.name][:, :n]:
+            modes += detect_modes(s, take.phrases)
+            h, st = _phrase_rows(s, take)
+            heights += h
+            strokes += st
+            beats = np.array([t for phrase in take.phrases for t, _ in gestures.find_peaks(
+                take.prosody, gestures.Phrase(phrase['start'], phrase['end'], phrase['f0']))])
+            bc.append(beat_consistency(beats, motion_beats(s)))
+        apd.append(average_pairwise_distance(samples[take.name][:, :n]))
+    return {'mode_shares': mode_shares(modes), 'apd_cm': float(np.mean(apd)),
+            'height_slope_cm_per_semitone': slope(heights),
+            'stroke_slope_cm_per_db': slope(strokes),
+            'beat_consistency': float(np.nanmean(bc)) if bc else float('nan')}
+
+
 def known_answer_metrics(takes: list[TruthTake], generated: dict[str, np.ndarray]) -> dict:
     """Metrics of K generated samples per take ({name: (K, T, 33)}) next to the truth's."""
-    out = {}
-    for who in ('truth', 'model'):
-        modes, apd, heights, strokes, bc = [], [], [], [], []
-        for take in takes:
-            samples = take.samples if who == 'truth' else generated[take.name]
-            n = min(samples.shape[1], len(take.prosody))
-            samples = samples[:, :n]
-            for s in samples:
-                modes += detect_modes(s, take.phrases)
-                h, st = _phrase_rows(s, take)
-                heights += h
-                strokes += st
-                beats = np.array([t for phrase in take.phrases for t, _ in gestures.find_peaks(
-                    take.prosody, gestures.Phrase(phrase['start'], phrase['end'], phrase['f0']))])
-                bc.append(beat_consistency(beats, motion_beats(s)))
-            apd.append(average_pairwise_distance(samples))
-        out[who] = {'mode_shares': mode_shares(modes), 'apd_cm': float(np.mean(apd)),
-                    'height_slope_cm_per_semitone': slope(heights),
-                    'stroke_slope_cm_per_db': slope(strokes),
-                    'beat_consistency': float(np.nanmean(bc)) if bc else float('nan')}
+    out = {'truth': sample_metrics(takes, {take.name: take.samples for take in takes}),
+           'model': sample_metrics(takes, generated)}
     truth, model = out['truth']['mode_shares'], out['model']['mode_shares']
     out['mode_total_variation'] = 0.5 * sum(abs(truth[m] - model[m]) for m in gestures.MODES)
     annotated = [m for take in takes for sample in take.modes for m in sample]

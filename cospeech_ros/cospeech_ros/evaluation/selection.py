@@ -26,7 +26,7 @@ import numpy as np
 
 from cospeech_ros.data.dataset import Dataset
 from cospeech_ros.evaluation import metrics
-from cospeech_ros.evaluation.known_answer import known_answer_metrics, load_truth
+from cospeech_ros.evaluation.known_answer import known_answer_metrics, load_truth, sample_metrics
 from cospeech_ros.model.bundle import ModelBundle, load_bundle
 from cospeech_ros.model.generate import generate_poses
 
@@ -99,6 +99,8 @@ class DevJudge:
         self.truth, self.truth_f0_slope = None, None
         if corpus is not None and (Path(corpus) / 'truth' / 'meta.json').is_file():
             self.truth = load_truth(corpus, self.names)
+            self.truth_f0_slope = sample_metrics(self.truth, {t.name: t.samples for t in self.truth})[
+                'height_slope_cm_per_semitone']
 
     def measure(self, bundle: ModelBundle, label: str, chunk_frames: int | None) -> Candidate:
         kde = {h: [] for h in REPORTED_BANDWIDTHS_CM}
@@ -120,8 +122,12 @@ class DevJudge:
             candidate.mode_tv = known['mode_total_variation']
             candidate.apd_cm = known['model']['apd_cm']
             candidate.f0_slope = known['model']['height_slope_cm_per_semitone']
-            self.truth_f0_slope = known['truth']['height_slope_cm_per_semitone']
         return candidate
+
+
+def pooled_label(run: str, label: str) -> str:
+    """A snapshot's or a reference's label in a pool of runs: its run folder's name first."""
+    return f'{run}/{label}'
 
 
 def choose(candidates: list[Candidate]) -> Candidate:
@@ -154,7 +160,7 @@ def select_snapshot(dataset: Dataset, snapshots: list[str | Path], corpus=None,
         bundle = bundles.setdefault(path, load_bundle(path))
         if not bundle.noise_size and f is not None:
             continue              # a deterministic snapshot has no noise to schedule
-        label = f'{path.parent.parent.name}/{path.stem}' if pooled else path.stem
+        label = pooled_label(path.parent.parent.name, path.stem) if pooled else path.stem
         candidates.append(judge.measure(bundle, label, f))
     reference = judge.measure(load_bundle(baseline), 'baseline', None) if baseline else None
     chosen = choose(candidates)
