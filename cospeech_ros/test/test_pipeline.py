@@ -236,6 +236,38 @@ def test_draw_mean_loss_is_the_l1_of_the_mean_of_the_draws(dataset, tmp_path):
         TrainConfig(variant='cgan', draw_mean_weight=-1.0, variety_samples=3)
 
 
+def test_the_l1_warm_start_draws_one_noise_vector_per_take(dataset, tmp_path):
+    """Its first iterations' loss is the L1 of one draw per take; then the best of K draws."""
+    config = TrainConfig(variant='cgan', iterations=2, batch_size=4, variety_samples=3,
+                         variety_weight=0.5, noise_chunk_frames=7, pretrain_iterations=2,
+                         l1_warm_start_iterations=1)
+    trainer = Trainer(Dataset.load(dataset), config, tmp_path, progress=False)
+    for draws in (1, 3):
+        before = copy.deepcopy(trainer.G)
+        rng_state = copy.deepcopy(trainer.rng.bit_generator.state)
+        loss, variety = trainer._g_step(adversarial=False)
+        trainer.iteration += 1
+        after = copy.deepcopy(trainer.rng.bit_generator.state)
+        trainer.rng.bit_generator.state = rng_state
+        speech, real, lengths = trainer.batcher.sample(4)
+        noise = trainer.batcher.noise(config.noise_size, 7, draws=draws)
+        trainer.rng.bit_generator.state = after
+        with torch.no_grad():
+            fake = before(speech.repeat(1, draws, 1), noise, lengths.repeat(draws)).numpy()
+        real, lengths = real.numpy(), lengths.numpy()
+        per_take = []
+        for b in range(4):
+            error = np.stack([np.abs(fake[:lengths[b], j * 4 + b] - real[:lengths[b], b]).mean(-1)
+                              for j in range(draws)])                          # (K, T)
+            chunks = [error[:, t:t + 7].sum(1).min() for t in range(0, lengths[b], 7)]
+            per_take.append(sum(chunks) / lengths[b])
+        assert variety == pytest.approx(np.mean(per_take), rel=1e-5)
+        assert loss == pytest.approx(0.5 * variety, rel=1e-5)
+    with pytest.raises(ValueError, match='l1_warm_start_iterations'):
+        TrainConfig(variant='cgan', variety_samples=3, pretrain_iterations=2,
+                    l1_warm_start_iterations=3)
+
+
 def test_ema_is_the_stated_average_and_is_what_ships_and_resumes(dataset, tmp_path):
     """ema_1 = G_1, ema_k = d ema_(k-1) + (1 - d) G_k after every G step, by hand."""
     decay = 0.8

@@ -48,6 +48,9 @@ def main(argv=None) -> None:
     p.add_argument('--pretrain-iterations', type=int, default=defaults.pretrain_iterations,
                    help='first N iterations: G alone on the variety loss (a warm start; not in '
                         'the paper; needs --variety-samples)')
+    p.add_argument('--l1-warm-start', type=int, default=defaults.l1_warm_start_iterations,
+                   help='the first N warm-start iterations with one draw per take (the L1 '
+                        'objective): the speech learns to explain the motion first')
     p.add_argument('--ema-decay', type=float, default=defaults.ema_decay,
                    help="ship an exponential moving average of G's weights (e.g. 0.99; 0 = the "
                         'last iterate, the paper)')
@@ -72,6 +75,7 @@ def main(argv=None) -> None:
                              draw_mean_weight=args.draw_mean_weight,
                              noise_chunk_frames=args.noise_chunk_frames,
                              pretrain_iterations=args.pretrain_iterations,
+                             l1_warm_start_iterations=args.l1_warm_start,
                              ema_decay=args.ema_decay, snapshot_every=args.snapshot_every,
                              restore_discriminator=not args.no_restore, seed=args.seed,
                              device=args.device, bf16=args.bf16,

@@ -79,6 +79,12 @@ class TrainConfig:
     # draws learn the modes and how each follows the prosody within minutes, as the L1 baseline
     # does, before the adversarial game sets how often each mode is drawn. Not in the paper: 0.
     pretrain_iterations: int = 0
+    # The first N iterations of that warm start draw one noise vector per take: G's loss is the
+    # L1 baseline's (with noise it cannot use yet), so the speech has to explain the motion
+    # before the draws may (ours, not in the paper). With several draws from the start the
+    # noise picks the hand heights and no GAN follows f0, and the L1 baseline itself needs
+    # about 800 iterations to (docs/evaluation.md). 0 = off.
+    l1_warm_start_iterations: int = 0
     # G's weights averaged over iterations (Yazici et al. 2019): ema = decay * ema + (1 - decay)
     # * G after every G step; the average is what snapshots and model.safetensors hold. A GAN's
     # last iterate oscillates around the game's solution; the average sits nearer it. 0 = off.
@@ -124,6 +130,10 @@ class TrainConfig:
                              f'{self.pretrain_iterations} and {self.snapshot_every}')
         if self.pretrain_iterations and not self.variety_samples:
             raise ValueError('pretraining trains the variety loss: give --variety-samples too')
+        if not 0 <= self.l1_warm_start_iterations <= self.pretrain_iterations:
+            raise ValueError(f'l1_warm_start_iterations must be in [0, pretrain_iterations = '
+                             f'{self.pretrain_iterations}] (they are the first of the warm start), '
+                             f'got {self.l1_warm_start_iterations}')
         if not 0.0 <= self.ema_decay < 1.0:
             raise ValueError(f'ema_decay must be in [0, 1), got {self.ema_decay}')
 
@@ -351,7 +361,7 @@ class Trainer:
         Not `adversarial`: the variety loss alone (the warm start).
         """
         cfg = self.config
-        draws = cfg.variety_samples
+        draws = 1 if self.iteration < cfg.l1_warm_start_iterations else cfg.variety_samples
         speech, real, lengths = self.batcher.sample(
             cfg.batch_size, with_poses=cfg.variant == 'deterministic' or draws > 0)
         self.opt_g.zero_grad(set_to_none=True)
@@ -375,7 +385,7 @@ class Trainer:
                 variety = closest_draw_l1(fake.float(), real, lengths[:real.shape[1]], draws,
                                           cfg.noise_chunk_frames)
                 loss = loss + cfg.variety_weight * variety
-                if cfg.draw_mean_weight:
+                if cfg.draw_mean_weight and draws > 1:
                     loss = loss + cfg.draw_mean_weight * draw_mean_l1(
                         fake.float(), real, lengths[:real.shape[1]], draws)
         loss.backward()
