@@ -30,6 +30,8 @@ gesture_node:
     joint_states_topic: joint_states
     resync_threshold: 0.1   # rad beyond velocity x lead_time between a trajectory's first point
                             # and the measured joints (a rejected trajectory): replan from them
+    acceleration_scale: 0.7 # the motion is planned with this fraction of each joint's
+                            # acceleration limit, so an arm that lags its commands follows reversals
 naoqi_bridge_node:          # with output:=naoqi (NAO and Pepper through naoqi_driver2)
   ros__parameters:
     robot: nao

@@ -224,6 +224,25 @@ def test_a_tail_flushed_after_its_lookahead_played_goes_on_along_the_path(bundle
     assert max(lag[speaking:]) < 0.15, f'the arm lagged {max(lag[speaking:]):.3f} rad behind the tail'
 
 
+@pytest.mark.parametrize('scale', [1.0, 0.7, 0.4])
+def test_motion_is_planned_within_the_acceleration_scale(bundle, scale):
+    # a hop's points change speed by at most scale x the limit per frame: the margin that lets
+    # an arm a control step behind its commands brake for a reversal (bench/bench_tracking.py)
+    from cospeech_ros.streaming.session import SessionSettings
+
+    robot = RobotConfig.load('sim')
+    session = GestureSession(bundle, robot, SessionSettings(acceleration_scale=scale))
+    clock = Clock(session)
+    clock.speak(speech_features(120))
+    clock.idle(3.0)
+    used = max(float((np.abs(np.diff(hop.positions, 2, axis=0)) /
+                      (robot.limits.acceleration * FRAME_PERIOD ** 2)).max())
+               for _, hop in clock.sent if len(hop.positions) > 2)
+    assert used == pytest.approx(scale, rel=1e-6)      # all of the budget, none beyond it
+    with pytest.raises(ValueError, match='acceleration scale'):
+        robot.with_acceleration_scale(1.5)
+
+
 UPSTREAM_NS = 150_000_000     # Prosody arrives 150 ms after its stamp (prosody lookahead, hop)
 
 

@@ -109,6 +109,9 @@ class GestureNode(Node):
         declare('resync_threshold', 0.1, float_param(
             'rad beyond velocity x lead_time that a trajectory\'s first point may lie from the '
             'measured joints before it is planned again from them; 0 = never', 0.0, 3.2))
+        declare('acceleration_scale', SessionSettings.acceleration_scale, float_param(
+            'fraction of each joint\'s acceleration limit the motion is planned with (the margin '
+            'lets an arm that lags its commands follow a reversal)', 0.1, 1.0, read_only=True))
         p = lambda name: self.get_parameter(name).value  # noqa: E731
         # One BLAS thread: the generator's matrices are tiny (about 1 ms a window), and BLAS
         # worker threads spinning beside the executor starve the other callbacks on a small machine.
@@ -172,7 +175,8 @@ class GestureNode(Node):
                                 min(p('blend_frames'), lookahead),
                                 chunk_frames_for(self.bundle, p('chunk_frames')), p('seed'))
         return SessionSettings(stream, p('rest_after'), p('transition'), p('lead_time'),
-                               p('resync_threshold'), latency=p('latency'))
+                               p('resync_threshold'), latency=p('latency'),
+                               acceleration_scale=p('acceleration_scale'))
 
     def now_ns(self) -> int:
         return self.get_clock().now().nanoseconds

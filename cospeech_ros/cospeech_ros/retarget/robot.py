@@ -63,6 +63,13 @@ class RobotConfig:
     def head_joints(self) -> list[str]:
         return [j.name for j in self.joints if j.angle.startswith('head_')]
 
+    def with_acceleration_scale(self, scale: float) -> RobotConfig:
+        """The same robot with `scale` x each joint's acceleration limit (0 < scale <= 1)."""
+        if not 0 < scale <= 1:
+            raise ValueError(f'acceleration scale must be in (0, 1], got {scale}')
+        joints = tuple(dataclasses.replace(j, acceleration=j.acceleration * scale) for j in self.joints)
+        return dataclasses.replace(self, joints=joints)
+
     def without_head(self) -> RobotConfig:
         """The same robot with its head joints left out (e.g. a gaze system owns the head)."""
         joints = tuple(j for j in self.joints if not j.angle.startswith('head_'))

@@ -16,8 +16,9 @@ LATENCY_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
-def float_param(description: str, low: float, high: float, step: float = 0.0) -> ParameterDescriptor:
-    return ParameterDescriptor(description=description, floating_point_range=[
+def float_param(description: str, low: float, high: float, step: float = 0.0,
+                read_only: bool = False) -> ParameterDescriptor:
+    return ParameterDescriptor(description=description, read_only=read_only, floating_point_range=[
         FloatingPointRange(from_value=float(low), to_value=float(high), step=float(step))])
 
 

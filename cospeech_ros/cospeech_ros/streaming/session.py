@@ -62,6 +62,10 @@ class SessionSettings:
     resync_threshold: float = 0.1  # rad beyond velocity x lead_time; 0 = never
     flush_after: float = 0.3      # s without Prosody before the stream's tail is emitted
     latency: float = 0.0          # s from a frame's audio stamp to its motion; 0 = lead_time after arrival
+    # the plans use this fraction of each joint's acceleration limit: an arm that follows its
+    # commands a control step late overshoots a reversal planned at the full limit (up to 0.46
+    # rad with a vigorous model, bench/bench_tracking.py); read when the session is made
+    acceleration_scale: float = 0.7
 
 
 @dataclass
@@ -103,9 +107,10 @@ class Reporter:
 class GestureSession:
     def __init__(self, bundle: ModelBundle, robot: RobotConfig,
                  settings: SessionSettings = SessionSettings(), reporter=None) -> None:
-        self.bundle, self.robot, self.settings = bundle, robot, settings
+        self.bundle, self.settings = bundle, settings
+        self.robot = robot.with_acceleration_scale(settings.acceleration_scale)
         self.report = reporter or Reporter()
-        self.planner = TrajectoryPlanner(robot, FRAME_PERIOD, settings.resync_threshold)
+        self.planner = TrajectoryPlanner(self.robot, FRAME_PERIOD, settings.resync_threshold)
         self.streamer = GestureStreamer(bundle, settings.stream)
         self.playback = TrajectoryPlayback(robot.rest)
         self.enabled = True
