@@ -129,7 +129,8 @@ def test_mute_and_silence_glide_to_rest(bundle):
     clock.speak(speech_features(40, seed=5))
     assert session.activity == 1.0
     clock.idle(3.0)                      # the stream's tail is flushed, then the arm goes to rest
-    np.testing.assert_allclose(session.playback.sample(clock.now / 1e9), robot.rest, atol=1e-6)
+    # (within 1e-4 rad: where the session's glide counts the arm at rest and stops)
+    np.testing.assert_allclose(session.playback.sample(clock.now / 1e9), robot.rest, atol=1e-4)
     assert session.streamer.frames_emitted == session.streamer.frames_received
 
 
@@ -220,8 +221,10 @@ def test_a_tail_flushed_after_its_lookahead_played_goes_on_along_the_path(bundle
         elif predicted >= at + lead_ns - FRAME_NS // 2:       # it plays when its prediction would
             assert abs(when(tail, at, audio) - predicted) <= FRAME_NS // 2
     assert tail.frames[-1][1] >= 0, 'the last frame is always sent'
-    # (turning back: 0.28 rad; on the path: 0.09, as much as in the speech's fast moves)
-    assert max(lag[speaking:]) < 0.15, f'the arm lagged {max(lag[speaking:]):.3f} rad behind the tail'
+    # the tail lags no more than the speech did (turning back, seed 2's tail lagged 0.28 rad
+    # behind against 0.17 in its speech; on the path 0.09)
+    assert max(lag[speaking:]) <= max(lag[:speaking]), \
+        f'the arm lagged {max(lag[speaking:]):.3f} rad behind the tail, {max(lag[:speaking]):.3f} in the speech'
 
 
 @pytest.mark.parametrize('scale', [1.0, 0.7, 0.4])
