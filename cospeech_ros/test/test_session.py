@@ -224,7 +224,8 @@ def test_a_tail_flushed_after_its_lookahead_played_goes_on_along_the_path(bundle
     # the tail lags no more than the speech did (turning back, seed 2's tail lagged 0.28 rad
     # behind against 0.17 in its speech; on the path 0.09)
     assert max(lag[speaking:]) <= max(lag[:speaking]), \
-        f'the arm lagged {max(lag[speaking:]):.3f} rad behind the tail, {max(lag[:speaking]):.3f} in the speech'
+        f'the arm lagged {max(lag[speaking:]):.3f} rad behind the tail, ' \
+        f'{max(lag[:speaking]):.3f} in the speech'
 
 
 @pytest.mark.parametrize('scale', [1.0, 0.7, 0.4])
