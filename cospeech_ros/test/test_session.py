@@ -129,8 +129,9 @@ def test_mute_and_silence_glide_to_rest(bundle):
     clock.speak(speech_features(40, seed=5))
     assert session.activity == 1.0
     clock.idle(3.0)                      # the stream's tail is flushed, then the arm goes to rest
-    # (within 1e-4 rad: where the session's glide counts the arm at rest and stops)
-    np.testing.assert_allclose(session.playback.sample(clock.now / 1e9), robot.rest, atol=1e-4)
+    # on rest, not near it: the glide lands on it once within 1e-4 rad
+    np.testing.assert_array_equal(session.playback.sample(clock.now / 1e9), robot.rest)
+    np.testing.assert_array_equal(session.planner.position, robot.rest)
     assert session.streamer.frames_emitted == session.streamer.frames_received
 
 
@@ -226,6 +227,28 @@ def test_a_tail_flushed_after_its_lookahead_played_goes_on_along_the_path(bundle
     assert max(lag[speaking:]) <= max(lag[:speaking]), \
         f'the arm lagged {max(lag[speaking:]):.3f} rad behind the tail, ' \
         f'{max(lag[:speaking]):.3f} in the speech'
+
+
+@pytest.mark.parametrize('name', ['nao', 'pepper'])
+def test_the_glide_to_rest_keeps_its_speed_from_hop_to_hop(bundle, name):
+    # each hop of the glide goes on from the previous one's last point, one frame later, with its
+    # velocity: the controller runs on into it (it once counted as holding there, by a few ulp of
+    # float time, and the plan stopped and started again every 0.5 s on its way to rest)
+    # (1.5 s of speech: the glide's hops are sent at 2.5 s and on, where such float times are)
+    robot = RobotConfig.load(name)
+    session = GestureSession(bundle, robot)
+    clock = Clock(session)
+    clock.speak(speech_features(30))
+    spoken = len(clock.sent)
+    clock.idle(3.0)
+    glide = [hop for _, hop in clock.sent[spoken:] if hop.first_index is None]
+    assert len(glide) > 5 and all(hop.first == pytest.approx(0.1) for hop in glide)
+    path = np.vstack([hop.positions for hop in glide])
+    np.testing.assert_array_equal(path[-1], robot.rest)
+    assert np.abs(np.diff(path, axis=0)).max() / FRAME_PERIOD > 1.0, 'the glide should move the arm'
+    budget = session.planner.robot.limits.acceleration * FRAME_PERIOD ** 2
+    assert np.all(np.abs(np.diff(path, 2, axis=0)) <= budget * (1 + 1e-6)), \
+        f'{(np.abs(np.diff(path, 2, axis=0)) / budget).max():.2f} x the planned acceleration'
 
 
 @pytest.mark.parametrize('scale', [1.0, 0.7, 0.4])

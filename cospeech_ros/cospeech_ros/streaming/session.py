@@ -222,8 +222,22 @@ class GestureSession:
         away = np.any(np.abs(self.planner.position - self.robot.rest) > 1e-4)
         if (idle > self.settings.rest_after or self.stopping) and self.last_pose is not None and \
                 (self.activity > 0 or away):
-            return self._emit([(None, self.last_pose)] * TICK_FRAMES, now_ns, voiced_recently=False)
+            return self._glide(now_ns)
         return []
+
+    def _glide(self, now_ns: int) -> list[Hop]:
+        """A hop toward rest; once within 1e-4 rad of it (at rest, for the session), on it."""
+        hops = self._emit([(None, self.last_pose)] * TICK_FRAMES, now_ns, voiced_recently=False)
+        rest = self.robot.rest
+        for hop in hops:
+            settled = np.all(np.abs(hop.positions - rest) <= 1e-4, axis=1)
+            if self.activity == 0 and settled[-1]:
+                # the limiter approaches a target without reaching it; 1e-4 rad in one step is
+                # far below any joint's velocity and acceleration limits
+                trailing = len(settled) if settled.all() else int(np.argmin(settled[::-1]))
+                hop.positions[len(settled) - trailing:] = rest
+                self.planner.retargeter.limiter.reset(rest)
+        return hops
 
     def stop(self, before_ns: int, now_ns: int) -> list[Hop]:
         """The speech stopped (barge-in, cancel): glide to rest from where the controller is, now.
@@ -244,7 +258,7 @@ class GestureSession:
         # the plan went on to the stream's last final point, which may be well ahead of the
         # controller (with a latency, up to that much): glide from where the controller is
         self.planner.retargeter.limiter = self._retargeter_from_controller(now_ns).limiter
-        return self._emit([(None, self.last_pose)] * TICK_FRAMES, now_ns, voiced_recently=False)
+        return self._glide(now_ns)
 
     # -- output --------------------------------------------------------------------------------
     def _emit(self, frames: list, now_ns: int, voiced_recently: bool | None = None,
@@ -291,10 +305,12 @@ class GestureSession:
             first = max(first, (self._scheduled_ns(index0 + played) - now_ns) / 1e9)
             poses, activities = poses[played:], activities[played:]
         before_first_ns = now_ns + round((first - FRAME_PERIOD) * 1e9)
-        if played or (not sync and self.playback.end_time < before_first_ns / 1e9):
+        if played or (not sync and self.playback.end_time < before_first_ns / 1e9 - 1e-6):
             # planned on from where the controller is then, position and velocity (holding, when
             # its trajectory ended; the plan's own state was moving): the final frames may differ
-            # from the predicted ones, and the arm reaches them within its acceleration limit
+            # from the predicted ones, and the arm reaches them within its acceleration limit.
+            # (A trajectory that ends on that time, as each hop of the glide to rest does, in float
+            # seconds a few ulp before it, runs on into this hop: not held.)
             self.planner.retargeter.limiter = self._retargeter_from_controller(before_first_ns).limiter
         measured, age = None, 0.0
         if self.measured is not None and (now_ns - self.measured[0]) / 1e9 < MEASURED_FRESH_S:
