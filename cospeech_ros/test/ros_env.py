@@ -87,6 +87,19 @@ def executable(name: str) -> Path:
     return Path(get_package_prefix('cospeech_ros')) / 'lib' / 'cospeech_ros' / name
 
 
+def tear_down(executor, node, processes) -> None:
+    """End a test's own rclpy node and its executor, then stop the node processes: none crashed."""
+    import rclpy
+
+    executor.shutdown()
+    node.destroy_node()
+    rclpy.try_shutdown()
+    for process in processes:
+        process.stop()
+    for process in processes:
+        assert 'Traceback' not in process.output(), process.output()[-3000:]
+
+
 class NodeProcess:
     """One node run as a robot runs it: the executable with the shipped parameters YAML.
 

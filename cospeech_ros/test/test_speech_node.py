@@ -15,7 +15,7 @@ import pytest
 
 rclpy = pytest.importorskip('rclpy', reason='rclpy is not importable')
 
-from ros_env import NodeProcess, isolated_ros_env  # noqa: E402
+from ros_env import NodeProcess, isolated_ros_env, tear_down  # noqa: E402
 from waiting import trajectories_ended_at, wait_until  # noqa: E402
 
 from cospeech_ros.retarget.robot import RobotConfig  # noqa: E402
@@ -74,13 +74,7 @@ def pipeline(tmp_path_factory):
         warm_up(pipeline)
         yield pipeline
     finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
-        for process in nodes:
-            process.stop()
-        for process in nodes:
-            assert 'Traceback' not in process.output(), process.output()[-3000:]
+        tear_down(executor, node, nodes)
 
 
 def warm_up(pipeline) -> None:
