@@ -8,7 +8,7 @@
 # takes about as long as the three) and its seeds' snapshots compete as one pool on dev: a GAN's
 # outcome varies from seed to seed more than from snapshot to snapshot (docs/evaluation.md).
 # Each training resumes from its checkpoint, so an interrupted `make model` continues. About
-# 2 h on 2 CPU cores (docs/evaluation.md): the baseline, then the GANs side by side.
+# 2.2 h on 2 CPU cores (docs/evaluation.md): the baseline, then the GANs side by side.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-out/model}
@@ -16,17 +16,15 @@ SEED=${SEED:-0}
 DET_ITERATIONS=${DET_ITERATIONS:-2000}
 L1_WARM=${L1_WARM:-800}
 CGAN_ITERATIONS=${CGAN_ITERATIONS:-$((550 + L1_WARM))}
-UNROLLED_ITERATIONS=${UNROLLED_ITERATIONS:-600}
+UNROLLED_ITERATIONS=${UNROLLED_ITERATIONS:-$((600 + L1_WARM))}
 CGAN_SEEDS=${CGAN_SEEDS:-"$SEED $((SEED + 1)) $((SEED + 2))"}
 # What the GANs add to the paper's objective (each a flag of cospeech-train; docs/evaluation.md
 # says what each did): a warm start of G alone on the variety loss, the variety loss (6 draws,
 # weight 10, the closest per 40-frame noise chunk), G's learning rate 3e-4, an EMA of G's
-# weights (decay 0.99) and a snapshot every 50 iterations for the selection on dev. The plain
-# CGAN's warm start begins with L1_WARM iterations of one draw per take (the L1 objective), so
-# that its draws follow the speech before the noise spreads them; the unrolled run has not been
-# measured with it yet (its 300 adversarial iterations take 80 min) and keeps the 300-iteration
-# warm start. PRETRAIN=0 L1_WARM=0 VARIETY=0 NOISE_CHUNK_FRAMES=0 LR_G=1e-4 EMA=0 trains the
-# paper's objective.
+# weights (decay 0.99) and a snapshot every 50 iterations for the selection on dev. Both GANs'
+# warm starts begin with L1_WARM iterations of one draw per take (the L1 objective), so that
+# their draws follow the speech before the noise spreads them. PRETRAIN=0 L1_WARM=0 VARIETY=0
+# NOISE_CHUNK_FRAMES=0 LR_G=1e-4 EMA=0 trains the paper's objective.
 PRETRAIN=${PRETRAIN:-300}
 VARIETY=${VARIETY:-6}
 VARIETY_WEIGHT=${VARIETY_WEIGHT:-10}
@@ -37,8 +35,7 @@ SNAPSHOT_EVERY=${SNAPSHOT_EVERY:-50}
 GAN_FLAGS=(--bf16 --variety-samples "$VARIETY" --variety-weight "$VARIETY_WEIGHT"
            --noise-chunk-frames "$NOISE_CHUNK_FRAMES" --lr-g "$LR_G"
            --ema-decay "$EMA" --snapshot-every "$SNAPSHOT_EVERY" --resume)
-CGAN_WARM=(--pretrain-iterations $((PRETRAIN + L1_WARM)) --l1-warm-start "$L1_WARM")
-UNROLLED_WARM=(--pretrain-iterations "$PRETRAIN")
+WARM_START=(--pretrain-iterations $((PRETRAIN + L1_WARM)) --l1-warm-start "$L1_WARM")
 mkdir -p "$OUT"
 if [[ ! -f "$OUT/corpus/truth/meta.json" ]]; then
   cospeech-synth-corpus "$OUT/corpus" --seed "$SEED"
@@ -56,14 +53,14 @@ for seed in $CGAN_SEEDS; do CGAN_RUNS+=("$OUT/runs/cgan/seed$seed"); done
 echo "[model] plain CGAN, seeds $CGAN_SEEDS, in the background: tail -f $OUT/runs/cgan/seed*.log"
 for seed in $CGAN_SEEDS; do
   OMP_NUM_THREADS=$THREADS cospeech-train "$OUT/data.npz" -o "$OUT/runs/cgan/seed$seed" \
-    --variant cgan --iterations "$CGAN_ITERATIONS" --seed "$seed" "${GAN_FLAGS[@]}" "${CGAN_WARM[@]}" \
+    --variant cgan --iterations "$CGAN_ITERATIONS" --seed "$seed" "${GAN_FLAGS[@]}" "${WARM_START[@]}" \
     > "$OUT/runs/cgan/seed$seed.log" 2>&1 || exit 1
 done &
 cgan=$!
 trap 'seeds=$(pgrep -P "$cgan"); kill "$cgan" $seeds 2>/dev/null' EXIT   # the loop, then its training
 OMP_NUM_THREADS=$THREADS cospeech-train "$OUT/data.npz" -o "$OUT/runs/unrolled" \
   --variant unrolled --iterations "$UNROLLED_ITERATIONS" --seed "$SEED" "${GAN_FLAGS[@]}" \
-  "${UNROLLED_WARM[@]}"
+  "${WARM_START[@]}"
 wait "$cgan" || { echo "[model] the plain CGAN failed: see $OUT/runs/cgan/seed*.log" >&2; exit 1; }
 trap - EXIT
 # Each GAN's snapshot and chunk length, chosen on dev (never test); the evidence is printed and
