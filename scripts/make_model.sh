@@ -34,8 +34,8 @@ EMA=${EMA:-0.99}
 SNAPSHOT_EVERY=${SNAPSHOT_EVERY:-50}
 GAN_FLAGS=(--bf16 --variety-samples "$VARIETY" --variety-weight "$VARIETY_WEIGHT"
            --noise-chunk-frames "$NOISE_CHUNK_FRAMES" --lr-g "$LR_G"
+           --pretrain-iterations $((PRETRAIN + L1_WARM)) --l1-warm-start "$L1_WARM"
            --ema-decay "$EMA" --snapshot-every "$SNAPSHOT_EVERY" --resume)
-WARM_START=(--pretrain-iterations $((PRETRAIN + L1_WARM)) --l1-warm-start "$L1_WARM")
 mkdir -p "$OUT"
 if [[ ! -f "$OUT/corpus/truth/meta.json" ]]; then
   cospeech-synth-corpus "$OUT/corpus" --seed "$SEED"
@@ -53,14 +53,13 @@ for seed in $CGAN_SEEDS; do CGAN_RUNS+=("$OUT/runs/cgan/seed$seed"); done
 echo "[model] plain CGAN, seeds $CGAN_SEEDS, in the background: tail -f $OUT/runs/cgan/seed*.log"
 for seed in $CGAN_SEEDS; do
   OMP_NUM_THREADS=$THREADS cospeech-train "$OUT/data.npz" -o "$OUT/runs/cgan/seed$seed" \
-    --variant cgan --iterations "$CGAN_ITERATIONS" --seed "$seed" "${GAN_FLAGS[@]}" "${WARM_START[@]}" \
+    --variant cgan --iterations "$CGAN_ITERATIONS" --seed "$seed" "${GAN_FLAGS[@]}" \
     > "$OUT/runs/cgan/seed$seed.log" 2>&1 || exit 1
 done &
 cgan=$!
 trap 'seeds=$(pgrep -P "$cgan"); kill "$cgan" $seeds 2>/dev/null' EXIT   # the loop, then its training
 OMP_NUM_THREADS=$THREADS cospeech-train "$OUT/data.npz" -o "$OUT/runs/unrolled" \
-  --variant unrolled --iterations "$UNROLLED_ITERATIONS" --seed "$SEED" "${GAN_FLAGS[@]}" \
-  "${WARM_START[@]}"
+  --variant unrolled --iterations "$UNROLLED_ITERATIONS" --seed "$SEED" "${GAN_FLAGS[@]}"
 wait "$cgan" || { echo "[model] the plain CGAN failed: see $OUT/runs/cgan/seed*.log" >&2; exit 1; }
 trap - EXIT
 # Each GAN's snapshot and chunk length, chosen on dev (never test); the evidence is printed and
