@@ -47,7 +47,6 @@ speech_node:                # with speech:=true (text -> speech and gestures in 
     latency: -1.0           # negative: follow gesture_node/latency
     output_latency: 0.0     # s the audio output adds (device buffer, player node)
     gesture_node: gesture_node
-    startup_wait: 20.0      # s after start in which an utterance waits for gesture_node and prosody_node
 sim_arm_node:
   ros__parameters:
     robot: sim

@@ -114,9 +114,7 @@ def test_speech_node_plays_to_that_variants_audio_player(variant, tmp_path):
     name, built = variant
     playback = 'AudioStamped' if name == 'mgonzs13' else 'AudioData'
     env = {**isolated_ros_env(tmp_path), **built}
-    # speech alone, no gesture pipeline to wait for at startup
-    speech = NodeProcess('speech_node', env, tmp_path, ('-p', f'playback:={playback}', '-p', 'latency:=0.2',
-                                                        '-p', 'startup_wait:=0.0'))
+    speech = NodeProcess('speech_node', env, tmp_path, ('-p', f'playback:={playback}', '-p', 'latency:=0.2'))
     code = r'''
 import json, time, rclpy
 import numpy as np

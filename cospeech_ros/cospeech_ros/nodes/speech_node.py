@@ -10,15 +10,12 @@ gesture_node/latency, which this node follows. Sound goes to `playback`: a WAV f
 (with the time each block played), nothing, or an audio_common player's topic `speaker`.
 
 A new utterance of at least the playing one's priority, or a cancel, stops it at once (sound
-within a block of 20 ms) and sends gesture_node/stop, which glides the arm to rest. In the first
-`startup_wait` seconds an utterance waits for gesture_node and prosody_node, which load after
-this node is up; without them it plays at once, and its result says it had no gestures.
+within a block of 20 ms) and sends gesture_node/stop, which glides the arm to rest.
 """
 
 from __future__ import annotations
 
 import threading
-import time
 from pathlib import Path
 
 import numpy as np
@@ -69,12 +66,6 @@ class SpeechNode(Node):
             's the audio output itself takes to sound a block (device buffer, player node)', 0.0, 1.0))
         declare('gesture_node', 'gesture_node', plain_param(
             'gesture_node\'s name: its latency, stop and seed', read_only=True))
-        declare('startup_wait', 20.0, float_param(
-            's after this node starts in which an utterance waits for its gestures: until '
-            'gesture_node publishes its latency and prosody_node subscribes to robot_speech '
-            '(they load their models after this node is up); 0 = play at once', 0.0, 120.0,
-            read_only=True))
-        self.started = time.monotonic()
         p = lambda name: self.get_parameter(name).value  # noqa: E731
         self.once = OncePerCause(self.get_logger())
         self.tts = EspeakNG(p('voice'), p('words_per_minute'))     # SpeechError: what is missing
@@ -238,37 +229,8 @@ class SpeechNode(Node):
             self.once.warn('seed', 'gesture_node did not answer the seed request within 2 s')
 
     # -- playing -------------------------------------------------------------------------------
-    def gestures_missing(self) -> str:
-        """What the gestures of an utterance played now would lack ('' when nothing)."""
-        missing = []
-        if self.gesture_latency is None and self.get_parameter('latency').value < 0:
-            missing.append(f'no latency on {self.get_parameter("gesture_node").value}/latency '
-                           f'(is gesture_node running?)')
-        if not self.audio_pub.get_subscription_count():
-            missing.append(f'nothing subscribes to {self.audio_pub.topic_name} (is prosody_node '
-                           f'running?)')
-        return '; '.join(missing)
-
-    def wait_for_gestures(self, goal_handle=None) -> str:
-        """At startup, wait until the gesture pipeline is up; what is missing when it was not.
-
-        A goal sent as soon as the action server is up would play its first seconds (or all of it)
-        without motion: gesture_node loads its model for some seconds after this node started.
-        """
-        deadline = self.started + self.get_parameter('startup_wait').value
-        while (missing := self.gestures_missing()) and time.monotonic() < deadline:
-            if goal_handle is not None and goal_handle.is_cancel_requested:
-                break
-            time.sleep(0.05)
-        if missing:
-            self.once.warn('no-gestures', f'speech plays without gestures: {missing}')
-        else:
-            self.once.clear('no-gestures')
-        return missing
-
     def play(self, speech: Speech, start_ns: int, goal_handle, priority: int) -> dict:
         """Stop what plays (barge-in) and start `speech`; its first sample sounds at start_ns."""
-        missing = self.wait_for_gestures(goal_handle)
         latency = self.latency()
         now = self.now_ns()
         stamp = max(now, start_ns - round(latency * 1e9)) if start_ns else now
@@ -276,11 +238,10 @@ class SpeechNode(Node):
             if self.current is not None:
                 self.interrupt(self.current, 'interrupted')
             self.utterances += 1
-            notes = [f'played without gestures: {missing}'] if missing else []
+            utterance = {'goal': goal_handle, 'priority': priority}
             if start_ns and stamp + round(latency * 1e9) > start_ns + 1_000_000:
-                notes.append(f'started {(stamp + latency * 1e9 - start_ns) / 1e6:.0f} ms after '
-                             f'start_stamp: it was less than the latency ({latency} s) away')
-            utterance = {'goal': goal_handle, 'priority': priority, 'note': '; '.join(notes)}
+                utterance['note'] = (f'started {(stamp + latency * 1e9 - start_ns) / 1e6:.0f} ms after '
+                                     f'start_stamp: it was less than the latency ({latency} s) away')
             player = UtterancePlayer(
                 speech, self.new_sink(), f'utterance-{self.utterances:04d}',
                 lambda samples, stamp_ns: self._stream(samples, stamp_ns, speech.sample_rate),
