@@ -400,3 +400,25 @@ def test_the_snapshots_of_several_seeds_compete_as_one_pool(synth, tmp_path):
                                                          'last iterate 2, no EMA')}
     with pytest.raises(SystemExit):
         select(runs[0], runs[0], output='same')      # two runs of one name: a clear error
+
+
+def test_warm_start_snapshots_are_reported_beside_the_choice_and_never_chosen(synth, tmp_path):
+    ds, _ = prepare_dataset(find_corpus_takes(synth), dev_fraction=0.3, test_fraction=0.3,
+                            progress=False)
+    ds.save(tmp_path / 'data.npz')
+    Trainer(Dataset.load(tmp_path / 'data.npz'),
+            TrainConfig(variant='cgan', iterations=4, batch_size=4, snapshot_every=1,
+                        ema_decay=0.5, pretrain_iterations=3, l1_warm_start_iterations=1,
+                        variety_samples=2), tmp_path / 'run', progress=False).run()
+    from cospeech_ros.cli.select import main as select_main
+    select_main([str(tmp_path / 'run'), '--dataset', str(tmp_path / 'data.npz'), '--corpus',
+                 str(synth), '-o', str(tmp_path / 'chosen.safetensors'), '--runs', '1',
+                 '--warm-start'])
+    evidence = json.loads((tmp_path / 'selection.json').read_text())
+    assert {c['label'] for c in evidence['candidates']} == {'iteration-00004'}
+    references = {r['label']: r for r in evidence['references']}
+    assert set(references) == {'warm start 1', 'warm start 2', 'end of the warm start',
+                               'last iterate 4, no EMA'}
+    assert Path(references['warm start 1']['path']).name == 'iteration-00001.safetensors'
+    assert all(r['chunk_frames'] == evidence['chosen']['chunk_frames'] and
+               r['f0_slope'] is not None for r in references.values())

@@ -210,11 +210,12 @@ def test_variety_loss_is_the_l1_of_the_closest_draw(dataset, tmp_path, chunk):
         TrainConfig(noise_chunk_frames=-1)
 
 
-def test_draw_mean_loss_is_the_l1_of_the_mean_of_the_draws(dataset, tmp_path):
-    """Without D (the warm start), G's loss is W_v * best-of-K L1 + W_m * L1 of the draws' mean."""
+def _warm_start_step(dataset, tmp_path, **terms):
+    """One G step without D (3 draws, 7-frame noise chunks, variety weight 0.5, plus `terms`):
+    its loss and variety term, and the batch, noise draws and G's outputs it came from, redrawn
+    from the same RNG state through a copy of G as it was before the step (numpy arrays)."""
     config = TrainConfig(variant='cgan', iterations=1, batch_size=4, variety_samples=3,
-                         variety_weight=0.5, draw_mean_weight=2.0, noise_chunk_frames=7,
-                         pretrain_iterations=1)
+                         variety_weight=0.5, noise_chunk_frames=7, pretrain_iterations=1, **terms)
     trainer = Trainer(Dataset.load(dataset), config, tmp_path, progress=False)
     before = copy.deepcopy(trainer.G)
     rng_state = copy.deepcopy(trainer.rng.bit_generator.state)
@@ -225,7 +226,13 @@ def test_draw_mean_loss_is_the_l1_of_the_mean_of_the_draws(dataset, tmp_path):
     noise = trainer.batcher.noise(config.noise_size, 7, draws=3)
     with torch.no_grad():
         fake = before(speech.repeat(1, 3, 1), noise, lengths.repeat(3)).numpy()
-    real, lengths = real.numpy(), lengths.numpy()
+    return loss, variety, speech.numpy(), real.numpy(), lengths.numpy(), fake
+
+
+def test_draw_mean_loss_is_the_l1_of_the_mean_of_the_draws(dataset, tmp_path):
+    """Without D (the warm start), G's loss is W_v * best-of-K L1 + W_m * L1 of the draws' mean."""
+    loss, variety, _, real, lengths, fake = _warm_start_step(dataset, tmp_path,
+                                                             draw_mean_weight=2.0)
     per_take = [np.abs(np.mean([fake[:lengths[b], j * 4 + b] for j in range(3)], axis=0)
                        - real[:lengths[b], b]).mean() for b in range(4)]
     assert loss == pytest.approx(0.5 * variety + 2.0 * np.mean(per_take), rel=1e-5)
@@ -234,6 +241,66 @@ def test_draw_mean_loss_is_the_l1_of_the_mean_of_the_draws(dataset, tmp_path):
         TrainConfig(variant='cgan', draw_mean_weight=1.0, variety_samples=1)
     with pytest.raises(ValueError, match='draw_mean_weight'):
         TrainConfig(variant='cgan', draw_mean_weight=-1.0, variety_samples=3)
+
+
+def test_cross_covariance_loss_matches_numpy_on_the_real_frames(dataset, tmp_path):
+    """G's loss without D is W_v * best-of-K + W_c * mean over draws of mean |C_draw - C_real|,
+    C = the speech-motion cross-covariance over the batch's real frames (np.cov, padding out)."""
+    loss, variety, speech, real, lengths, fake = _warm_start_step(dataset, tmp_path,
+                                                                  cross_covariance_weight=3.0)
+    assert len(set(lengths)) > 1                    # padding to leave out
+
+    def cross_covariance(motion):                   # (T, B, 33) -> (6, 33)
+        s = np.concatenate([speech[:n, b] for b, n in enumerate(lengths)])
+        m = np.concatenate([motion[:n, b] for b, n in enumerate(lengths)])
+        return np.cov(s.T, m.T, bias=True)[:s.shape[1], s.shape[1]:]
+
+    target = cross_covariance(real)
+    term = np.mean([np.abs(cross_covariance(fake[:, j * 4:(j + 1) * 4]) - target).mean()
+                    for j in range(3)])
+    assert loss == pytest.approx(0.5 * variety + 3.0 * term, rel=1e-5)
+    assert term > 0
+    with pytest.raises(ValueError, match='cross_covariance_weight'):
+        TrainConfig(variant='cgan', cross_covariance_weight=1.0)          # no draws
+    with pytest.raises(ValueError, match='cross_covariance_weight'):
+        TrainConfig(variant='cgan', cross_covariance_weight=-1.0, variety_samples=3)
+
+
+def test_a_branch_from_a_kept_checkpoint_continues_the_run_with_its_own_settings(dataset, tmp_path):
+    """Same settings: the branch from iteration 2 ends where the straight run does, bit for bit;
+    another loss: it differs, and its bundle says where it branched; other networks: refused."""
+    config = TrainConfig(variant='cgan', iterations=4, batch_size=4, variety_samples=2,
+                         noise_chunk_frames=7, ema_decay=0.9, checkpoint_every=3)
+    straight = Trainer(Dataset.load(dataset), config, tmp_path / 'a', progress=False)
+    straight.run(keep=(2,))
+    kept = tmp_path / 'a' / 'checkpoints' / 'iteration-00002.pt'
+    assert torch.load(kept, weights_only=True)['iteration'] == 2
+
+    same = Trainer(Dataset.load(dataset), config, tmp_path / 'b', progress=False)
+    same.run(branch=kept)
+    for key, value in straight.G_ema.module.state_dict().items():
+        torch.testing.assert_close(same.G_ema.module.state_dict()[key], value, rtol=0, atol=0)
+    assert [r['iteration'] for r in same.history] == [1, 2, 3, 4]
+
+    other = TrainConfig(**{**config.__dict__, 'cross_covariance_weight': 5.0, 'lr_g': 3e-4})
+    branch = Trainer(Dataset.load(dataset), other, tmp_path / 'c', progress=False)
+    meta = load_bundle(branch.run(branch=kept)).meta['training']
+    assert meta['branched_from']['iteration'] == 2
+    assert set(meta['branched_from']['changed']) == {'cross_covariance_weight', 'lr_g'}
+    assert branch.opt_g.param_groups[0]['lr'] == 3e-4
+    assert not torch.equal(branch.G.o_fc.weight, straight.G.o_fc.weight)
+    # resumed, the branch stays a branch
+    again = Trainer(Dataset.load(dataset), TrainConfig(**{**other.__dict__, 'iterations': 5}),
+                    tmp_path / 'c', progress=False)
+    again.run(resume=True, branch=kept)
+    assert again.iteration == 5 and again.branched_from['iteration'] == 2
+
+    with pytest.raises(ValueError, match='hidden_size'):
+        Trainer(Dataset.load(dataset), TrainConfig(**{**config.__dict__, 'hidden_size': 16}),
+                tmp_path / 'd', progress=False).branch_from(kept)
+    with pytest.raises(ValueError, match='no such checkpoint'):
+        Trainer(Dataset.load(dataset), config, tmp_path / 'e', progress=False).branch_from(
+            tmp_path / 'missing.pt')
 
 
 def test_the_l1_warm_start_draws_one_noise_vector_per_take(dataset, tmp_path):

@@ -18,6 +18,8 @@ EXAMPLES = """\
   cospeech-select runs/cgan/seed0 runs/cgan/seed1 runs/cgan/seed2 --dataset data.npz \\
       --corpus corpus/ -o runs/cgan/selected.safetensors   # the seeds' snapshots pooled
   cospeech-select runs/mine --dataset beat.npz -o mine.safetensors   # a real corpus: KDE only
+  cospeech-select runs/cgan/seed0 --dataset data.npz --corpus corpus/ --warm-start \
+      -o runs/cgan/seed0/selected.safetensors   # + the warm start's snapshots, as references
 """
 
 
@@ -28,11 +30,12 @@ def snapshot_trainings(run: Path) -> list[tuple[Path, dict]]:
     return [(path, read_meta(path).get('training', {})) for path in snapshot_paths(run)]
 
 
-def references(run: Path, snapshots: list[tuple[Path, dict]]) -> dict[str, Path]:
+def references(run: Path, snapshots: list[tuple[Path, dict]],
+               warm_start: bool = False) -> dict[str, Path]:
     """What the choice is compared with, as bundles (written into the run's folder).
 
-    The warm start's end and, for a run with the weight average, its last iterate (G itself,
-    from the checkpoint).
+    The warm start's end (with `warm_start`, every warm-start snapshot) and, for a run with the
+    weight average, its last iterate (G itself, from the checkpoint).
     """
     import torch
 
@@ -40,6 +43,9 @@ def references(run: Path, snapshots: list[tuple[Path, dict]]) -> dict[str, Path]
     from cospeech_ros.model.networks import Generator
 
     out = {}
+    if warm_start:
+        out |= {f'warm start {t["iterations_done"]}': p for p, t in snapshots
+                if t.get('iterations_done', 0) < t.get('pretrain_iterations', 0)}
     warm = [p for p, t in snapshots if t.get('iterations_done') == t.get('pretrain_iterations')]
     if warm:
         out['end of the warm start'] = warm[0]
@@ -97,6 +103,9 @@ def main(argv=None) -> None:
                                       'baseline)')
     p.add_argument('-o', '--output', required=True, help='the chosen bundle to write')
     p.add_argument('--runs', type=int, default=3, help='draws per dev take for the KDE')
+    p.add_argument('--warm-start', action='store_true',
+                   help="also measure every snapshot of the warm start (reported with the "
+                        "chosen F, never chosen): e.g. how the f0 slope changes in it")
     args = p.parse_args(argv)
     try:
         snapshots, compared = [], {}
@@ -112,7 +121,7 @@ def main(argv=None) -> None:
                                  f'train with --snapshot-every N')
             snapshots += found
             compared |= {(selection.pooled_label(run.name, label) if pooled else label): path
-                         for label, path in references(run, trainings).items()}
+                         for label, path in references(run, trainings, args.warm_start).items()}
         result = selection.select_snapshot(
             Dataset.load(args.dataset), snapshots, args.corpus, args.baseline, runs=args.runs,
             progress=lambda jobs: tqdm(jobs, desc='dev', unit='candidate'), references=compared)

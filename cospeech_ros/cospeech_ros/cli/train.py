@@ -14,7 +14,12 @@ EXAMPLES = """\
   cospeech-train data.npz -o runs/unrolled --resume --iterations 3000   # continue a run
   torchrun --nproc-per-node 4 $(which cospeech-train) data.npz -o runs/unrolled  # 4 GPUs
   cospeech-train data.npz -o runs/cgan --variant cgan --variety-samples 6 \
-      --pretrain-iterations 300 --ema-decay 0.99 --snapshot-every 100   # then cospeech-select
+      --pretrain-iterations 300 --ema-decay 0.99 --snapshot-every 100 \
+      --keep-checkpoint 200                                     # then cospeech-select
+  cospeech-train data.npz -o runs/xcov --variant cgan --variety-samples 6 \
+      --pretrain-iterations 300 --ema-decay 0.99 --snapshot-every 100 \
+      --cross-covariance-weight 10 --branch-from runs/cgan/checkpoints/iteration-00200.pt
+                                    # the same run with another loss from iteration 200 on
 """
 
 
@@ -42,6 +47,11 @@ def main(argv=None) -> None:
     p.add_argument('--draw-mean-weight', type=float, default=defaults.draw_mean_weight,
                    help='weight of the L1 of the draws\' mean in G\'s loss (not in the paper; '
                         'needs --variety-samples >= 2)')
+    p.add_argument('--cross-covariance-weight', type=float,
+                   default=defaults.cross_covariance_weight,
+                   help="weight of the L1 between each draw's speech-motion cross-covariance and "
+                        "the real motion's, over the batch (not in the paper; needs "
+                        '--variety-samples)')
     p.add_argument('--noise-chunk-frames', type=int, default=defaults.noise_chunk_frames,
                    help='training noise re-drawn every N frames (0 = one vector per take, the '
                         'paper); with the variety loss the closest draw is chosen per chunk')
@@ -63,6 +73,14 @@ def main(argv=None) -> None:
     p.add_argument('--bf16', action='store_true', help='bfloat16 autocast')
     p.add_argument('--checkpoint-every', type=int, default=defaults.checkpoint_every)
     p.add_argument('--resume', action='store_true', help='continue from output/checkpoint.pt')
+    p.add_argument('--branch-from', metavar='CHECKPOINT',
+                   help="start from another run's checkpoint.pt (weights, optimisers, RNGs, "
+                        'iteration, losses) and train on with these settings, e.g. a loss term '
+                        'from that iteration on; the networks must match (a --resume of the '
+                        'output folder comes first)')
+    p.add_argument('--keep-checkpoint', type=int, action='append', default=[], metavar='N',
+                   help='also keep the checkpoint of iteration N, as checkpoints/iteration-N.pt '
+                        '(repeatable), to --branch-from later')
     p.add_argument('--no-progress', action='store_true')
     args = p.parse_args(argv)
     init_distributed()
@@ -73,6 +91,7 @@ def main(argv=None) -> None:
                              variety_samples=args.variety_samples,
                              variety_weight=args.variety_weight,
                              draw_mean_weight=args.draw_mean_weight,
+                             cross_covariance_weight=args.cross_covariance_weight,
                              noise_chunk_frames=args.noise_chunk_frames,
                              pretrain_iterations=args.pretrain_iterations,
                              l1_warm_start_iterations=args.l1_warm_start,
@@ -82,7 +101,8 @@ def main(argv=None) -> None:
                              checkpoint_every=args.checkpoint_every)
         trainer = Trainer(Dataset.load(args.dataset), config, args.output,
                           progress=not args.no_progress)
-        bundle = trainer.run(resume=args.resume)
+        bundle = trainer.run(resume=args.resume, branch=args.branch_from,
+                             keep=tuple(args.keep_checkpoint))
     except ValueError as err:
         fail(str(err))
     if distributed()[0] == 0:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import copy
 import csv
 import dataclasses
+import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,6 +36,8 @@ from cospeech_ros.model.scaler import fit_scalers
 from cospeech_ros.plotting import pyplot
 
 VARIANTS = ('unrolled', 'cgan', 'deterministic')
+# what a branch (Trainer.branch_from) must share with the checkpoint it starts from
+BRANCH_MUST_MATCH = ('variant', 'noise_size', 'hidden_size', 'ema_decay')
 
 
 @dataclass
@@ -69,6 +72,14 @@ class TrainConfig:
     # real motion as the L1 baseline's single output is (it follows f0), while the draws may
     # still spread around it. 0 = off.
     draw_mean_weight: float = 0.0
+    # Cross-covariance loss (ours, not in the paper): the mean |Cov(speech, draw) - Cov(speech,
+    # real motion)| over the batch's frames (standardized features and poses, 6 x 33 entries),
+    # averaged over the draws, with this weight. Best-of-K lets a set of draws that ignore the
+    # speech cover the real motion (a draw per hand height), so the f0 relation erodes as the
+    # draws spread (docs/evaluation.md); this holds every draw, winner or not, to the real
+    # motion's linear relation to the prosody, a batch statistic that leaves the draws free to
+    # differ from each other and from the take's own motion. 0 = off.
+    cross_covariance_weight: float = 0.0
     # Training noise: 0 = one vector per take, replicated over its frames (Algorithm 2); N > 0 =
     # a fresh vector every N frames, as Algorithm 1 draws them at generation (there with
     # p = 0.5 of keeping the last). With the variety loss the closest draw is then chosen per
@@ -121,6 +132,11 @@ class TrainConfig:
         if self.draw_mean_weight < 0 or (self.draw_mean_weight and self.variety_samples < 2):
             raise ValueError(f'draw_mean_weight must be >= 0 and needs variety_samples >= 2, '
                              f'got {self.draw_mean_weight} with {self.variety_samples}')
+        if self.cross_covariance_weight < 0 or (self.cross_covariance_weight
+                                                and not self.variety_samples):
+            raise ValueError(f'cross_covariance_weight must be >= 0 and needs variety_samples >= 1 '
+                             f'(the draws it holds to the real motion), got '
+                             f'{self.cross_covariance_weight} with {self.variety_samples}')
         if self.variety_samples and self.variant == 'deterministic':
             raise ValueError('the variety loss needs noise: use it with --variant unrolled or cgan')
         if self.unroll_steps < 0:
@@ -270,6 +286,29 @@ def draw_mean_l1(fake: torch.Tensor, real: torch.Tensor, lengths: torch.Tensor,
     return masked_mean((mean - real).abs(), lengths)
 
 
+def masked_cross_covariance(a: torch.Tensor, b: torch.Tensor,
+                            lengths: torch.Tensor) -> torch.Tensor:
+    """Cov(a, b) over the batch's real frames, pooled: a (T, B, I), b (T, B, J) -> (I, J)."""
+    mask = frame_mask(a.shape[0], lengths).to(a.dtype).unsqueeze(-1)
+    frames = mask.sum()
+    a = (a - (a * mask).sum((0, 1)) / frames) * mask
+    b = b - (b * mask).sum((0, 1)) / frames
+    return torch.einsum('tbi,tbj->ij', a, b) / frames
+
+
+def cross_covariance_l1(fake: torch.Tensor, real: torch.Tensor, speech: torch.Tensor,
+                        lengths: torch.Tensor, draws: int) -> torch.Tensor:
+    """Mean over the draws of mean |Cov(speech, draw) - Cov(speech, real)|.
+
+    fake (T, K*B, D) laid out as for closest_draw_l1, real (T, B, D), speech (T, B, S).
+    """
+    steps, batch = real.shape[0], real.shape[1]
+    target = masked_cross_covariance(speech, real, lengths)
+    per_draw = fake.view(steps, draws, batch, -1)
+    return torch.stack([(masked_cross_covariance(speech, per_draw[:, k], lengths) - target)
+                        .abs().mean() for k in range(draws)]).mean()
+
+
 def masked_bce(logits: torch.Tensor, target: float, lengths: torch.Tensor) -> torch.Tensor:
     per_frame = F.binary_cross_entropy_with_logits(
         logits.float(), torch.full_like(logits, target, dtype=torch.float32), reduction='none')
@@ -324,6 +363,7 @@ class Trainer:
                 self.D_train = DistributedDataParallel(self.D)
         self.iteration = 0
         self.history: list[dict] = []
+        self.branched_from: dict | None = None   # branch_from's checkpoint, iteration, changes
 
     # -- one iteration -------------------------------------------------------------------------
     def _autocast(self):
@@ -388,6 +428,10 @@ class Trainer:
                 if cfg.draw_mean_weight and draws > 1:
                     loss = loss + cfg.draw_mean_weight * draw_mean_l1(
                         fake.float(), real, lengths[:real.shape[1]], draws)
+                if cfg.cross_covariance_weight:
+                    batch = real.shape[1]
+                    loss = loss + cfg.cross_covariance_weight * cross_covariance_l1(
+                        fake.float(), real, speech[:, :batch].float(), lengths[:batch], draws)
         loss.backward()
         self.opt_g.step()
         if self.G_ema is not None:
@@ -441,6 +485,7 @@ class Trainer:
             'torch_rng': torch.get_rng_state(),
             'numpy_rng': self.rng.bit_generator.state,
             'history': self.history,
+            'branched_from': self.branched_from,
         }
         path = self.out_dir / 'checkpoint.pt'
         tmp = path.with_suffix('.tmp')
@@ -450,19 +495,54 @@ class Trainer:
         return path
 
     def load_checkpoint(self) -> bool:
+        """Resume from out_dir/checkpoint.pt (False: there is none); the settings must match."""
         path = self.out_dir / 'checkpoint.pt'
         if not path.is_file():
             return False
         state = torch.load(path, map_location=self.device, weights_only=True)
-        # settings added since a checkpoint was written take their defaults
-        saved = {k: v for k, v in (dataclasses.asdict(TrainConfig()) | state['config']).items()
-                 if k not in ('iterations', 'device')}
-        current = {k: v for k, v in dataclasses.asdict(self.config).items()
-                   if k not in ('iterations', 'device')}
-        if saved != current:
-            diff = {k: (saved.get(k), current.get(k)) for k in current if saved.get(k) != current[k]}
+        diff = self._settings_diff(state, ignore=('iterations', 'device'))
+        if diff:
             raise ValueError(f'{path} was trained with other settings {diff} (saved, now); '
                              f'use another output folder or the same settings')
+        self._load_state(state)
+        self.branched_from = state.get('branched_from')
+        return True
+
+    def branch_from(self, checkpoint: str | Path) -> None:
+        """Start from another run's checkpoint and train on with this run's settings.
+
+        Its weights, optimisers, RNGs, iteration and losses are taken (e.g. to add a loss term
+        from there on), so an ablation of a later phase reruns only that phase. The networks
+        must have the same shapes; the learning rates are this run's.
+        """
+        path = Path(checkpoint)
+        if not path.is_file():
+            raise ValueError(f'{path}: no such checkpoint (a cospeech-train output folder\'s '
+                             f'checkpoint.pt)')
+        state = torch.load(path, map_location=self.device, weights_only=True)
+        shapes = self._settings_diff(state, keep=BRANCH_MUST_MATCH)
+        if shapes:
+            raise ValueError(f'{path} has other networks {shapes} (saved, now): a branch keeps '
+                             f'{", ".join(BRANCH_MUST_MATCH)}')
+        if state['iteration'] > self.config.iterations:
+            raise ValueError(f'{path} is at iteration {state["iteration"]}, past --iterations '
+                             f'{self.config.iterations}')
+        self._load_state(state)
+        for opt, lr in ((self.opt_g, self.config.lr_g), (self.opt_d, self.config.lr_d)):
+            for group in (opt.param_groups if opt is not None else []):
+                group['lr'] = lr
+        self.branched_from = {'checkpoint': str(path), 'iteration': state['iteration'],
+                              'changed': self._settings_diff(state, ignore=('iterations',
+                                                                            'device'))}
+
+    def _settings_diff(self, state: dict, ignore=(), keep=None) -> dict:
+        # settings added since a checkpoint was written take their defaults
+        saved = dataclasses.asdict(TrainConfig()) | state['config']
+        current = dataclasses.asdict(self.config)
+        names = [k for k in (keep or current) if k not in ignore]
+        return {k: (saved.get(k), current[k]) for k in names if saved.get(k) != current[k]}
+
+    def _load_state(self, state: dict) -> None:
         self.G.load_state_dict(state['G'])
         self.opt_g.load_state_dict(state['opt_g'])
         if self.G_ema is not None:
@@ -474,7 +554,6 @@ class Trainer:
         self.rng.bit_generator.state = state['numpy_rng']
         self.iteration = state['iteration']
         self.history = list(state['history'])
-        return True
 
     def write_losses(self) -> None:
         if not self.history:
@@ -509,6 +588,8 @@ class Trainer:
         kind = 'deterministic' if self.config.variant == 'deterministic' else 'cgan'
         training = dataclasses.asdict(self.config) | {'iterations_done': self.iteration,
                                                       'weights': 'ema' if self.G_ema else 'last'}
+        if self.branched_from:
+            training['branched_from'] = self.branched_from
         provenance = {'dataset': self.dataset.provenance.get('settings', {}),
                       'train_takes': len(self.dataset.indices('train')),
                       'train_frames': int(self.batcher.lengths.sum()),
@@ -525,10 +606,23 @@ class Trainer:
     def snapshots(self) -> list[Path]:
         return snapshot_paths(self.out_dir)
 
-    def run(self, resume: bool = False) -> Path:
-        """Train to `iterations`; returns the bundle's path (written by rank 0 only)."""
-        if resume and self.load_checkpoint() and self.rank == 0:
-            print(f'resumed {self.config.variant} from iteration {self.iteration}')
+    def kept_checkpoint_path(self, iteration: int) -> Path:
+        return self.out_dir / 'checkpoints' / f'iteration-{iteration:05d}.pt'
+
+    def run(self, resume: bool = False, branch: str | Path | None = None,
+            keep: tuple[int, ...] = ()) -> Path:
+        """Train to `iterations`; returns the bundle's path (written by rank 0 only).
+
+        `branch`: a checkpoint to start from when there is nothing to resume (branch_from).
+        `keep`: iterations whose checkpoint is also kept, in checkpoints/ (to branch from).
+        """
+        if resume and self.load_checkpoint():
+            if self.rank == 0:
+                print(f'resumed {self.config.variant} from iteration {self.iteration}')
+        elif branch is not None:
+            self.branch_from(branch)
+            if self.rank == 0:
+                print(f'branched {self.config.variant} from {branch} at iteration {self.iteration}')
         writes = self.rank == 0
         bar = tqdm(total=self.config.iterations, initial=self.iteration, desc=self.config.variant,
                    unit='it', disable=not self.progress or not writes)
@@ -541,8 +635,11 @@ class Trainer:
                 continue
             if self.config.snapshot_every and self.iteration % self.config.snapshot_every == 0:
                 self.export_bundle(self.snapshot_path(self.iteration))
-            if self.iteration % self.config.checkpoint_every == 0:
-                self.save_checkpoint()
+            if self.iteration % self.config.checkpoint_every == 0 or self.iteration in keep:
+                path = self.save_checkpoint()
+                if self.iteration in keep:
+                    self.kept_checkpoint_path(self.iteration).parent.mkdir(exist_ok=True)
+                    shutil.copyfile(path, self.kept_checkpoint_path(self.iteration))
         bar.close()
         if not writes:
             return self.out_dir / 'model.safetensors'
