@@ -115,7 +115,8 @@ def main(argv=None) -> dict:
                      'kde_log_likelihood': round(kde.mean, 2),
                      'kde_relative_to_offline': round((kde.mean - off_kde.mean) / abs(off_kde.mean), 4)})
     ok = [r for r in rows if abs(r['kde_relative_to_offline']) <= 0.10]
-    result = {'model': str(bundle.path), 'model_kind': bundle.kind, 'takes': n,
+    result = {'model': str(bundle.path), 'model_kind': bundle.kind,
+              'model_description': bundle.description, 'takes': n,
               'frames': len(real_frames), 'corpus': str(args.corpus or 'synthetic, seed 1'),
               'skipped': [s.name for s in skipped], 'seed': SEED, 'chunk_frames': CHUNK_FRAMES,
               'offline_kde_log_likelihood': round(off_kde.mean, 2),
@@ -149,7 +150,7 @@ def plot(result: dict, path: str) -> None:
     b.legend()
     for ax in (a, b):
         ax.grid(alpha=0.3)
-    fig.suptitle(f'{result["model_kind"]} model, {result["takes"]} takes ({result["frames"]} frames)')
+    fig.suptitle(f'{result["model_description"]}, {result["takes"]} takes ({result["frames"]} frames)')
     fig.tight_layout()
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)

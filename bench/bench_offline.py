@@ -80,7 +80,8 @@ def main(argv=None) -> list[dict]:
         t_retarget, _ = best_of(args.repeats, lambda x=poses: Retargeter(robot).retarget(x))
         total = t_features + t_generate + t_retarget
         rows.append({'audio_s': round(audio.duration, 2), 'frames': len(poses), 'robot': robot.name,
-                     'model_kind': bundle.kind, 'threads': max(torch.get_num_threads(),
+                     'model_kind': bundle.kind, 'model_description': bundle.description,
+                     'threads': max(torch.get_num_threads(),
                                                              *(i['num_threads'] for i in threadpool_info())),
                      'seconds': {'features': round(t_features, 4), 'generation': round(t_generate, 4),
                                  'retargeting': round(t_retarget, 4), 'total': round(total, 4),

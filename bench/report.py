@@ -57,10 +57,15 @@ def latency_section(rows: list[dict]) -> list[str]:
     return [*out, '']
 
 
+def model_name(result: dict) -> str:
+    """The bundle's description (results from before it was recorded: its kind)."""
+    return result.get('model_description', f'the {result["model_kind"]} model')
+
+
 def quality_section(q: dict, figure: str | None) -> list[str]:
     out = ['## Quality against lookahead', '',
            f'`bench/bench_lookahead_quality.py`: {q["takes"]} takes ({q["frames"]} frames) of a '
-           f'{q["corpus"]} corpus, the {q["model_kind"]} model, streaming (the nodes\' code: 512-sample '
+           f'{q["corpus"]} corpus, model: {model_name(q)}; streaming (the nodes\' code: 512-sample '
            'chunks, prosody lookahead 0.1 s, gesture lookahead varied) vs offline with the same noise. '
            f'Offline KDE log-likelihood of the real motion: {q["offline_kde_log_likelihood"]} ± '
            f'{q["offline_kde_standard_error"]}.', '',
@@ -79,7 +84,7 @@ def quality_section(q: dict, figure: str | None) -> list[str]:
 
 def offline_section(rows: list[dict]) -> list[str]:
     out = ['## Real-time factor of the offline pipeline', '',
-           f'`bench/bench_offline.py`: one thread, {rows[0]["model_kind"]} model, robot {rows[0]["robot"]}, '
+           f'`bench/bench_offline.py`: one thread, model: {model_name(rows[0])}; robot {rows[0]["robot"]}, '
            'best of 3. Generation runs the NumPy forward pass the nodes use; the torch column is the '
            'same weights through the training model, for comparison (not part of the total).', '',
            '| audio s | features ms | generation ms | retargeting ms | total ms | RTF '

@@ -200,6 +200,11 @@ def test_the_shipped_models_by_name():
     assert default.kind in ('cgan', 'unrolled') and default.noise_size > 0
     assert chunk_frames_for(default) == default.chunk_frames is not None
     assert baseline.kind == 'deterministic' and load_model(baseline.path).kind == 'deterministic'
+    # named for people by their training variant (both GANs' kind is cgan) and F
+    variant = {'unrolled': 'unrolled CGAN (Algorithm 2)', 'cgan': 'plain CGAN'}
+    assert default.description == (f'{variant[default.meta["training"]["variant"]]}, '
+                                    f'F = {default.chunk_frames}')
+    assert baseline.description == 'deterministic baseline (L1)'
     features = np.random.default_rng(0).normal(0, 0.01, (60, 6))
     a, b = (generate_poses(default, features, seed, chunk_frames_for(default)) for seed in (1, 2))
     assert np.abs(a - b).max() > 1.0       # cm: the same speech, two noise draws, two motions

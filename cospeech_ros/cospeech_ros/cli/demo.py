@@ -189,6 +189,7 @@ def summarise(result: dict, out: Path) -> dict:
         'bag_messages': result['bag_messages'],
         'repetitions': result['repeat'],
         'model_kind': result['model'].kind,
+        'model': result['model'].description,
         'repetition_distance_cm': _round(repetition_distance_cm(_motions(result))),
     }
     (out / 'summary.json').write_text(json.dumps(summary, indent=1))
@@ -225,7 +226,7 @@ def plot_repetitions(result: dict, out: Path) -> Path:
     axes[0].legend()
     axes[1].set_xlabel('time since the repetition started (s, audio clock)')
     distance = repetition_distance_cm(motions)
-    fig.suptitle(f'the same speech twice ({result["model"].kind} model): mean joint distance '
+    fig.suptitle(f'the same speech twice ({result["model"].description}): mean joint distance '
                  + ('n/a' if distance is None else f'{distance:.1f} cm'))
     fig.tight_layout()
     path = out / 'repeat.png'

@@ -46,6 +46,19 @@ class ModelBundle:
         return self.meta['model']['kind']
 
     @property
+    def description(self) -> str:
+        """The method, for people (the kind says only cgan for both GANs), and its F."""
+        if self.kind == 'deterministic':
+            return 'deterministic baseline (L1)'
+        training = self.meta.get('training', {})
+        name = {'unrolled': 'unrolled CGAN (Algorithm 2)', 'cgan': 'plain CGAN'}.get(
+            training.get('variant'), 'CGAN')
+        if training.get('by'):
+            name += f' by {training["by"]}'
+        chunk = self.chunk_frames
+        return name + (f', F = {chunk}' if chunk else ', one noise vector' if chunk == 0 else '')
+
+    @property
     def noise_size(self) -> int:
         return self.generator.noise_size
 

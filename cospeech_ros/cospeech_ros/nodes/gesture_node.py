@@ -145,7 +145,7 @@ class GestureNode(Node):
         self.latency_pub.publish(Float64(data=float(p('latency'))))
         self.create_timer(TICK_FRAMES * FRAME_PERIOD, self.on_tick)
         self.create_timer(1.0, self.publish_diagnostics)
-        self.get_logger().info(f'model {self.bundle.path} ({self.bundle.kind}), robot '
+        self.get_logger().info(f'model {self.bundle.path} ({self.bundle.description}), robot '
                                f'{self.robot.name}, trajectories on '
                                f'{self.trajectory_pub.topic_name}')
 
