@@ -32,10 +32,21 @@ NOISE_CHUNK_FRAMES=${NOISE_CHUNK_FRAMES:-40}
 LR_G=${LR_G:-3e-4}
 EMA=${EMA:-0.99}
 SNAPSHOT_EVERY=${SNAPSHOT_EVERY:-50}
-GAN_FLAGS=(--bf16 --variety-samples "$VARIETY" --variety-weight "$VARIETY_WEIGHT"
+# bfloat16 autocast where the CPU (or GPU) has bf16 units: 1.8x faster than fp32 on an AMX CPU,
+# about 10x slower where it is emulated (an AVX2-only CPU; docs/pipeline.md); BF16=1 or 0 forces
+# it. A run resumes only with the precision it started with.
+BF16=${BF16:-auto}
+if [[ "$BF16" == auto ]]; then
+  BF16=$(python -c "from cospeech_ros.model.train import native_bf16, resolve_device
+print(int(native_bf16(resolve_device('auto'))))")
+fi
+GAN_FLAGS=(--variety-samples "$VARIETY" --variety-weight "$VARIETY_WEIGHT"
            --noise-chunk-frames "$NOISE_CHUNK_FRAMES" --lr-g "$LR_G"
            --pretrain-iterations $((PRETRAIN + L1_WARM)) --l1-warm-start "$L1_WARM"
-           --ema-decay "$EMA" --snapshot-every "$SNAPSHOT_EVERY" --resume)
+           --ema-decay "$EMA" --snapshot-every "$SNAPSHOT_EVERY" --resume
+           --keep-checkpoint "$L1_WARM" --keep-checkpoint $((PRETRAIN + L1_WARM)))
+if [[ "$BF16" == 1 ]]; then GAN_FLAGS+=(--bf16); fi
+echo "[model] bfloat16 autocast: $([[ "$BF16" == 1 ]] && echo yes || echo "no (fp32)")"
 mkdir -p "$OUT"
 if [[ ! -f "$OUT/corpus/truth/meta.json" ]]; then
   cospeech-synth-corpus "$OUT/corpus" --seed "$SEED"

@@ -483,3 +483,27 @@ def test_clis_end_to_end(tiny_corpus, tmp_path, speech_wav):
 def test_espeak_helper_makes_japanese_too(tmp_path):
     audio = read_wav(espeak(tmp_path / 'ja.wav', 'こんにちは、元気ですか', voice='ja'))
     assert audio.duration > 0.5
+
+
+@pytest.mark.parametrize('avx512_bf16, amx, warned', [(False, False, True), (True, False, False),
+                                                      (False, True, False)])
+def test_bf16_on_a_cpu_without_bf16_units_warns(dataset, tmp_path, monkeypatch, avx512_bf16, amx,
+                                                 warned):
+    """Emulated bfloat16 is about 10x slower than fp32: --bf16 there says so (the CPU's answer is
+    replaced, as this machine has one CPU)."""
+    import warnings
+
+    from cospeech_ros.model.train import native_bf16
+
+    monkeypatch.setattr(torch.cpu, '_is_avx512_bf16_supported', lambda: avx512_bf16)
+    monkeypatch.setattr(torch.cpu, '_is_amx_tile_supported', lambda: amx)
+    assert native_bf16(torch.device('cpu')) is not warned
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter('always')
+        Trainer(Dataset.load(dataset), TrainConfig(iterations=1, batch_size=4, bf16=True,
+                                                   device='cpu'), tmp_path, progress=False)
+        Trainer(Dataset.load(dataset), TrainConfig(iterations=1, batch_size=4, device='cpu'),
+                tmp_path, progress=False)
+    messages = [str(w.message) for w in caught if 'bfloat16' in str(w.message)]
+    assert len(messages) == int(warned)
+    assert not warned or 'leave --bf16 out' in messages[0]

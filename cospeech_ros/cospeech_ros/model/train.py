@@ -19,6 +19,7 @@ import csv
 import dataclasses
 import shutil
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -177,6 +178,22 @@ def init_distributed() -> None:
         dist.init_process_group('gloo')
 
 
+def native_bf16(device: torch.device) -> bool:
+    """Whether bfloat16 autocast runs on the device's own bf16 units.
+
+    A CPU without AVX512-BF16 or AMX emulates it: on an AVX2-only EPYC a warm-start iteration
+    took 10x (one draw) to 12x (six) as long as in fp32 (bench/bench_training.py shows it), so
+    --bf16 there is a slowdown, not a speed-up.
+    """
+    if device.type == 'cuda':
+        return torch.cuda.is_bf16_supported()
+    checks = [getattr(torch.cpu, name, None) for name in ('_is_avx512_bf16_supported',
+                                                           '_is_amx_tile_supported')]
+    if not any(checks):
+        return True            # this torch cannot tell: trust the flag
+    return any(check() for check in checks if check)
+
+
 def resolve_device(name: str) -> torch.device:
     if name == 'auto':
         if torch.cuda.is_available():
@@ -329,6 +346,11 @@ class Trainer:
         self.out_dir = Path(out_dir)
         self.progress = progress
         self.device = resolve_device(config.device)
+        if config.bf16 and not native_bf16(self.device):
+            warnings.warn(f'--bf16 on {self.device.type} without native bfloat16 (no AVX512-BF16 '
+                          f'or AMX): autocast is emulated there and about 10x slower than fp32; '
+                          f'leave --bf16 out on this machine (make model does: BF16=auto)',
+                          stacklevel=2)
         self.dataset = dataset
         self.speech_scaler, self.pose_scaler = fit_scalers(dataset)
         train = dataset.indices('train')
