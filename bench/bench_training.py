@@ -7,6 +7,11 @@ values; lengths around 340 frames = 17 s at 20 fps), since only the shapes matte
 
     python bench/bench_training.py                      # paper sizes
     python bench/bench_training.py --iterations 1 --batch 4 --frames 40 --json out.json
+    python bench/bench_training.py --recipe --dataset out/model/data.npz   # make model's time here
+
+--recipe times one iteration of each phase of make model's recipe (scripts/make_model.sh's
+defaults) on one thread, as make model runs the GANs, in fp32 and, for the warm start's two
+phases, in bf16, and adds them up into make model's wall time on this machine.
 """
 
 from __future__ import annotations
@@ -14,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -114,6 +120,59 @@ def profile_top(trainer: Trainer, rows: int = 8) -> str:
     return prof.key_averages().table(sort_by='self_cpu_time_total', row_limit=rows)
 
 
+# scripts/make_model.sh's defaults: iterations of each phase, and the plain CGAN's seeds
+RECIPE_ITERATIONS = {'l1': 800, 'variety': 300, 'cgan': 250, 'unrolled': 300, 'deterministic': 2000}
+CGAN_SEEDS = 3
+PHASES = {   # name -> the TrainConfig settings that make a step one of that phase
+    'l1': dict(variant='cgan', pretrain_iterations=10**6, l1_warm_start_iterations=10**6),
+    'variety': dict(variant='cgan', pretrain_iterations=10**6),
+    'cgan': dict(variant='cgan'),
+    'unrolled': dict(variant='unrolled'),
+}
+
+
+def recipe_times(dataset: Dataset, iterations: int) -> dict:
+    """Seconds per iteration of each phase (one thread; the warm start's in bf16 too), and make
+    model's wall time from them: the baseline, then the GANs side by side (the unrolled run
+    beside the plain CGAN's seeds one after the other)."""
+    gan = dict(variety_samples=6, variety_weight=10.0, noise_chunk_frames=40, lr_g=3e-4,
+               ema_decay=0.99, iterations=10**6)
+    threads = torch.get_num_threads()
+
+    def seconds(bf16=False, **settings):
+        trainer = Trainer(dataset, TrainConfig(bf16=bf16, **settings), '/tmp/cospeech-bench',
+                          progress=False)
+        return time_it(trainer.step, iterations)
+
+    torch.set_num_threads(1)
+    fp32 = {name: seconds(**gan, **phase) for name, phase in PHASES.items()}
+    bf16 = {name: seconds(bf16=True, **gan, **PHASES[name]) for name in ('l1', 'variety')}
+    torch.set_num_threads(threads)
+    fp32['deterministic'] = seconds(variant='deterministic', iterations=10**6)
+    n = RECIPE_ITERATIONS
+    warm = n['l1'] * fp32['l1'] + n['variety'] * fp32['variety']
+    runs = {'deterministic': n['deterministic'] * fp32['deterministic'],
+            'cgan_seed': warm + n['cgan'] * fp32['cgan'],
+            'unrolled': warm + n['unrolled'] * fp32['unrolled']}
+    wall = runs['deterministic'] + max(runs['unrolled'], CGAN_SEEDS * runs['cgan_seed'])
+    return {'seconds_per_iteration_fp32': fp32, 'seconds_per_iteration_bf16': bf16,
+            'iterations': n, 'run_seconds_fp32': runs, 'make_model_hours_fp32': wall / 3600,
+            'threads_deterministic': threads}
+
+
+def print_recipe(r: dict) -> None:
+    print(f'{"phase (make model)":<22}{"iterations":>11}{"fp32 s/it":>11}{"bf16 s/it":>11}')
+    for name, s in r['seconds_per_iteration_fp32'].items():
+        b = r['seconds_per_iteration_bf16'].get(name)
+        print(f'{name:<22}{r["iterations"][name]:>11}{s:>11.2f}'
+              + (f'{b:>11.2f}' if b is not None else f'{"-":>11}'))
+    runs = r['run_seconds_fp32']
+    print(f'fp32 runs: baseline {runs["deterministic"] / 60:.0f} min '
+          f'({r["threads_deterministic"]} threads), a plain CGAN seed {runs["cgan_seed"] / 60:.0f} '
+          f'min, the unrolled run {runs["unrolled"] / 60:.0f} min (one thread each); make model '
+          f'in fp32 on this machine: about {r["make_model_hours_fp32"]:.1f} h')
+
+
 def main(argv=None) -> dict:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--iterations', type=int, default=2)
@@ -124,8 +183,19 @@ def main(argv=None) -> dict:
     p.add_argument('--device', default='cpu')
     p.add_argument('--no-profile', action='store_true')
     p.add_argument('--json', help='also write the results here')
+    p.add_argument('--recipe', action='store_true', help="time make model's phases instead")
+    p.add_argument('--dataset', help='with --recipe: a prepared dataset (make model\'s) instead '
+                                     'of random sequences of the paper\'s shapes')
     args = p.parse_args(argv)
     torch.set_num_threads(torch.get_num_threads())
+    if args.recipe:
+        dataset = Dataset.load(args.dataset) if args.dataset else random_dataset(args.takes,
+                                                                                 args.frames)
+        results = recipe_times(dataset, args.iterations)
+        print_recipe(results)
+        if args.json:
+            Path(args.json).write_text(json.dumps(results, indent=2))
+        return results
     dataset = random_dataset(args.takes, args.frames)
     results = {'device': args.device, 'threads': torch.get_num_threads(), 'batch': args.batch,
                'mean_frames': args.frames, 'unroll_steps': args.unroll, 'seconds_per_iteration': {}}

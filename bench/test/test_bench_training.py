@@ -37,3 +37,26 @@ def test_flop_count_matches_the_paper_scale():
     # batch 32 x 340 frames with 10 unrolling steps is about 1.2 TFLOP per iteration
     flops = bench_training.iteration_flops(32 * 340, 10)
     assert 1.0e12 < flops < 1.4e12
+
+
+def test_the_recipe_mode_adds_make_models_phases_up(tmp_path, capsys):
+    out = tmp_path / 'recipe.json'
+    returned = bench_training.main(['--recipe', '--iterations', '1', '--takes', '6', '--frames',
+                                   '20', '--json', str(out)])
+    printed = capsys.readouterr().out
+    saved = json.loads(out.read_text())
+    assert saved == json.loads(json.dumps(returned))
+    s, n = saved['seconds_per_iteration_fp32'], saved['iterations']
+    assert set(s) == {'l1', 'variety', 'cgan', 'unrolled', 'deterministic'} and min(s.values()) > 0
+    assert set(saved['seconds_per_iteration_bf16']) == {'l1', 'variety'}
+    warm = n['l1'] * s['l1'] + n['variety'] * s['variety']
+    wall = n['deterministic'] * s['deterministic'] + max(warm + n['unrolled'] * s['unrolled'],
+                                                         3 * (warm + n['cgan'] * s['cgan']))
+    assert saved['make_model_hours_fp32'] == pytest.approx(wall / 3600)
+    assert f'about {wall / 3600:.1f} h' in printed
+    # make model's own settings (scripts/make_model.sh's defaults)
+    script = (Path(__file__).resolve().parents[2] / 'scripts' / 'make_model.sh').read_text()
+    assert 'DET_ITERATIONS=${DET_ITERATIONS:-2000}' in script and 'L1_WARM=${L1_WARM:-800}' in script
+    assert 'PRETRAIN=${PRETRAIN:-300}' in script and '$((550 + L1_WARM))' in script
+    assert '$((600 + L1_WARM))' in script and n == {'l1': 800, 'variety': 300, 'cgan': 250,
+                                                    'unrolled': 300, 'deterministic': 2000}
