@@ -8,7 +8,7 @@
 # takes about as long as the three) and its seeds' snapshots compete as one pool on dev: a GAN's
 # outcome varies from seed to seed more than from snapshot to snapshot (docs/evaluation.md).
 # Each training resumes from its checkpoint, so an interrupted `make model` continues. About
-# 2.2 h on 2 cores of a CPU with bf16 units (AMX), about 4.5 h on an AVX2-only one, in fp32
+# 2.2 h on 2 cores of a CPU with bf16 units (AMX), about 6 h on an AVX2-only one, in fp32
 # (docs/evaluation.md): the baseline, then the GANs side by side.
 set -euo pipefail
 cd "$(dirname "$0")/.."
