@@ -540,7 +540,8 @@ class Trainer:
         path = Path(checkpoint)
         if not path.is_file():
             raise ValueError(f'{path}: no such checkpoint (a cospeech-train output folder\'s '
-                             f'checkpoint.pt)')
+                             f'checkpoint.pt, or checkpoints/iteration-N.pt of a run trained '
+                             f'with --keep-checkpoint N)')
         state = torch.load(path, map_location=self.device, weights_only=True)
         shapes = self._settings_diff(state, keep=BRANCH_MUST_MATCH)
         if shapes:
