@@ -120,9 +120,8 @@ def profile_top(trainer: Trainer, rows: int = 8) -> str:
     return prof.key_averages().table(sort_by='self_cpu_time_total', row_limit=rows)
 
 
-# scripts/make_model.sh's defaults: iterations of each phase, and the plain CGAN's seeds
-RECIPE_ITERATIONS = {'l1': 800, 'variety': 300, 'cgan': 250, 'unrolled': 300, 'deterministic': 2000}
-CGAN_SEEDS = 3
+# scripts/make_model.sh's defaults: iterations of each phase (one plain CGAN seed)
+RECIPE_ITERATIONS = {'l1': 800, 'variety': 300, 'cgan': 250, 'unrolled': 150, 'deterministic': 2000}
 PHASES = {   # name -> the TrainConfig settings that make a step one of that phase
     'l1': dict(variant='cgan', pretrain_iterations=10**6, l1_warm_start_iterations=10**6),
     'variety': dict(variant='cgan', pretrain_iterations=10**6),
@@ -132,9 +131,9 @@ PHASES = {   # name -> the TrainConfig settings that make a step one of that pha
 
 
 def recipe_times(dataset: Dataset, iterations: int) -> dict:
-    """Seconds per iteration of each phase (one thread; the warm start's in bf16 too), and make
-    model's wall time from them: the baseline, then the GANs side by side (the unrolled run
-    beside the plain CGAN's seeds one after the other)."""
+    """Seconds per iteration of each phase (one thread, as make model trains; the warm start's
+    in bf16 too), and make model's wall time from them: the shared warm start beside the
+    baseline, then the unrolled run beside the plain CGAN."""
     gan = dict(variety_samples=6, variety_weight=10.0, noise_chunk_frames=40, lr_g=3e-4,
                ema_decay=0.99, iterations=10**6)
     threads = torch.get_num_threads()
@@ -147,17 +146,17 @@ def recipe_times(dataset: Dataset, iterations: int) -> dict:
     torch.set_num_threads(1)
     fp32 = {name: seconds(**gan, **phase) for name, phase in PHASES.items()}
     bf16 = {name: seconds(bf16=True, **gan, **PHASES[name]) for name in ('l1', 'variety')}
-    torch.set_num_threads(threads)
     fp32['deterministic'] = seconds(variant='deterministic', iterations=10**6)
+    torch.set_num_threads(threads)
     n = RECIPE_ITERATIONS
-    warm = n['l1'] * fp32['l1'] + n['variety'] * fp32['variety']
-    runs = {'deterministic': n['deterministic'] * fp32['deterministic'],
-            'cgan_seed': warm + n['cgan'] * fp32['cgan'],
-            'unrolled': warm + n['unrolled'] * fp32['unrolled']}
-    wall = runs['deterministic'] + max(runs['unrolled'], CGAN_SEEDS * runs['cgan_seed'])
+    runs = {'warm_start': n['l1'] * fp32['l1'] + n['variety'] * fp32['variety'],
+            'deterministic': n['deterministic'] * fp32['deterministic'],
+            'cgan_adversarial': n['cgan'] * fp32['cgan'],
+            'unrolled_adversarial': n['unrolled'] * fp32['unrolled']}
+    wall = max(runs['warm_start'] + runs['unrolled_adversarial'],
+               max(runs['warm_start'], runs['deterministic']) + runs['cgan_adversarial'])
     return {'seconds_per_iteration_fp32': fp32, 'seconds_per_iteration_bf16': bf16,
-            'iterations': n, 'run_seconds_fp32': runs, 'make_model_hours_fp32': wall / 3600,
-            'threads_deterministic': threads}
+            'iterations': n, 'run_seconds_fp32': runs, 'make_model_hours_fp32': wall / 3600}
 
 
 def print_recipe(r: dict) -> None:
@@ -166,11 +165,11 @@ def print_recipe(r: dict) -> None:
         b = r['seconds_per_iteration_bf16'].get(name)
         print(f'{name:<22}{r["iterations"][name]:>11}{s:>11.2f}'
               + (f'{b:>11.2f}' if b is not None else f'{"-":>11}'))
-    runs = r['run_seconds_fp32']
-    print(f'fp32 runs: baseline {runs["deterministic"] / 60:.0f} min '
-          f'({r["threads_deterministic"]} threads), a plain CGAN seed {runs["cgan_seed"] / 60:.0f} '
-          f'min, the unrolled run {runs["unrolled"] / 60:.0f} min (one thread each); make model '
-          f'in fp32 on this machine: about {r["make_model_hours_fp32"]:.1f} h')
+    runs = {name: f'{t / 60:.0f} min' for name, t in r['run_seconds_fp32'].items()}
+    print(f'fp32, one thread: the warm start {runs["warm_start"]} beside the baseline '
+          f'{runs["deterministic"]}, then the unrolled run\'s adversarial phase '
+          f'{runs["unrolled_adversarial"]} beside the plain CGAN\'s {runs["cgan_adversarial"]}; '
+          f'make model in fp32 on this machine: about {r["make_model_hours_fp32"]:.1f} h')
 
 
 def main(argv=None) -> dict:
@@ -182,6 +181,9 @@ def main(argv=None) -> dict:
     p.add_argument('--takes', type=int, default=200)
     p.add_argument('--device', default='cpu')
     p.add_argument('--no-profile', action='store_true')
+    p.add_argument('--gemm-size', type=int, default=2048,
+                   help='side of the square matmuls that measure the CPU\'s peak (an emulated '
+                        'bf16 one takes minutes at 2048)')
     p.add_argument('--json', help='also write the results here')
     p.add_argument('--recipe', action='store_true', help="time make model's phases instead")
     p.add_argument('--dataset', help='with --recipe: a prepared dataset (make model\'s) instead '
@@ -214,8 +216,8 @@ def main(argv=None) -> dict:
     results['tflop_per_iteration'] = flops / 1e12
     results['gflops'] = {k: flops / v / 1e9 for k, v in results['seconds_per_iteration'].items()}
     if args.device == 'cpu':
-        results['gemm_peak_gflops'] = {'fp32': gemm_peak(torch.float32),
-                                       'bf16': gemm_peak(torch.bfloat16)}
+        results['gemm_peak_gflops'] = {'fp32': gemm_peak(torch.float32, args.gemm_size),
+                                       'bf16': gemm_peak(torch.bfloat16, args.gemm_size)}
     base = results['seconds_per_iteration']['one_sequence_at_a_time']
     results['speedup'] = {k: base / v for k, v in results['seconds_per_iteration'].items()}
     print(f'Algorithm 2, batch {args.batch}, ~{args.frames} frames, {args.unroll} unroll steps, '

@@ -4,12 +4,12 @@
 #   CGAN = the proposed model) -> each GAN's snapshot and Algorithm 1 chunk length chosen on the
 #   dev split (cospeech-select) -> the package's default: the proposed model if it beats the
 #   baseline on dev, else the plain CGAN if it does, else the baseline.
-# The plain CGAN trains CGAN_SEEDS (three seeds, one after the other, while the unrolled run
-# takes about as long as the three) and its seeds' snapshots compete as one pool on dev: a GAN's
-# outcome varies from seed to seed more than from snapshot to snapshot (docs/evaluation.md).
-# Each training resumes from its checkpoint, so an interrupted `make model` continues. About
-# 2.2 h on 2 cores of a CPU with bf16 units (AMX), about 6 h on an AVX2-only one, in fp32
-# (docs/evaluation.md): the baseline, then the GANs side by side.
+# Both GANs share one warm start (G alone, the same computation for either) and branch from
+# its checkpoint; it trains beside the baseline, then the unrolled run beside the plain CGAN,
+# one thread each. CGAN_SEEDS="0 1 2" adds plain-CGAN seeds (each with its own warm start) that
+# compete as one pool on dev. Each training resumes from its checkpoint, so an interrupted
+# `make model` continues. The recipe fits 2.5 h on 2 cores without bf16 units (fp32; measured
+# end to end, docs/evaluation.md; `python bench/bench_training.py --recipe` estimates it).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-out/model}
@@ -17,8 +17,8 @@ SEED=${SEED:-0}
 DET_ITERATIONS=${DET_ITERATIONS:-2000}
 L1_WARM=${L1_WARM:-800}
 CGAN_ITERATIONS=${CGAN_ITERATIONS:-$((550 + L1_WARM))}
-UNROLLED_ITERATIONS=${UNROLLED_ITERATIONS:-$((600 + L1_WARM))}
-CGAN_SEEDS=${CGAN_SEEDS:-"$SEED $((SEED + 1)) $((SEED + 2))"}
+UNROLLED_ITERATIONS=${UNROLLED_ITERATIONS:-$((450 + L1_WARM))}
+CGAN_SEEDS=${CGAN_SEEDS:-$SEED}
 # What the GANs add to the paper's objective (each a flag of cospeech-train; docs/evaluation.md
 # says what each did): a warm start of G alone on the variety loss, the variety loss (6 draws,
 # weight 10, the closest per 40-frame noise chunk), G's learning rate 3e-4, an EMA of G's
@@ -53,26 +53,36 @@ if [[ ! -f "$OUT/corpus/truth/meta.json" ]]; then
   cospeech-synth-corpus "$OUT/corpus" --seed "$SEED"
 fi
 [[ -f "$OUT/data.npz" ]] || cospeech-prepare "$OUT/corpus" -o "$OUT/data.npz"
-cospeech-train "$OUT/data.npz" -o "$OUT/runs/deterministic" --variant deterministic \
-  --iterations "$DET_ITERATIONS" --seed "$SEED" --resume
-# The two GANs train side by side, each on half the cores: on this 2-core machine that is one
-# thread each, how docs/evaluation.md's runs were made (another thread count can change the float
-# rounding, so the same count reproduces them). The plain CGAN's progress goes to its logs.
+# One thread per training, two at a time: on this 2-core machine that is how docs/evaluation.md's
+# runs were made (another thread count can change the float rounding, so the same count
+# reproduces them). The runs in the background write their progress to their logs.
 THREADS=$(( $(nproc) / 2 > 1 ? $(nproc) / 2 : 1 ))
+train() { OMP_NUM_THREADS=$THREADS cospeech-train "$OUT/data.npz" "$@"; }
 mkdir -p "$OUT/runs/cgan"
+trap 'kill $(jobs -p) 2>/dev/null' EXIT          # an interrupted make model stops its trainings
+echo "[model] baseline in the background: tail -f $OUT/runs/deterministic.log"
+train -o "$OUT/runs/deterministic" --variant deterministic --iterations "$DET_ITERATIONS" \
+  --seed "$SEED" --resume > "$OUT/runs/deterministic.log" 2>&1 &
+baseline=$!
+WARM="$OUT/runs/warm_start"
+echo "[model] the GANs' warm start (G alone, shared by both)"
+train -o "$WARM" --variant unrolled --iterations $((PRETRAIN + L1_WARM)) --seed "$SEED" \
+  "${GAN_FLAGS[@]}"
+echo "[model] unrolled CGAN in the background: tail -f $OUT/runs/unrolled.log"
+train -o "$OUT/runs/unrolled" --variant unrolled --iterations "$UNROLLED_ITERATIONS" \
+  --seed "$SEED" "${GAN_FLAGS[@]}" --branch-from "$WARM/checkpoint.pt" \
+  > "$OUT/runs/unrolled.log" 2>&1 &
+unrolled=$!
+wait "$baseline" || { echo "[model] the baseline failed: see $OUT/runs/deterministic.log" >&2; exit 1; }
 CGAN_RUNS=()
-for seed in $CGAN_SEEDS; do CGAN_RUNS+=("$OUT/runs/cgan/seed$seed"); done
-echo "[model] plain CGAN, seeds $CGAN_SEEDS, in the background: tail -f $OUT/runs/cgan/seed*.log"
 for seed in $CGAN_SEEDS; do
-  OMP_NUM_THREADS=$THREADS cospeech-train "$OUT/data.npz" -o "$OUT/runs/cgan/seed$seed" \
-    --variant cgan --iterations "$CGAN_ITERATIONS" --seed "$seed" "${GAN_FLAGS[@]}" \
-    > "$OUT/runs/cgan/seed$seed.log" 2>&1 || exit 1
-done &
-cgan=$!
-trap 'seeds=$(pgrep -P "$cgan"); kill "$cgan" $seeds 2>/dev/null' EXIT   # the loop, then its training
-OMP_NUM_THREADS=$THREADS cospeech-train "$OUT/data.npz" -o "$OUT/runs/unrolled" \
-  --variant unrolled --iterations "$UNROLLED_ITERATIONS" --seed "$SEED" "${GAN_FLAGS[@]}"
-wait "$cgan" || { echo "[model] the plain CGAN failed: see $OUT/runs/cgan/seed*.log" >&2; exit 1; }
+  CGAN_RUNS+=("$OUT/runs/cgan/seed$seed")
+  echo "[model] plain CGAN, seed $seed"
+  branch=(); [[ "$seed" == "$SEED" ]] && branch=(--branch-from "$WARM/checkpoint.pt")
+  train -o "$OUT/runs/cgan/seed$seed" --variant cgan --iterations "$CGAN_ITERATIONS" \
+    --seed "$seed" "${GAN_FLAGS[@]}" "${branch[@]}"
+done
+wait "$unrolled" || { echo "[model] the unrolled run failed: see $OUT/runs/unrolled.log" >&2; exit 1; }
 trap - EXIT
 # Each GAN's snapshot and chunk length, chosen on dev (never test); the evidence is printed and
 # kept in $OUT/runs/<run>/selection.json.

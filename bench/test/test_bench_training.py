@@ -14,7 +14,7 @@ def test_training_benchmark_runs_and_reports(tmp_path, capsys):
     out = tmp_path / 'bench.json'
     returned = bench_training.main(['--iterations', '1', '--batch', '3', '--frames', '20',
                                    '--unroll', '1', '--takes', '6', '--no-profile',
-                                   '--json', str(out)])
+                                   '--gemm-size', '128', '--json', str(out)])
     printed = capsys.readouterr().out
     assert 'one_sequence_at_a_time' in printed and 'batched_bf16' in printed
     saved = json.loads(out.read_text())
@@ -23,6 +23,8 @@ def test_training_benchmark_runs_and_reports(tmp_path, capsys):
     seconds = saved['seconds_per_iteration']
     assert returned['seconds_per_iteration'] == seconds
     assert all(v > 0 for v in seconds.values())
+    assert set(saved['gemm_peak_gflops']) == {'fp32', 'bf16'}
+    assert f"fp32 {saved['gemm_peak_gflops']['fp32']:.0f} GFLOP/s" in printed
     # the figures are the ones the timings give, and the printed table shows them
     base = seconds['one_sequence_at_a_time']
     flops = bench_training.iteration_flops(3 * 20, 1)
@@ -50,13 +52,14 @@ def test_the_recipe_mode_adds_make_models_phases_up(tmp_path, capsys):
     assert set(s) == {'l1', 'variety', 'cgan', 'unrolled', 'deterministic'} and min(s.values()) > 0
     assert set(saved['seconds_per_iteration_bf16']) == {'l1', 'variety'}
     warm = n['l1'] * s['l1'] + n['variety'] * s['variety']
-    wall = n['deterministic'] * s['deterministic'] + max(warm + n['unrolled'] * s['unrolled'],
-                                                         3 * (warm + n['cgan'] * s['cgan']))
+    wall = max(warm + n['unrolled'] * s['unrolled'],
+               max(warm, n['deterministic'] * s['deterministic']) + n['cgan'] * s['cgan'])
     assert saved['make_model_hours_fp32'] == pytest.approx(wall / 3600)
     assert f'about {wall / 3600:.1f} h' in printed
     # make model's own settings (scripts/make_model.sh's defaults)
     script = (Path(__file__).resolve().parents[2] / 'scripts' / 'make_model.sh').read_text()
     assert 'DET_ITERATIONS=${DET_ITERATIONS:-2000}' in script and 'L1_WARM=${L1_WARM:-800}' in script
     assert 'PRETRAIN=${PRETRAIN:-300}' in script and '$((550 + L1_WARM))' in script
-    assert '$((600 + L1_WARM))' in script and n == {'l1': 800, 'variety': 300, 'cgan': 250,
-                                                    'unrolled': 300, 'deterministic': 2000}
+    assert 'CGAN_SEEDS=${CGAN_SEEDS:-$SEED}' in script
+    assert '$((450 + L1_WARM))' in script and n == {'l1': 800, 'variety': 300, 'cgan': 250,
+                                                    'unrolled': 150, 'deterministic': 2000}

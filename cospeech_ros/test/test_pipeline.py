@@ -303,6 +303,39 @@ def test_a_branch_from_a_kept_checkpoint_continues_the_run_with_its_own_settings
             tmp_path / 'missing.pt')
 
 
+def test_both_gans_can_branch_from_one_warm_start_and_end_where_their_own_runs_do(dataset,
+                                                                                  tmp_path):
+    """A warm start trains G alone, the same computation for both GANs: the unrolled run branched
+    from a plain CGAN's warm-start checkpoint ends bit for bit where a straight unrolled run does.
+    After the warm start (D trained) or into the baseline, another variant is refused."""
+    def config(variant, **changes):
+        return TrainConfig(**{'variant': variant, 'iterations': 4, 'batch_size': 4,
+                              'variety_samples': 2, 'noise_chunk_frames': 7,
+                              'pretrain_iterations': 2, 'l1_warm_start_iterations': 1,
+                              'unroll_steps': 2, 'ema_decay': 0.9, **changes})
+
+    warm = Trainer(Dataset.load(dataset), config('cgan', iterations=2), tmp_path / 'warm',
+                   progress=False)
+    warm.run()
+    straight = Trainer(Dataset.load(dataset), config('unrolled'), tmp_path / 'u', progress=False)
+    straight.run(keep=(3,))
+    branch = Trainer(Dataset.load(dataset), config('unrolled'), tmp_path / 'b', progress=False)
+    meta = load_bundle(branch.run(branch=tmp_path / 'warm' / 'checkpoint.pt')).meta['training']
+    for key, value in straight.G_ema.module.state_dict().items():
+        torch.testing.assert_close(branch.G_ema.module.state_dict()[key], value, rtol=0, atol=0)
+    for key, value in straight.D.state_dict().items():
+        torch.testing.assert_close(branch.D.state_dict()[key], value, rtol=0, atol=0)
+    assert meta['branched_from']['changed']['variant'] == ['cgan', 'unrolled']
+
+    with pytest.raises(ValueError, match='variant'):    # iteration 3: D has trained
+        Trainer(Dataset.load(dataset), config('cgan'), tmp_path / 'c', progress=False
+                ).branch_from(tmp_path / 'u' / 'checkpoints' / 'iteration-00003.pt')
+    with pytest.raises(ValueError, match='variant'):
+        Trainer(Dataset.load(dataset), TrainConfig(variant='deterministic', iterations=4,
+                                                   batch_size=4), tmp_path / 'd', progress=False
+                ).branch_from(tmp_path / 'warm' / 'checkpoint.pt')
+
+
 def test_the_l1_warm_start_draws_one_noise_vector_per_take(dataset, tmp_path):
     """Its first iterations' loss is the L1 of one draw per take; then the best of K draws."""
     config = TrainConfig(variant='cgan', iterations=2, batch_size=4, variety_samples=3,

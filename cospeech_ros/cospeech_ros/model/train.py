@@ -37,7 +37,9 @@ from cospeech_ros.model.scaler import fit_scalers
 from cospeech_ros.plotting import pyplot
 
 VARIANTS = ('unrolled', 'cgan', 'deterministic')
-# what a branch (Trainer.branch_from) must share with the checkpoint it starts from
+# what a branch (Trainer.branch_from) must share with the checkpoint it starts from; the
+# variant too, unless the checkpoint is still in its warm start (G alone, D untouched), which is
+# the same computation for both GANs, so they can share one (make model does)
 BRANCH_MUST_MATCH = ('variant', 'noise_size', 'hidden_size', 'ema_decay')
 
 
@@ -544,6 +546,10 @@ class Trainer:
                              f'with --keep-checkpoint N)')
         state = torch.load(path, map_location=self.device, weights_only=True)
         shapes = self._settings_diff(state, keep=BRANCH_MUST_MATCH)
+        saved_pretrain = state['config'].get('pretrain_iterations', 0)
+        if ('variant' in shapes and state['iteration'] <= saved_pretrain
+                and 'deterministic' not in shapes['variant']):
+            del shapes['variant']      # a GAN's warm start: D has not been trained yet
         if shapes:
             raise ValueError(f'{path} has other networks {shapes} (saved, now): a branch keeps '
                              f'{", ".join(BRANCH_MUST_MATCH)}')
