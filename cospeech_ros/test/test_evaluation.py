@@ -409,7 +409,7 @@ def test_warm_start_snapshots_are_reported_beside_the_choice_and_never_chosen(sy
     Trainer(Dataset.load(tmp_path / 'data.npz'),
             TrainConfig(variant='cgan', iterations=4, batch_size=4, snapshot_every=1,
                         ema_decay=0.5, pretrain_iterations=3, l1_warm_start_iterations=1,
-                        variety_samples=2), tmp_path / 'run', progress=False).run()
+                        variety_samples=2), tmp_path / 'run', progress=False).run(keep=(3,))
     from cospeech_ros.cli.select import main as select_main
     select_main([str(tmp_path / 'run'), '--dataset', str(tmp_path / 'data.npz'), '--corpus',
                  str(synth), '-o', str(tmp_path / 'chosen.safetensors'), '--runs', '1',
@@ -422,3 +422,18 @@ def test_warm_start_snapshots_are_reported_beside_the_choice_and_never_chosen(sy
     assert Path(references['warm start 1']['path']).name == 'iteration-00001.safetensors'
     assert all(r['chunk_frames'] == evidence['chosen']['chunk_frames'] and
                r['f0_slope'] is not None for r in references.values())
+
+    # a run branched from that warm start (as make model's GANs are) reports the same warm start
+    Trainer(Dataset.load(tmp_path / 'data.npz'),
+            TrainConfig(variant='unrolled', iterations=4, batch_size=4, snapshot_every=1,
+                        ema_decay=0.5, pretrain_iterations=3, l1_warm_start_iterations=1,
+                        variety_samples=2, unroll_steps=1), tmp_path / 'branch', progress=False
+            ).run(branch=tmp_path / 'run' / 'checkpoints' / 'iteration-00003.pt')
+    select_main([str(tmp_path / 'branch'), '--dataset', str(tmp_path / 'data.npz'), '--corpus',
+                 str(synth), '-o', str(tmp_path / 'branch' / 'chosen.safetensors'), '--runs',
+                 '1', '--warm-start'])
+    evidence = json.loads((tmp_path / 'branch' / 'selection.json').read_text())
+    assert {c['label'] for c in evidence['candidates']} == {'iteration-00004'}
+    branched = {r['label']: r for r in evidence['references']}
+    assert set(branched) == set(references)
+    assert Path(branched['end of the warm start']['path']).parent.parent == tmp_path / 'run'

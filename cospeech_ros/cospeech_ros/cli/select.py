@@ -24,10 +24,25 @@ EXAMPLES = """\
 
 
 def snapshot_trainings(run: Path) -> list[tuple[Path, dict]]:
-    """The run's snapshots, oldest first, each with its header's training section."""
+    """The run's snapshots, oldest first, each with its header's training section.
+
+    A run branched from another's checkpoint (cospeech-train --branch-from; make model's GANs
+    share one warm start) also gets that run's snapshots up to the branch point, so its warm
+    start is reported as a straight run's is.
+    """
     from cospeech_ros.model.train import snapshot_paths
 
-    return [(path, read_meta(path).get('training', {})) for path in snapshot_paths(run)]
+    own = [(path, read_meta(path).get('training', {})) for path in snapshot_paths(run)]
+    branch = own[0][1].get('branched_from') if own else None
+    if not branch:
+        return own
+    checkpoint = Path(branch['checkpoint'])
+    origin = checkpoint.parent.parent if checkpoint.parent.name == 'checkpoints' else checkpoint.parent
+    if not origin.is_dir() or origin.resolve() == Path(run).resolve():
+        return own
+    before = [(path, training) for path, training in snapshot_trainings(origin)
+              if training.get('iterations_done', 0) <= branch['iteration']]
+    return before + own
 
 
 def references(run: Path, snapshots: list[tuple[Path, dict]],
