@@ -303,6 +303,37 @@ def test_a_branch_from_a_kept_checkpoint_continues_the_run_with_its_own_settings
             tmp_path / 'missing.pt')
 
 
+FAULTS_OF_REPEATED_ALLOCATIONS = """
+import resource, sys, torch
+from cospeech_ros.model.train import keep_freed_memory
+kept = keep_freed_memory() if sys.argv[1] == 'keep' else None
+counts = []
+for _ in range(12):
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    buffer = torch.empty(16 << 20)          # 64 MB, as an LSTM step's buffers
+    buffer.fill_(1.0)
+    del buffer
+    counts.append(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+print(kept, sum(counts[-4:]))      # once the heap has grown to hold it
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith('linux'), reason='glibc\'s mallopt')
+def test_training_keeps_freed_buffers_instead_of_faulting_them_in_again():
+    """A 64 MB buffer freed and allocated again: by default glibc maps it fresh each time (a page
+    fault per 4 kB page); after keep_freed_memory() (every CPU Trainer calls it), once the heap
+    has grown to hold it, it is reused."""
+    def faults(mode):
+        out = subprocess.run([sys.executable, '-c', FAULTS_OF_REPEATED_ALLOCATIONS, mode],
+                             capture_output=True, text=True, check=True).stdout.split()
+        return out[0], int(out[1])
+
+    pages = 4 * (64 << 20) // 4096
+    default, kept = faults('default'), faults('keep')
+    assert default[0] == 'None' and default[1] > pages / 2
+    assert kept[0] == 'True' and kept[1] < pages / 20
+
+
 def test_both_gans_can_branch_from_one_warm_start_and_end_where_their_own_runs_do(dataset,
                                                                                   tmp_path):
     """A warm start trains G alone, the same computation for both GANs: the unrolled run branched

@@ -196,6 +196,31 @@ def native_bf16(device: torch.device) -> bool:
     return any(check() for check in checks if check)
 
 
+def keep_freed_memory() -> bool:
+    """Have glibc keep freed memory for reuse instead of handing it back to the kernel.
+
+    A training step allocates and frees LSTM buffers of tens of MB. Above glibc's mmap
+    threshold each one is mapped fresh, and its pages are faulted in and zeroed by the kernel
+    on every step. On one thread that was about a quarter of an iteration's CPU time, as system
+    time (bench/bench_training.py prints both). Raising the mmap and trim thresholds keeps the
+    buffers in the heap for the next step; memory then stays at its peak, which a training
+    process reaches in its first iteration anyway. Returns whether glibc took the settings
+    (False off glibc, e.g. macOS or musl, where nothing changes).
+    """
+    import ctypes
+    import sys
+
+    if not sys.platform.startswith('linux'):
+        return False
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return False
+    mallopt.argtypes, mallopt.restype = (ctypes.c_int, ctypes.c_int), ctypes.c_int
+    m_trim_threshold, m_mmap_threshold, limit = -1, -3, 1 << 30     # <malloc.h>; 1 GiB
+    return bool(mallopt(m_mmap_threshold, limit)) and bool(mallopt(m_trim_threshold, limit))
+
+
 def resolve_device(name: str) -> torch.device:
     if name == 'auto':
         if torch.cuda.is_available():
@@ -348,6 +373,8 @@ class Trainer:
         self.out_dir = Path(out_dir)
         self.progress = progress
         self.device = resolve_device(config.device)
+        if self.device.type == 'cpu':
+            keep_freed_memory()
         if config.bf16 and not native_bf16(self.device):
             warnings.warn(f'--bf16 on {self.device.type} without native bfloat16 (no AVX512-BF16 '
                           f'or AMX): autocast is emulated there and about 10x slower than fp32; '
