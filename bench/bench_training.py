@@ -9,9 +9,12 @@ values; lengths around 340 frames = 17 s at 20 fps), since only the shapes matte
     python bench/bench_training.py --iterations 1 --batch 4 --frames 40 --json out.json
     python bench/bench_training.py --recipe --dataset out/model/data.npz   # make model's time here
 
---recipe times one iteration of each phase of make model's recipe (scripts/make_model.sh's
-defaults) on one thread, as make model runs the GANs, in fp32 and, for the warm start's two
-phases, in bf16, and adds them up into make model's wall time on this machine.
+--recipe times --iterations iterations of each phase of make model's recipe (scripts/make_model.sh's
+defaults) on one thread, as make model trains, in fp32 and, on a CPU with bf16 units, the warm
+start's two phases in bf16 too, and adds them up into make model's wall time on this machine
+(each run alone: two side by side, as make model runs them, share the memory system). An
+iteration's time follows its batch's length (takes are batched by length), so one iteration
+is a noisy sample: give 5 or more.
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ import torch
 import torch.nn.functional as F
 
 from cospeech_ros.data.dataset import Dataset
-from cospeech_ros.model.train import TrainConfig, Trainer
+from cospeech_ros.model.train import TrainConfig, Trainer, native_bf16
 
 
 def lstm_flops_per_frame(hidden=128, inputs=(128, 256)) -> float:
@@ -145,7 +148,9 @@ def recipe_times(dataset: Dataset, iterations: int) -> dict:
 
     torch.set_num_threads(1)
     fp32 = {name: seconds(**gan, **phase) for name, phase in PHASES.items()}
-    bf16 = {name: seconds(bf16=True, **gan, **PHASES[name]) for name in ('l1', 'variety')}
+    # emulated bf16 (no AVX512-BF16 or AMX) is about 10x slower: minutes per row, and no use
+    bf16 = ({name: seconds(bf16=True, **gan, **PHASES[name]) for name in ('l1', 'variety')}
+            if native_bf16(torch.device('cpu')) else {})
     fp32['deterministic'] = seconds(variant='deterministic', iterations=10**6)
     torch.set_num_threads(threads)
     n = RECIPE_ITERATIONS

@@ -50,7 +50,8 @@ def test_the_recipe_mode_adds_make_models_phases_up(tmp_path, capsys):
     assert saved == json.loads(json.dumps(returned))
     s, n = saved['seconds_per_iteration_fp32'], saved['iterations']
     assert set(s) == {'l1', 'variety', 'cgan', 'unrolled', 'deterministic'} and min(s.values()) > 0
-    assert set(saved['seconds_per_iteration_bf16']) == {'l1', 'variety'}
+    native = bench_training.native_bf16(bench_training.torch.device('cpu'))
+    assert set(saved['seconds_per_iteration_bf16']) == ({'l1', 'variety'} if native else set())
     warm = n['l1'] * s['l1'] + n['variety'] * s['variety']
     wall = max(warm + n['unrolled'] * s['unrolled'],
                max(warm, n['deterministic'] * s['deterministic']) + n['cgan'] * s['cgan'])
