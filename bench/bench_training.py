@@ -8,6 +8,7 @@ values; lengths around 340 frames = 17 s at 20 fps), since only the shapes matte
     python bench/bench_training.py                      # paper sizes
     python bench/bench_training.py --iterations 1 --batch 4 --frames 40 --json out.json
     python bench/bench_training.py --recipe --dataset out/model/data.npz   # make model's time here
+    python bench/bench_training.py --allocator --dataset out/model/data.npz --iterations 4
 
 --recipe times --iterations iterations of each phase of make model's recipe (scripts/make_model.sh's
 defaults) on one thread, as make model trains, in fp32 and, on a CPU with bf16 units, the warm
@@ -21,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 from pathlib import Path
 
@@ -177,6 +179,52 @@ def print_recipe(r: dict) -> None:
           f'make model in fp32 on this machine: about {r["make_model_hours_fp32"]:.1f} h')
 
 
+def allocator_times(dataset_args: list[str], iterations: int) -> dict:
+    """The six-draw warm-start iteration on one thread with glibc's default allocator settings
+    and with keep_freed_memory (what every CPU Trainer calls): wall, user and system seconds and
+    minor page faults per iteration. Each in its own process, since mallopt cannot be undone."""
+    import subprocess
+    import sys
+
+    out = {}
+    for mode in ('default', 'keep_freed_memory'):
+        run = subprocess.run([sys.executable, __file__, '--allocator-child', mode,
+                              '--iterations', str(iterations), *dataset_args],
+                             capture_output=True, text=True, check=True,
+                             env={**os.environ, 'OMP_NUM_THREADS': '1'})
+        out[mode] = json.loads(run.stdout.splitlines()[-1])
+    return out
+
+
+def allocator_child(dataset: Dataset, mode: str, iterations: int) -> dict:
+    import resource
+
+    from cospeech_ros.model import train
+
+    if mode == 'default':
+        train.keep_freed_memory = lambda: False
+    torch.set_num_threads(1)
+    config = TrainConfig(variant='cgan', variety_samples=6, variety_weight=10.0,
+                         noise_chunk_frames=40, pretrain_iterations=10**6, iterations=10**6)
+    trainer = Trainer(dataset, config, '/tmp/cospeech-bench', progress=False)
+    trainer.step()                           # warm-up
+    before, start = resource.getrusage(resource.RUSAGE_SELF), time.perf_counter()
+    for _ in range(iterations):
+        trainer.step()
+    wall, after = time.perf_counter() - start, resource.getrusage(resource.RUSAGE_SELF)
+    return {'wall_s': wall / iterations, 'user_s': (after.ru_utime - before.ru_utime) / iterations,
+            'system_s': (after.ru_stime - before.ru_stime) / iterations,
+            'minor_faults': (after.ru_minflt - before.ru_minflt) / iterations}
+
+
+def print_allocator(r: dict) -> None:
+    print(f'{"six-draw warm start, 1 thread":<30}{"wall s":>8}{"user s":>8}{"system s":>10}'
+          f'{"page faults":>13}')
+    for mode, t in r.items():
+        print(f'{mode:<30}{t["wall_s"]:>8.2f}{t["user_s"]:>8.2f}{t["system_s"]:>10.2f}'
+              f'{t["minor_faults"]:>13.0f}')
+
+
 def main(argv=None) -> dict:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--iterations', type=int, default=2)
@@ -191,10 +239,28 @@ def main(argv=None) -> dict:
                         'bf16 one takes minutes at 2048)')
     p.add_argument('--json', help='also write the results here')
     p.add_argument('--recipe', action='store_true', help="time make model's phases instead")
-    p.add_argument('--dataset', help='with --recipe: a prepared dataset (make model\'s) instead '
-                                     'of random sequences of the paper\'s shapes')
+    p.add_argument('--dataset', help='with --recipe or --allocator: a prepared dataset (make '
+                                     'model\'s) instead of random sequences of the paper\'s shapes')
+    p.add_argument('--allocator', action='store_true',
+                   help='time a warm-start iteration with glibc\'s default allocator settings '
+                        'and with keep_freed_memory instead')
+    p.add_argument('--allocator-child', choices=('default', 'keep_freed_memory'),
+                   help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     torch.set_num_threads(torch.get_num_threads())
+    if args.allocator or args.allocator_child:
+        dataset_args = (['--dataset', args.dataset] if args.dataset else
+                        ['--takes', str(args.takes), '--frames', str(args.frames)])
+        if args.allocator_child:
+            dataset = Dataset.load(args.dataset) if args.dataset else random_dataset(args.takes,
+                                                                                     args.frames)
+            print(json.dumps(allocator_child(dataset, args.allocator_child, args.iterations)))
+            return {}
+        results = allocator_times(dataset_args, args.iterations)
+        print_allocator(results)
+        if args.json:
+            Path(args.json).write_text(json.dumps(results, indent=2))
+        return results
     if args.recipe:
         dataset = Dataset.load(args.dataset) if args.dataset else random_dataset(args.takes,
                                                                                  args.frames)

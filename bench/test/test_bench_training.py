@@ -64,3 +64,19 @@ def test_the_recipe_mode_adds_make_models_phases_up(tmp_path, capsys):
     assert 'CGAN_SEEDS=${CGAN_SEEDS:-$SEED}' in script
     assert '$((450 + L1_WARM))' in script and n == {'l1': 800, 'variety': 300, 'cgan': 250,
                                                     'unrolled': 150, 'deterministic': 2000}
+
+
+def test_the_allocator_mode_compares_glibcs_default_with_kept_memory(tmp_path, capsys):
+    out = tmp_path / 'allocator.json'
+    returned = bench_training.main(['--allocator', '--iterations', '1', '--takes', '6',
+                                    '--frames', '20', '--json', str(out)])
+    printed = capsys.readouterr().out
+    saved = json.loads(out.read_text())
+    assert saved == returned and set(saved) == {'default', 'keep_freed_memory'}
+    for mode, t in saved.items():
+        assert t['wall_s'] > 0 and t['user_s'] > 0 and t['system_s'] >= 0
+        row = next(line.split() for line in printed.splitlines() if line.startswith(mode + ' '))
+        assert row[1:] == [f'{t["wall_s"]:.2f}', f'{t["user_s"]:.2f}', f'{t["system_s"]:.2f}',
+                           f'{t["minor_faults"]:.0f}']
+    # (that keep_freed_memory saves the page faults is test_pipeline.py's test; here the
+    # buffers are too small for glibc to map them fresh anyway)
