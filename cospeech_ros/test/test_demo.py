@@ -33,7 +33,8 @@ def test_repetitions_are_aligned_by_their_audio_stamps():
 
 def test_demo_leaves_what_a_person_wants_to_look_at(tmp_path):
     wav = espeak(tmp_path / 'hi.wav', 'Hello there, I am moving my arms while I talk.')
-    model = random_bundle(tmp_path / 'm.safetensors')
+    # a noise that moves the arms (an untrained G's barely does: 0.3-0.4 cm, below the bound)
+    model = random_bundle(tmp_path / 'm.safetensors', noise_gain=10.0)
     out = tmp_path / 'demo'
     result = subprocess.run([sys.executable, '-m', 'cospeech_ros.cli.demo', '-o', str(out), '--wav', str(wav),
                              '--model', str(model), '--realtime', '2'], env=isolated_ros_env(tmp_path),
@@ -43,7 +44,7 @@ def test_demo_leaves_what_a_person_wants_to_look_at(tmp_path):
     assert summary['prosody_frames'] > 40 and summary['trajectories_accepted'] > 5
     assert summary['trajectories_rejected'] == 0 and summary['limit_violations'] == 0
     assert (out / 'joints.png').stat().st_size > 10_000
-    # spoken twice: a stochastic model (this random one) moves differently the second time
+    # spoken twice: a stochastic model moves differently the second time
     assert summary['repetitions'] == 2 and summary['model_kind'] == 'cgan'
     assert summary['repetition_distance_cm'] > 0.5
     assert (out / 'repeat.png').stat().st_size > 10_000

@@ -39,10 +39,14 @@ from cospeech_ros_msgs.srv import GenerateGesture  # noqa: E402
 CONTROLLER = '/upper_body_controller/joint_trajectory'
 
 
-def random_bundle(path):
+def random_bundle(path, noise_gain: float = 1.0):
+    """An untrained CGAN; `noise_gain` scales its noise input layer (at initialisation the noise
+    moves the arms by well under a centimetre)."""
     import torch
     torch.manual_seed(0)
     G = Generator()
+    with torch.no_grad():
+        G.n_fc.weight.mul_(noise_gain)
     save_bundle(path, G, MinMaxScaler(np.zeros(6), np.array([1.5, .03, .004, 2.2, .02, .004])),
                 MinMaxScaler(np.tile([-20.0, 60.0, -40.0], 11), np.tile([20.0, 140.0, 10.0], 11)),
                 build_meta('cgan', G, {}, {}))
