@@ -8,8 +8,8 @@
 # its checkpoint; it trains beside the baseline, then the unrolled run beside the plain CGAN,
 # one thread each. CGAN_SEEDS="0 1 2" adds plain-CGAN seeds (each with its own warm start) that
 # compete as one pool on dev. Each training resumes from its checkpoint, so an interrupted
-# `make model` continues. The recipe fits 2.5 h on 2 cores without bf16 units (fp32; measured
-# end to end, docs/evaluation.md; `python bench/bench_training.py --recipe` estimates it).
+# `make model` continues. Its time depends on the CPU (docs/evaluation.md: about 2.5 h on an
+# AVX2-only 2-core EPYC in fp32, estimated; `python bench/bench_training.py --recipe` estimates it on yours).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-out/model}
