@@ -225,6 +225,11 @@ def print_allocator(r: dict) -> None:
               f'{t["minor_faults"]:>13.0f}')
 
 
+def given_dataset(args) -> Dataset:
+    """--dataset, else random sequences of --takes and --frames."""
+    return Dataset.load(args.dataset) if args.dataset else random_dataset(args.takes, args.frames)
+
+
 def main(argv=None) -> dict:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--iterations', type=int, default=2)
@@ -252,9 +257,8 @@ def main(argv=None) -> dict:
         dataset_args = (['--dataset', args.dataset] if args.dataset else
                         ['--takes', str(args.takes), '--frames', str(args.frames)])
         if args.allocator_child:
-            dataset = Dataset.load(args.dataset) if args.dataset else random_dataset(args.takes,
-                                                                                     args.frames)
-            print(json.dumps(allocator_child(dataset, args.allocator_child, args.iterations)))
+            print(json.dumps(allocator_child(given_dataset(args), args.allocator_child,
+                                             args.iterations)))
             return {}
         results = allocator_times(dataset_args, args.iterations)
         print_allocator(results)
@@ -262,9 +266,7 @@ def main(argv=None) -> dict:
             Path(args.json).write_text(json.dumps(results, indent=2))
         return results
     if args.recipe:
-        dataset = Dataset.load(args.dataset) if args.dataset else random_dataset(args.takes,
-                                                                                 args.frames)
-        results = recipe_times(dataset, args.iterations)
+        results = recipe_times(given_dataset(args), args.iterations)
         print_recipe(results)
         if args.json:
             Path(args.json).write_text(json.dumps(results, indent=2))

@@ -201,10 +201,10 @@ def keep_freed_memory() -> bool:
 
     A training step allocates and frees LSTM buffers of tens of MB. Above glibc's mmap
     threshold each one is mapped fresh, and its pages are faulted in and zeroed by the kernel
-    on every step. On one thread that was about a quarter of an iteration's CPU time, as system
-    time (bench/bench_training.py prints both). Raising the mmap and trim thresholds keeps the
-    buffers in the heap for the next step; memory then stays at its peak, which a training
-    process reaches in its first iteration anyway. Returns whether glibc took the settings
+    on every step. That was a fifth (make model) to a third (one six-draw iteration) of the CPU
+    time, as system time (bench/bench_training.py --allocator prints both). Raising the mmap
+    and trim thresholds keeps the buffers in the heap for the next step; memory then stays at
+    its peak, which a training process reaches in its first iteration anyway. Returns whether glibc took the settings
     (False off glibc, e.g. macOS or musl, where nothing changes).
     """
     import ctypes
@@ -579,7 +579,8 @@ class Trainer:
             del shapes['variant']      # a GAN's warm start: D has not been trained yet
         if shapes:
             raise ValueError(f'{path} has other networks {shapes} (saved, now): a branch keeps '
-                             f'{", ".join(BRANCH_MUST_MATCH)}')
+                             f'{", ".join(BRANCH_MUST_MATCH)} (the GAN variant may change only '
+                             f'from a checkpoint inside the warm start)')
         if state['iteration'] > self.config.iterations:
             raise ValueError(f'{path} is at iteration {state["iteration"]}, past --iterations '
                              f'{self.config.iterations}')
