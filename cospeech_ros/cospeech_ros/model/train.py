@@ -204,8 +204,8 @@ def keep_freed_memory() -> bool:
     on every step. That was a fifth (make model) to a third (one six-draw iteration) of the CPU
     time, as system time (bench/bench_training.py --allocator prints both). Raising the mmap
     and trim thresholds keeps the buffers in the heap for the next step; memory then stays at
-    its peak, which a training process reaches in its first iteration anyway. Returns whether glibc took the settings
-    (False off glibc, e.g. macOS or musl, where nothing changes).
+    its peak, which a training process reaches in its first iteration anyway. Returns whether
+    glibc took the settings (False off glibc, e.g. macOS or musl, where nothing changes).
     """
     import ctypes
     import sys
