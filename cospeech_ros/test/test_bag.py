@@ -7,6 +7,7 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,7 +21,7 @@ from ros_env import isolated_ros_env  # noqa: E402
 from rosbags.rosbag2 import Reader  # noqa: E402
 from waiting import wait_until  # noqa: E402
 
-from cospeech_ros.features.audio import decode_pcm, read_wav  # noqa: E402
+from cospeech_ros.features.audio import decode_pcm, encode_pcm, read_wav  # noqa: E402
 from cospeech_ros.ros.bag import BagPlayer, write_audio_bag  # noqa: E402
 from cospeech_ros.ros.stamps import to_ns  # noqa: E402
 from cospeech_ros_msgs.msg import AudioChunk  # noqa: E402
@@ -46,7 +47,7 @@ def test_record_writes_a_rosbag2_mcap_bag_rclpy_can_read(tmp_path, speech_wav):
     audio = read_wav(speech_wav)
     expected = int(np.ceil(len(audio.samples) / round(0.05 * audio.sample_rate)))
     assert topic['message_count'] == expected
-    samples, stamps = [], []
+    samples, stamps, ends = [], [], []
     with Reader(bag) as reader:
         for _, timestamp, data in reader.messages():
             msg = deserialize_message(data, AudioChunk)         # what rclpy subscribers receive
@@ -54,6 +55,8 @@ def test_record_writes_a_rosbag2_mcap_bag_rclpy_can_read(tmp_path, speech_wav):
             assert stamp == timestamp and msg.encoding == 'S16LE' and msg.channels == 1
             samples.append(decode_pcm(bytes(msg.data), msg.encoding, msg.channels))
             stamps.append(stamp)
+            ends.append(msg.end_of_stream)
+    assert ends == [False] * (expected - 1) + [True]            # one utterance: its end is marked
     assert stamps[0] == 12_500_000_000
     step = round(0.05 * audio.sample_rate)                      # whole samples per chunk
     np.testing.assert_allclose(np.diff(stamps), step / audio.sample_rate * 1e9, atol=1)
@@ -106,3 +109,77 @@ def test_player_publishes_the_recorded_messages_paced_by_rate(tmp_path, speech_w
         rclpy.try_shutdown()
         os.environ.clear()
         os.environ.update(saved)
+
+
+def old_audio_chunk_bag(path, audio, chunk: int):
+    """A bag recorded before AudioChunk had end_of_stream: the definition and bytes of then."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    from cospeech_ros.ros.bag import AUDIO_MSGTYPE
+
+    msg_folder = Path(__file__).resolve().parents[2] / 'cospeech_ros_msgs' / 'msg'
+    current = (msg_folder / 'AudioChunk.msg').read_text()
+    then = current[:current.index('# True on a stream')]
+    assert 'end_of_stream' not in then
+    store = get_typestore(Stores.ROS2_JAZZY)
+    store.register(get_types_from_msg(then, AUDIO_MSGTYPE))
+    Chunk, Header = store.types[AUDIO_MSGTYPE], store.types['std_msgs/msg/Header']
+    Time = store.types['builtin_interfaces/msg/Time']
+    sent = []
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        connection = writer.add_connection('/robot_speech', AUDIO_MSGTYPE, typestore=store)
+        for i in range(0, len(audio.samples), chunk):
+            ns = 7 * 10**9 + i * 10**9 // audio.sample_rate
+            data = np.frombuffer(encode_pcm(audio.samples[i:i + chunk], 'S16LE'), dtype=np.uint8)
+            msg = Chunk(header=Header(stamp=Time(sec=ns // 10**9, nanosec=ns % 10**9), frame_id='tts'),
+                        sample_rate=audio.sample_rate, channels=1, encoding='S16LE', data=data)
+            writer.write(connection, ns, store.serialize_cdr(msg, AUDIO_MSGTYPE))
+            sent.append((ns, bytes(data)))
+    return sent
+
+
+def test_a_bag_recorded_under_an_earlier_definition_replays_with_the_new_fields_at_their_defaults(
+        tmp_path, speech_wav):
+    from cospeech_ros.ros.bag import definition_upgrade
+
+    audio = read_wav(speech_wav)
+    sent = old_audio_chunk_bag(tmp_path / 'old', audio, 1600)
+    with Reader(tmp_path / 'old') as reader:
+        connection, = reader.connections
+        upgrade = definition_upgrade(connection)
+        assert upgrade is not None
+        for (ns, data), (_, _, raw) in zip(sent, reader.messages(), strict=True):
+            with pytest.raises(Exception, match='deserialize'):   # as recorded: unreadable today
+                deserialize_message(raw, AudioChunk)
+            msg = deserialize_message(upgrade(raw), AudioChunk)
+            assert (to_ns(msg.header.stamp), bytes(msg.data)) == (ns, data)
+            assert msg.header.frame_id == 'tts' and msg.sample_rate == audio.sample_rate
+            assert msg.end_of_stream is False
+    write_audio_bag(audio, tmp_path / 'new')
+    with Reader(tmp_path / 'new') as reader:                     # today's: published as recorded
+        assert definition_upgrade(reader.connections[0]) is None
+    # and BagPlayer publishes the upgraded bytes, which a subscriber of today's AudioChunk reads
+    saved = dict(os.environ)
+    os.environ.update(isolated_ros_env(tmp_path))
+    rclpy.init()
+    try:
+        node = rclpy.create_node('old_bag_test')
+        got = []
+        node.create_subscription(AudioChunk, '/robot_speech', got.append, 500)
+        player = BagPlayer(node, tmp_path / 'old', rate=20.0)
+        executor = rclpy.executors.SingleThreadedExecutor()
+        executor.add_node(node)
+        threading.Thread(target=executor.spin, daemon=True).start()
+        assert player.wait_for_subscribers(10)
+        time.sleep(0.5)
+        assert player.play() == len(sent)
+        wait_until(lambda: len(got) == len(sent), 10, 'every chunk of the old bag delivered')
+        executor.shutdown()
+        player.close()
+        assert [(to_ns(m.header.stamp), bytes(m.data)) for m in got] == sent
+    finally:
+        rclpy.try_shutdown()
+        os.environ.clear()
+        os.environ.update(saved)
+

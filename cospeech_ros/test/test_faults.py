@@ -30,7 +30,7 @@ from cospeech_ros.ros.audio_stream import audio_chunks, publish_paced  # noqa: E
 from cospeech_ros.ros.bag import write_audio_bag  # noqa: E402
 from cospeech_ros.ros.diagnostics import status_values  # noqa: E402
 from cospeech_ros.ros.node_tools import OncePerCause  # noqa: E402
-from cospeech_ros.ros.stamps import to_seconds  # noqa: E402
+from cospeech_ros.ros.stamps import time_msg, to_seconds  # noqa: E402
 from cospeech_ros.ros.trajectory import rejection_reason  # noqa: E402
 from cospeech_ros_msgs.msg import AudioChunk, Prosody  # noqa: E402
 
@@ -238,6 +238,24 @@ def test_stamp_jumps_back_and_a_3_second_gap_start_new_streams(rig, speech):
     assert rig.logged('prosody_node', 'audio gap of 3.000 s') == 1
     starts = lambda: [m.seq for _, m in rig.log.snapshot()['prosody']].count(0)  # noqa: E731
     wait_until(lambda: starts() >= 6, 15, 'every jump starting a stream at seq 0')
+    rig.alive()
+
+
+def test_an_empty_chunk_marked_end_of_stream_ends_the_stream_without_a_warning(rig, speech):
+    """A source that learns of its end only after its last audio sends the mark alone."""
+    def speak_twice():
+        rig.send_audio(speech.samples, speech.sample_rate)
+        mark = AudioChunk(end_of_stream=True)                 # no audio, no format: the mark only
+        mark.header.stamp = time_msg(rig.stamp_ns)
+        rig.audio.publish(mark)
+        rig.send_audio(speech.samples, speech.sample_rate)   # its stamps go on where the first's end
+
+    frames = frames_after(rig, speak_twice)
+    starts = [i for i, f in enumerate(frames) if f.seq == 0]
+    assert len(starts) == 2, f'streams started at frames {starts}: the mark did not end the first'
+    assert [i for i, f in enumerate(frames) if f.end_of_stream] == [starts[1] - 1, len(frames) - 1]
+    logged = rig.nodes['prosody_node'].output()[rig.log_start['prosody_node']:]
+    assert 'empty audio' not in logged and 'sample_rate' not in logged, logged[-2000:]
     rig.alive()
 
 

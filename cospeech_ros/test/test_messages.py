@@ -79,11 +79,11 @@ def _spin_until(node, predicate, timeout=20.0):
 def test_messages_and_service_round_trip_between_processes(ros):
     node = ros
     audio = AudioChunk(sample_rate=16000, channels=2, encoding=AudioChunk.ENCODING_S16LE,
-                       data=bytes(range(256)) * 4)
+                       data=bytes(range(256)) * 4, end_of_stream=True)
     audio.header.stamp = Time(sec=12, nanosec=345)
     audio.header.frame_id = 'mic'
     prosody = Prosody(seq=2**40 + 3, f0=123.5, intensity=61.25, voiced=True,
-                      features=[0.5, -0.1, 0.01, 0.9, 0.02, -0.003])
+                      features=[0.5, -0.1, 0.01, 0.9, 0.02, -0.003], end_of_stream=True)
     skeleton = SkeletonFrame(joint_names=['Spine', 'Head'],
                              positions=[Point(x=0.1, y=0.2, z=0.3), Point(x=-1.0, y=0.0, z=2.5)])
     sent = {'audio': audio, 'prosody': prosody, 'skeleton': skeleton}
@@ -104,8 +104,9 @@ def test_messages_and_service_round_trip_between_processes(ros):
     assert set(received) == set(sent)
     assert bytes(received['audio'].data) == bytes(range(256)) * 4
     assert received['audio'].header == audio.header and received['audio'].channels == 2
-    assert received['audio'].encoding == 'S16LE'
+    assert received['audio'].encoding == 'S16LE' and received['audio'].end_of_stream
     assert received['prosody'].seq == prosody.seq and received['prosody'].voiced
+    assert received['prosody'].end_of_stream
     assert list(received['prosody'].features) == pytest.approx(list(prosody.features), abs=1e-7)
     assert received['skeleton'] == skeleton
 

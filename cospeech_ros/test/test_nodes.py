@@ -88,11 +88,12 @@ class Pipeline:
                 self.got[key].append((time.monotonic(), msg))
         return keep
 
-    def stream(self, wav, chunk_s=0.02, realtime=1.0, start_ns=None, encoding='S16LE'):
+    def stream(self, wav, chunk_s=0.02, realtime=1.0, start_ns=None, encoding='S16LE',
+               end_of_stream=False):
         audio = read_wav(wav)
         start_ns = start_ns if start_ns is not None else self.test.get_clock().now().nanoseconds
         chunks = audio_chunks(audio.samples, audio.sample_rate, start_ns,
-                              int(chunk_s * audio.sample_rate), encoding)
+                              int(chunk_s * audio.sample_rate), encoding, end_of_stream=end_of_stream)
         with steady_publishing():
             publish_paced(self.audio.publish, chunks, audio.sample_rate, realtime)
         return audio, start_ns
@@ -172,6 +173,35 @@ def test_stream_to_trajectories_markers_and_rest(pipeline, speech):
         assert all(np.isfinite([p.x, p.y, p.z]).all() for p in spheres.points + lines.points)
     skeleton = got['skeleton'][-1][1]
     assert len(skeleton.joint_names) == 11 and skeleton.header.frame_id == 'torso'
+
+
+def test_a_marked_end_of_stream_is_flushed_at_once_and_ends_the_stream(pipeline, speech):
+    """Two utterances back to back, each with its last chunk marked (as speech_node sends them).
+
+    Their stamps are contiguous, so only the mark can end the first stream (unmarked, the second
+    would continue it: no gap); and gesture_node flushes a tail only on the mark here, its
+    timeout being set beyond the test, so the second utterance's last frame moves the arm only
+    if the mark emitted it.
+    """
+    import dataclasses
+
+    gesture = pipeline.nodes[1]
+    gesture.session.configure(dataclasses.replace(gesture.session.settings, flush_after=1e6))
+    first, start_ns = pipeline.stream(speech, end_of_stream=True)
+    pipeline.stream(speech, start_ns=start_ns + round(len(first.samples) * 1e9 / first.sample_rate),
+                    end_of_stream=True)
+    wait_until(pipeline.back_at_rest, 20, 'the arm back at rest after the speech')
+    got = pipeline.snapshot()
+    frames = [m for _, m in got['prosody']]
+    restart = [i for i, f in enumerate(frames) if f.seq == 0]
+    assert len(restart) == 2, f'streams started at {restart}: the mark did not end the first'
+    expected = len(extract_prosody(first))
+    for stream in (frames[:restart[1]], frames[restart[1]:]):
+        assert expected - 1 <= len(stream) <= expected       # the first chunk may be lost (sensor data)
+        assert [f.end_of_stream for f in stream] == [False] * (len(stream) - 1) + [True]
+    played = np.array([to_seconds(s.audio_stamp) for _, s in got['skeleton']])
+    for last in (frames[restart[1] - 1], frames[-1]):
+        assert np.abs(played - to_seconds(last.header.stamp)).min() < 1e-3, 'a marked tail was not emitted'
 
 
 def test_mute_glides_to_rest_and_unmute_resumes(pipeline, speech):

@@ -356,6 +356,44 @@ def test_joins_keep_every_frame_on_its_sound_within_the_velocity_limit(bundle, l
                          hop.first + FRAME_PERIOD * np.arange(len(hop.positions)), hop.positions)
 
 
+@pytest.mark.parametrize('marked', [True, False])
+def test_a_last_frame_marked_end_of_stream_emits_the_tail_when_it_comes(bundle, marked):
+    """speech_node marks an utterance's end: its last lookahead_frames leave with the last frame,
+    each on its sound; unmarked, they wait for flush_after without Prosody, and the frames the
+    controller played as predictions meanwhile are not played again."""
+    from cospeech_ros.speech.playout import SPEECH_LATENCY
+    from cospeech_ros.streaming.session import SessionSettings
+
+    session = GestureSession(bundle, RobotConfig.load('sim'), SessionSettings(latency=SPEECH_LATENCY))
+    features = speech_features(80)
+    sent = []
+    for seq, frame in enumerate(features):
+        stamp = 10 ** 9 + round((seq + 0.5) * FRAME_NS)
+        now = stamp + UPSTREAM_NS
+        end = marked and seq == len(features) - 1
+        for hop in session.prosody(frame, seq, stamp, True, now, end_of_stream=end) + \
+                (session.tick(now) if seq % TICK_FRAMES == 0 else []):
+            session.sent(hop, now)
+            sent.append((now, hop))
+    last_arrived = now
+    for _ in range(10):                                   # 1 s without Prosody
+        now += TICK_FRAMES * FRAME_NS
+        for hop in session.tick(now):
+            session.sent(hop, now)
+            sent.append((now, hop))
+    final = {audio: (sent_ns, hop, point) for sent_ns, hop in sent for audio, point, _ in hop.frames if audio}
+    assert sorted(final) == [10 ** 9 + round((k + 0.5) * FRAME_NS) for k in range(len(features))]
+    tail_sent = final[max(final)][0]
+    if not marked:
+        assert tail_sent - last_arrived > session.settings.flush_after * 1e9
+        return
+    assert tail_sent == last_arrived
+    behind = np.array([plays_at(hop, point) - (audio + round(SPEECH_LATENCY * 1e9))
+                       for audio, (_, hop, point) in final.items()])
+    assert np.abs(behind).max() <= LATE_S * 1e9
+    assert 'late' not in {cause for cause, _ in session.report.warnings}
+
+
 def test_a_latency_the_pipeline_cannot_meet_is_reported_with_how_late(bundle):
     session, _ = synchronised(bundle, 0.2, seconds=2.0)
     late = [message for cause, message in session.report.warnings if cause == 'late']

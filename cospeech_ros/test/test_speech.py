@@ -52,7 +52,7 @@ def test_each_block_is_streamed_when_spoken_and_played_latency_later(tmp_path, m
     clock = FakeClock()
     streamed = []
     player = UtterancePlayer(speech, WavSink(tmp_path), 'u',
-                             lambda s, stamp: streamed.append((clock.t, stamp, len(s))),
+                             lambda s, stamp, last: streamed.append((clock.t, stamp, len(s), last)),
                              clock.now, clock.t, latency=0.3, chunk_s=0.1)
     def advance(seconds):
         clock.t += round(seconds * 1e9)
@@ -62,7 +62,9 @@ def test_each_block_is_streamed_when_spoken_and_played_latency_later(tmp_path, m
     playout = player.run()
     assert playout.outcome == 'completed' and playout.played_samples == 1000
     # chunk i (100 samples) is stamped with its first sample and sent when its last one exists
-    assert streamed == [(start + (i + 1) * 100_000_000, start + i * 100_000_000, 100) for i in range(10)]
+    # and only the last is marked as the stream's end
+    assert streamed == [(start + (i + 1) * 100_000_000, start + i * 100_000_000, 100, i == 9)
+                        for i in range(10)]
     # and played 0.3 s after its stamp
     assert playout.played == [(i * 100, start + i * 100_000_000 + 300_000_000) for i in range(10)]
     assert playout.sample_time_ns(150) == start + 450_000_000
@@ -76,7 +78,7 @@ def test_stop_silences_the_speaker_at_once():
     speech = Speech(np.zeros(22050 * 5, np.float32), 22050)
     import time
     now = lambda: time.monotonic_ns()  # noqa: E731
-    player = UtterancePlayer(speech, NullSink(), 'u', lambda s, stamp: None, now, now(), latency=0.1)
+    player = UtterancePlayer(speech, NullSink(), 'u', lambda s, stamp, last: None, now, now(), latency=0.1)
     player.start()
     time.sleep(0.5)
     stopped = time.monotonic_ns()
@@ -117,7 +119,7 @@ def test_the_play_loop_is_over_before_the_sink_closes():
 
     sink = SlowClose()
     now = lambda: time.monotonic_ns()  # noqa: E731
-    player = UtterancePlayer(Speech(np.zeros(22050, np.float32), 22050), sink, 'u', lambda s, t: None,
+    player = UtterancePlayer(Speech(np.zeros(22050, np.float32), 22050), sink, 'u', lambda s, t, last: None,
                              now, now(), latency=0.0)
     player.start()
     player.stop()

@@ -36,7 +36,7 @@ def pipeline(tmp_path_factory):
 
     from cospeech_ros.ros.stamps import to_ns
     from cospeech_ros_msgs.action import Say
-    from cospeech_ros_msgs.msg import SkeletonFrame
+    from cospeech_ros_msgs.msg import AudioChunk, SkeletonFrame
 
     logs = tmp_path_factory.mktemp('speech_node')
     env = isolated_ros_env(logs)
@@ -49,7 +49,9 @@ def pipeline(tmp_path_factory):
              NodeProcess('speech_node', env, logs, ('-p', f'wav_folder:={speech_dir}'))]
     rclpy.init()
     node = rclpy.create_node('dialogue_manager')
-    got = {'skeleton': [], 'joints': [], 'trajectory': []}
+    got = {'skeleton': [], 'joints': [], 'trajectory': [], 'chunks': []}
+    node.create_subscription(AudioChunk, '/robot_speech', lambda m: got['chunks'].append(
+        (to_ns(m.header.stamp), m.end_of_stream)), 1000)        # reliable, as speech_node publishes
     node.create_subscription(SkeletonFrame, '/skeleton', lambda m: got['skeleton'].append(
         (to_ns(m.header.stamp), to_ns(m.audio_stamp))), 1000)
     node.create_subscription(JointState, '/joint_states', lambda m: got['joints'].append(
@@ -123,6 +125,10 @@ def test_a_goal_plays_with_feedback_and_its_motion_lines_up_with_its_words(pipel
     assert played == sorted(played) and {'robot', 'rhythm'} & {f.word for f in feedback}
     record = records(pipeline)[-1]
     assert record['outcome'] == 'completed' and [w[0] for w in record['words']][:2] == ['Hello', 'I']
+    # its last chunk, and only that one, ends the stream (prosody_node and gesture_node flush it at once)
+    marks = [end for stamp, end in pipeline['got']['chunks'] if stamp >= record['stamp_ns']]
+    assert len(marks) == -(-record['total_samples'] // round(0.02 * record['sample_rate']))
+    assert marks == [False] * (len(marks) - 1) + [True]
     offsets = word_offsets(record, pipeline['got']['skeleton'])
     assert len(offsets) >= len(record['words']) - 1
     # in sync: the typical word's gesture within half a frame of its sound (as soon as possible

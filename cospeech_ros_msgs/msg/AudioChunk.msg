@@ -23,3 +23,8 @@ string encoding
 # Interleaved samples: byte offset of sample i of channel c is (i * channels + c) * bytes_per_sample.
 # The length must be a multiple of channels * bytes_per_sample.
 uint8[] data
+
+# True on a stream's last chunk: its source sends no more of this stream (a speech synthesiser
+# at the end of an utterance), so a consumer ends the stream at once instead of waiting for the
+# audio to stop. A microphone leaves it false; a gap in the stamps still ends a stream.
+bool end_of_stream

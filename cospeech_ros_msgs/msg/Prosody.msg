@@ -28,3 +28,9 @@ bool voiced
 # pitch = max(log(f0 + 1) - 4, 0), and d_/dd_ are first/second differences per millisecond of the
 # 5 ms series (the authors' definition), each averaged over the frame's ten 5 ms samples.
 float32[6] features
+
+# True on the stream's last frame: no frame seq + 1 follows, so a consumer emits what it holds
+# back for lookahead at once. prosody_node sets it when the stream ends (the audio's own
+# end_of_stream, audio that stopped, a gap, a format change); a stream whose frames all left
+# before it ended has no marked frame.
+bool end_of_stream

@@ -154,7 +154,7 @@ def run(out: Path, wav: str | None, model: str, realtime: float, repeat: int = 2
     time.sleep(0.5)
     step = int(0.02 * audio.sample_rate)
     start_ns = demo.get_clock().now().nanoseconds
-    chunks = audio_chunks(audio.samples, audio.sample_rate, start_ns, step)
+    chunks = audio_chunks(audio.samples, audio.sample_rate, start_ns, step, end_of_stream=True)
     started = publish_paced(publisher.publish, tqdm(chunks, desc='streaming speech', unit='chunk',
                                           total=-(-len(audio.samples) // step)),
                   audio.sample_rate, realtime)

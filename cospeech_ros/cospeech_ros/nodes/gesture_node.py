@@ -208,7 +208,7 @@ class GestureNode(Node):
     def on_prosody(self, msg: Prosody) -> None:
         received = time.perf_counter()
         hops = self.session.prosody(msg.features, msg.seq, to_ns(msg.header.stamp), msg.voiced,
-                                    self.now_ns())
+                                    self.now_ns(), msg.end_of_stream)
         if not hops:
             return
         for hop in hops:

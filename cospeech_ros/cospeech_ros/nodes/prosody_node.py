@@ -4,9 +4,12 @@ Subscribes to the robot's own speech on `robot_speech` (SensorData QoS, overrida
 `audio_message` parameter says: cospeech_ros_msgs/AudioChunk, ros-drivers audio_common's
 AudioDataStamped (with its AudioInfo on `robot_speech_info`) or mgonzs13's audio_common
 AudioStamped (ros/audio.py decodes all three). Runs the streaming extractor and publishes every
-frame once, in order, with sequence numbers. A gap or jump in the stamps, or a change of format,
-ends the stream (its last frames are flushed) and starts a new one at seq 0; each cause is logged
-once, and is on /diagnostics (WARN for unusable input, ERROR while Praat cannot analyse it).
+frame once, in order, with sequence numbers. An AudioChunk marked end_of_stream (speech_node
+marks an utterance's last; an empty one may carry the mark alone), audio that stops for
+IDLE_FLUSH_S, a gap or jump in the stamps, or a change of format ends the stream: its last frames
+are published at once, the last of them marked end_of_stream, and the next audio starts a new
+stream at seq 0. Each cause is logged once, and is on /diagnostics (WARN for unusable input,
+ERROR while Praat cannot analyse it).
 """
 
 from __future__ import annotations
@@ -110,7 +113,12 @@ class ProsodyNode(Node):
 
     # -- input ---------------------------------------------------------------------------------
     def on_chunk(self, msg) -> None:
+        if msg.end_of_stream and not len(msg.data):
+            self.end_stream('end of stream')
+            return
         self._decoded(msg, decode_chunk)
+        if msg.end_of_stream:
+            self.end_stream('end of stream')
 
     def on_audio_stamped(self, msg) -> None:
         self._decoded(msg, decode_audio_stamped)
@@ -191,7 +199,7 @@ class ProsodyNode(Node):
         if self.stream is None:
             return
         try:
-            self.publish(self.extractor.flush())
+            self.publish(self.extractor.flush(), end_of_stream=True)
         except ProsodyError as err:
             self.analysis_failed(err)
             return
@@ -208,7 +216,8 @@ class ProsodyNode(Node):
         self.stream = None
         self.extractor = None
 
-    def publish(self, frames: ProsodyFrames) -> None:
+    def publish(self, frames: ProsodyFrames, end_of_stream: bool = False) -> None:
+        """Publish `frames`; with `end_of_stream` the last of them is the stream's last."""
         _, first, _, frame_id = self.stream
         for i in range(len(frames)):
             msg = Prosody()
@@ -220,6 +229,7 @@ class ProsodyNode(Node):
             msg.intensity = float(frames.intensity[i])
             msg.voiced = bool(frames.voiced[i])
             msg.features = np.asarray(frames.features[i], dtype=np.float32)
+            msg.end_of_stream = end_of_stream and i == len(frames) - 1
             self.publisher.publish(msg)
             self.seq += 1
             self.published += 1

@@ -244,7 +244,8 @@ class SpeechNode(Node):
                                      f'start_stamp: it was less than the latency ({latency} s) away')
             player = UtterancePlayer(
                 speech, self.new_sink(), f'utterance-{self.utterances:04d}',
-                lambda samples, stamp_ns: self._stream(samples, stamp_ns, speech.sample_rate),
+                lambda samples, stamp_ns, last: self._stream(samples, stamp_ns, speech.sample_rate,
+                                                             last),
                 self.now_ns, stamp, latency, output_latency=self.get_parameter('output_latency').value)
             utterance['player'] = player
             self.current = utterance
@@ -271,9 +272,11 @@ class SpeechNode(Node):
         self.stop_pub.publish(Header(stamp=time_msg(max(end, p.stamp_ns + 1)), frame_id=f'speech_node {why}'))
         self.get_logger().info(f'{player.name} {why} after {p.played_seconds:.2f} s')
 
-    def _stream(self, samples: np.ndarray, stamp_ns: int, sample_rate: int) -> None:
+    def _stream(self, samples: np.ndarray, stamp_ns: int, sample_rate: int, last: bool) -> None:
+        # the last chunk ends the stream: prosody_node and gesture_node emit its tail at once
+        # instead of after the audio has stopped for a while (that tail would play late)
         msg = AudioChunk(sample_rate=sample_rate, channels=1, encoding=AudioChunk.ENCODING_S16LE,
-                         data=encode_pcm(samples, 'S16LE'))
+                         data=encode_pcm(samples, 'S16LE'), end_of_stream=last)
         msg.header.stamp = time_msg(stamp_ns)
         msg.header.frame_id = 'speech_node'
         self.audio_pub.publish(msg)

@@ -19,10 +19,13 @@ from cospeech_ros_msgs.msg import AudioChunk
 
 
 def audio_chunks(samples: np.ndarray, sample_rate: int, start_ns: int, chunk: int,
-                 encoding: str = 'S16LE', loop: bool = False) -> Iterator[tuple[int, AudioChunk]]:
+                 encoding: str = 'S16LE', loop: bool = False,
+                 end_of_stream: bool = False) -> Iterator[tuple[int, AudioChunk]]:
     """(samples sent so far, message) for consecutive `chunk`-sample pieces of `samples`.
 
     `samples` is (n,) or (n, channels), interleaved on the wire; with `loop` it repeats for ever.
+    `end_of_stream` marks the last piece as the stream's end (an utterance, as speech_node sends
+    it); without it the stream ends when the audio stops, as a microphone's does.
     """
     samples = np.asarray(samples)
     channels = 1 if samples.ndim == 1 else samples.shape[1]
@@ -31,7 +34,8 @@ def audio_chunks(samples: np.ndarray, sample_rate: int, start_ns: int, chunk: in
         for i in range(0, len(samples), chunk):
             part = samples[i:i + chunk]
             msg = AudioChunk(sample_rate=sample_rate, channels=channels, encoding=encoding,
-                             data=encode_pcm(part.reshape(-1), encoding))
+                             data=encode_pcm(part.reshape(-1), encoding),
+                             end_of_stream=end_of_stream and not loop and i + chunk >= len(samples))
             msg.header.stamp = time_msg(start_ns + round(sent * NS_PER_S / sample_rate))
             sent += len(part)
             yield sent, msg

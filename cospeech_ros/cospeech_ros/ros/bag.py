@@ -4,6 +4,10 @@ rosbag2 itself is C++ and not installable on machines without ROS; `rosbags` wri
 format, so `ros2 bag play` plays these bags on a ROS install, and `BagPlayer` plays them (and
 bags from `ros2 bag record`) where `ros2 bag` is missing. Messages are stored as CDR, our own
 message definitions registered in the bag, each topic with the QoS its publisher offered.
+`BagPlayer` also replays our messages recorded under an earlier definition of them (before
+AudioChunk and Prosody had end_of_stream), with the fields added since at their defaults;
+`ros2 bag play` publishes the recorded bytes as they are, which a subscriber of the newer
+definition cannot read.
 """
 
 from __future__ import annotations
@@ -23,9 +27,19 @@ from rclpy.qos import (
     qos_profile_sensor_data,
 )
 from rclpy.serialization import serialize_message
-from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.interfaces import (
+    MessageDefinitionFormat,
+    Nodetype,
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typestore
+from rosbags.typesys.store import Typestore
 
 from cospeech_ros.features.audio import Audio, encode_pcm
 from cospeech_ros.ros.stamps import NS_PER_S
@@ -97,7 +111,8 @@ def write_audio_bag(audio: Audio, path: str | Path, topic: str = '/robot_speech'
     """Speech -> a bag of AudioChunk messages; returns the message count.
 
     Each message holds `chunk_s` of audio, stamped from `start_ns` on the audio clock (default:
-    now) and logged at its stamp.
+    now) and logged at its stamp; the last is marked end_of_stream, as speech_node marks an
+    utterance's.
     """
     if not chunk_s > 0:
         raise ValueError(f'chunk_s must be > 0, got {chunk_s}')
@@ -118,7 +133,8 @@ def write_audio_bag(audio: Audio, path: str | Path, topic: str = '/robot_speech'
             data = np.frombuffer(encode_pcm(audio.samples[i:i + step], encoding), dtype=np.uint8)
             stamp = Time(sec=ns // NS_PER_S, nanosec=ns % NS_PER_S)
             msg = AudioChunk(header=Header(stamp=stamp, frame_id=frame_id),
-                             sample_rate=audio.sample_rate, channels=1, encoding=encoding, data=data)
+                             sample_rate=audio.sample_rate, channels=1, encoding=encoding, data=data,
+                             end_of_stream=i + step >= len(audio.samples))
             writer.write(connection, ns, store.serialize_cdr(msg, AUDIO_MSGTYPE))
             count += 1
     return count
@@ -184,10 +200,14 @@ class BagPlayer:
             raise ValueError(f'{self.path} has no topic {missing}; it has '
                              f'{sorted({c.topic for c in self.reader.connections})}')
         self.publishers = {}
+        self.upgrades = {}        # connection id -> the bytes as the current definition has them
         for c in self.connections:
             cls = _message_class(c.msgtype)
             self.publishers[c.id] = node.create_publisher(cls, c.topic, qos_from_bag(
                 list(getattr(c.ext, 'offered_qos_profiles', []))))
+            upgrade = definition_upgrade(c)
+            if upgrade is not None:
+                self.upgrades[c.id] = upgrade
         self.message_count = sum(c.msgcount for c in self.connections)
 
     def wait_for_subscribers(self, timeout: float) -> bool:
@@ -212,13 +232,80 @@ class BagPlayer:
                 delay = started + (timestamp - first) / 1e9 / self.rate - time.monotonic()
                 if delay > 0:
                     time.sleep(delay)
-                self.publishers[connection.id].publish(data)
+                upgrade = self.upgrades.get(connection.id)
+                self.publishers[connection.id].publish(data if upgrade is None else upgrade(data))
                 sent += 1
                 bar.update(1)
         return sent
 
     def close(self) -> None:
         self.reader.close()
+
+
+OUR_PACKAGE = 'cospeech_ros_msgs/'
+
+
+def definition_upgrade(connection):
+    """Recorded bytes -> today's, for a connection of our messages under an earlier definition.
+
+    The fields added since take their defaults. None when the bag's definition is today's (the
+    bytes are published as recorded) or the type is not ours; ValueError when a field cannot be
+    carried over.
+    """
+    msgdef = connection.msgdef
+    if not connection.msgtype.startswith(OUR_PACKAGE) or msgdef.format != MessageDefinitionFormat.MSG:
+        return None        # not ours, or a bag without (readable) definitions: as recorded
+    ours = typestore_with_ours()
+    try:
+        recorded = get_types_from_msg(msgdef.data, connection.msgtype)
+    except TypesysError:
+        return None        # a definition rosbags cannot parse: as recorded
+
+    def fields(typedefs, name):
+        return [(f.lower(), desc) for f, desc in typedefs[name][1]]
+
+    changed = sorted(name for name in recorded if name.startswith(OUR_PACKAGE)
+                     and name in ours.fielddefs and fields(recorded, name) != fields(ours.fielddefs, name))
+    if not changed:
+        return None
+    old = Typestore()          # the bag's own definitions (with the std_msgs they use)
+    old.register(recorded)
+    for name in changed:
+        _check_upgradable(fields(recorded, name), fields(ours.fielddefs, name), name)
+
+    def upgrade(data):
+        message = old.deserialize_cdr(data, connection.msgtype)
+        return bytes(ours.serialize_cdr(_as_current(message, connection.msgtype, ours), connection.msgtype))
+    return upgrade
+
+
+# a field added to one of our messages since a bag was recorded takes its type's default
+BASE_DEFAULTS = {'bool': False, 'string': ''}
+
+
+def _check_upgradable(recorded: list, current: list, name: str) -> None:
+    was = dict(recorded)
+    for field, desc in current:
+        if field in was:
+            if was[field] != desc:
+                raise ValueError(f'cannot replay {name}: its field {field!r} changed type since the bag '
+                                 f'was recorded ({was[field]} -> {desc})')
+        elif desc[0] != Nodetype.BASE:
+            raise ValueError(f'cannot replay {name}: the field {field!r} is newer than the bag and has '
+                             f'no default to fill in')
+
+
+def _as_current(message, name: str, store):
+    """The rosbags message `message` (another store's class) as `store`'s class of `name`."""
+    values = {}
+    for field, desc in store.fielddefs[name][1]:
+        if hasattr(message, field):
+            value = getattr(message, field)
+            values[field] = _as_current(value, desc[1], store) if desc[0] == Nodetype.NAME else value
+        else:
+            base = desc[1][0]
+            values[field] = BASE_DEFAULTS.get(base, 0.0 if base.startswith('float') else 0)
+    return store.types[name](**values)
 
 
 def _message_class(name: str):

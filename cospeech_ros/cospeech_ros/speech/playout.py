@@ -1,7 +1,8 @@
 """One utterance through the pipeline: stream it as it is spoken, play it `latency` later.
 
 The speech goes to prosody_node as a TTS or microphone would deliver it (a chunk once its last
-sample exists, stamped with its first sample's time on the ROS clock), and to the speaker
+sample exists, stamped with its first sample's time on the ROS clock, the last chunk marked as
+the stream's end so that the gestures need not wait for the audio to stop), and to the speaker
 `latency` seconds after its stamp: gesture_node plays the motion of audio stamped t at t +
 latency, so sound and motion line up. One thread walks both schedules; `stop()` ends it within
 a millisecond (it waits on an Event, not in sleep), so a barge-in silences the speaker at once.
@@ -127,14 +128,17 @@ class WavSink(Sink):
 
 
 class UtterancePlayer:
-    """Stream `speech` to `publish(samples, stamp_ns)` and play it to `sink` `latency` later.
+    """Stream `speech` to `publish(samples, stamp_ns, last)` and play it to `sink` `latency` later.
+
+    `last` is True for the utterance's last block only (not for the one a stop cuts it at).
 
     `start_ns`: the ROS time the first sample is stamped with (it sounds at start_ns + latency);
     `output_latency`: seconds the sink itself takes to sound a block (a device buffer, a player
     node), handed over that much earlier. Run it with `run()` (blocking) or `start()`.
     """
 
-    def __init__(self, speech: Speech, sink: Sink, name: str, publish: Callable[[np.ndarray, int], None],
+    def __init__(self, speech: Speech, sink: Sink, name: str,
+                 publish: Callable[[np.ndarray, int, bool], None],
                  now_ns: Callable[[], int], start_ns: int, latency: float, chunk_s: float = 0.02,
                  output_latency: float = 0.0) -> None:
         self.speech, self.sink, self.name, self.publish = speech, sink, name, publish
@@ -177,7 +181,7 @@ class UtterancePlayer:
                     break
                 block = samples[i:i + self.chunk]
                 if kind == 'stream':
-                    self.publish(block, p.stamp_ns_of(i))
+                    self.publish(block, p.stamp_ns_of(i), i + len(block) == len(samples))
                     p.streamed_samples = i + len(block)
                 else:
                     self.sink.write(block)

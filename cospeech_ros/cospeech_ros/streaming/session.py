@@ -3,9 +3,10 @@
 One object holds everything the node decides: the gesture stream (GestureStreamer) and the
 planner under the robot's limits; the activity that ramps between rest (0) and gesturing (1)
 over `transition` seconds, up with the voice and down `rest_after` seconds after it or when
-muted; a new stream on seq 0 or a gap; the flush of a stream's tail and the glide to rest when
-Prosody stops; whole utterances (the GenerateGesture service) that start from where the
-controller is and hand the plan back to the stream when they end. The node only converts
+muted; a new stream on seq 0 or a gap; the flush of a stream's tail on its last frame (marked
+end_of_stream) or when Prosody stops, and the glide to rest; whole utterances (the
+GenerateGesture service) that start from where the controller is and hand the plan back to the
+stream when they end. The node only converts
 messages; the tests drive this class directly (test_safety.py, test_session.py).
 
 With `latency` > 0 the motion of the audio frame stamped t plays at t + latency (a speech node
@@ -60,7 +61,8 @@ class SessionSettings:
     transition: float = 0.6       # s to glide to or from rest
     lead_time: float = 0.1        # time_from_start of a hop's first point (0 = one frame)
     resync_threshold: float = 0.1  # rad beyond velocity x lead_time; 0 = never
-    flush_after: float = 0.3      # s without Prosody before the stream's tail is emitted
+    flush_after: float = 0.3      # s without Prosody before the tail of a stream is emitted
+                                  # (when its last frame came without end_of_stream)
     latency: float = 0.0          # s from a frame's audio stamp to its motion; 0 = lead_time after arrival
     # the plans use this fraction of each joint's acceleration limit: an arm that follows its
     # commands a control step late overshoots a reversal planned at the full limit (up to 0.46
@@ -144,8 +146,13 @@ class GestureSession:
         """The joints as measured at `stamp_ns` (the message's own stamp: a late message is old)."""
         self.measured = (stamp_ns, np.asarray(positions, dtype=np.float64))
 
-    def prosody(self, features, seq: int, stamp_ns: int, voiced: bool, now_ns: int) -> list[Hop]:
-        """One Prosody frame; the hops it completes (usually none or one)."""
+    def prosody(self, features, seq: int, stamp_ns: int, voiced: bool, now_ns: int,
+                end_of_stream: bool = False) -> list[Hop]:
+        """One Prosody frame; the hops it completes (usually none or one).
+
+        `end_of_stream`: the stream's last frame, so its tail is emitted now rather than
+        `flush_after` later, when its first frames may be due to play already.
+        """
         if stamp_ns < self.drop_before_ns:
             return []          # the tail of a stopped utterance
         self.last_prosody_ns = now_ns
@@ -177,6 +184,8 @@ class GestureSession:
             self.last_voiced_ns = stamp_ns
             self.stopping = False
         frames = self.streamer.push(features)
+        if end_of_stream:
+            frames += self.streamer.flush()      # one hop to the end, nothing left to predict
         if frames:
             hops += self._emit(frames, now_ns, predicted=self.streamer.predicted())
         return hops
