@@ -250,6 +250,7 @@ def test_an_empty_chunk_marked_end_of_stream_ends_the_stream_without_a_warning(r
         rig.audio.publish(mark)
         rig.send_audio(speech.samples, speech.sample_rate)   # its stamps go on where the first's end
 
+    time.sleep(IDLE_FLUSH_S + 0.5)     # an earlier test's stream ended (its stamps go on into ours)
     frames = frames_after(rig, speak_twice)
     starts = [i for i, f in enumerate(frames) if f.seq == 0]
     assert len(starts) == 2, f'streams started at frames {starts}: the mark did not end the first'
