@@ -167,6 +167,12 @@ def test_a_newer_goal_interrupts_and_a_lower_priority_one_is_rejected(pipeline):
     assert [r['outcome'] for r in last] == ['stopped', 'completed']
     # the interrupted utterance's sound ends before the new one's begins
     assert last[0]['played'][-1][1] < last[1]['played'][0][1]
+    # its stream ended with the mark alone, so the new one is a stream of its own, not a gap
+    # in it (nor was any stream of this module ended by a gap: each ended with its mark)
+    marks = [(stamp, end) for stamp, end in pipeline['got']['chunks']
+             if last[0]['stamp_ns'] <= stamp < last[1]['stamp_ns']]
+    assert marks[-1][1] and not any(end for _, end in marks[:-1])
+    assert 'audio gap' not in pipeline['nodes'][0].output()
     at_rest(pipeline, 10)
 
 
