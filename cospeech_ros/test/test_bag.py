@@ -7,6 +7,7 @@ import subprocess
 import sys
 import threading
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -76,39 +77,49 @@ def test_record_refuses_to_overwrite_and_explains_bad_input(tmp_path, speech_wav
         write_audio_bag(read_wav(speech_wav), tmp_path / 'd', chunk_s=0)
 
 
-def test_player_publishes_the_recorded_messages_paced_by_rate(tmp_path, speech_wav):
-    bag = tmp_path / 'b'
-    count = write_audio_bag(read_wav(speech_wav), bag, start_ns=5 * 10**9)
+@contextmanager
+def player_and_subscriber(tmp_path, bag, rate: float, qos):
+    """(node, BagPlayer of `bag`, the AudioChunks received on /robot_speech), spinning, with a
+    subscriber matched; rclpy and the environment restored afterwards."""
     saved = dict(os.environ)
     os.environ.update(isolated_ros_env(tmp_path))
     rclpy.init()
     try:
         node = rclpy.create_node('bag_test')
         got = []
-        node.create_subscription(AudioChunk, '/robot_speech', got.append, qos_profile_sensor_data)
-        player = BagPlayer(node, bag, rate=4.0)
+        node.create_subscription(AudioChunk, '/robot_speech', got.append, qos)
+        player = BagPlayer(node, bag, rate=rate)
         executor = rclpy.executors.SingleThreadedExecutor()
         executor.add_node(node)
         threading.Thread(target=executor.spin, daemon=True).start()
         assert player.wait_for_subscribers(10)
         time.sleep(0.5)
+        try:
+            yield node, player, got
+        finally:
+            executor.shutdown()
+            player.close()
+    finally:
+        rclpy.try_shutdown()
+        os.environ.clear()
+        os.environ.update(saved)
+
+
+def test_player_publishes_the_recorded_messages_paced_by_rate(tmp_path, speech_wav):
+    bag = tmp_path / 'b'
+    count = write_audio_bag(read_wav(speech_wav), bag, start_ns=5 * 10**9)
+    with player_and_subscriber(tmp_path, bag, 4.0, qos_profile_sensor_data) as (node, player, got):
         started = time.monotonic()
         assert player.play() == count
         took = time.monotonic() - started
         rate = read_wav(speech_wav).sample_rate
         last = 5 * 10**9 + round((count - 1) * round(0.02 * rate) * 1e9 / rate)
         wait_until(lambda: got and to_ns(got[-1].header.stamp) == last, 10, 'the last chunk delivered')
-        executor.shutdown()
-        player.close()
         duration = read_wav(speech_wav).duration
         assert duration / 4 * 0.9 < took < duration / 4 + 1.0
         assert len(got) >= count - 1            # best effort, as recorded
         with pytest.raises(ValueError, match='no topic'):
             BagPlayer(node, bag, topics=['/elsewhere'])
-    finally:
-        rclpy.try_shutdown()
-        os.environ.clear()
-        os.environ.update(saved)
 
 
 def old_audio_chunk_bag(path, audio, chunk: int):
@@ -160,26 +171,8 @@ def test_a_bag_recorded_under_an_earlier_definition_replays_with_the_new_fields_
     with Reader(tmp_path / 'new') as reader:                     # today's: published as recorded
         assert definition_upgrade(reader.connections[0]) is None
     # and BagPlayer publishes the upgraded bytes, which a subscriber of today's AudioChunk reads
-    saved = dict(os.environ)
-    os.environ.update(isolated_ros_env(tmp_path))
-    rclpy.init()
-    try:
-        node = rclpy.create_node('old_bag_test')
-        got = []
-        node.create_subscription(AudioChunk, '/robot_speech', got.append, 500)
-        player = BagPlayer(node, tmp_path / 'old', rate=20.0)
-        executor = rclpy.executors.SingleThreadedExecutor()
-        executor.add_node(node)
-        threading.Thread(target=executor.spin, daemon=True).start()
-        assert player.wait_for_subscribers(10)
-        time.sleep(0.5)
+    with player_and_subscriber(tmp_path, tmp_path / 'old', 20.0, 500) as (_, player, got):
         assert player.play() == len(sent)
         wait_until(lambda: len(got) == len(sent), 10, 'every chunk of the old bag delivered')
-        executor.shutdown()
-        player.close()
-        assert [(to_ns(m.header.stamp), bytes(m.data)) for m in got] == sent
-    finally:
-        rclpy.try_shutdown()
-        os.environ.clear()
-        os.environ.update(saved)
+    assert [(to_ns(m.header.stamp), bytes(m.data)) for m in got] == sent
 

@@ -272,10 +272,7 @@ class SpeechNode(Node):
         self.stop_pub.publish(Header(stamp=time_msg(max(end, p.stamp_ns + 1)), frame_id=f'speech_node {why}'))
         # and its audio stream ends here (the mark alone), so that the next utterance starts
         # a stream of its own rather than a gap in this one
-        mark = AudioChunk(end_of_stream=True)
-        mark.header.stamp = time_msg(end)
-        mark.header.frame_id = 'speech_node'
-        self.audio_pub.publish(mark)
+        self._stream(np.zeros(0, np.float32), end, player.speech.sample_rate, last=True)
         self.get_logger().info(f'{player.name} {why} after {p.played_seconds:.2f} s')
 
     def _stream(self, samples: np.ndarray, stamp_ns: int, sample_rate: int, last: bool) -> None:
