@@ -229,6 +229,28 @@ def _warm_start_step(dataset, tmp_path, **terms):
     return loss, variety, speech.numpy(), real.numpy(), lengths.numpy(), fake
 
 
+def test_relaxed_variety_loss_weighs_the_closest_draw_1_minus_eps_and_the_others_eps(dataset,
+                                                                                     tmp_path):
+    """Without D, G's loss is W_v x per 7-frame chunk (1 - eps) closest + eps / (K - 1) others."""
+    loss, variety, _, real, lengths, fake = _warm_start_step(dataset, tmp_path,
+                                                             variety_relaxation=0.2)
+    relaxed, hard = [], []
+    for b in range(4):
+        per_chunk = np.array([[np.abs(fake[s:min(s + 7, lengths[b]), j * 4 + b]
+                                      - real[s:min(s + 7, lengths[b]), b]).mean(-1).sum()
+                               for s in range(0, lengths[b], 7)] for j in range(3)])   # (K, C)
+        best = per_chunk.min(0)
+        others = (per_chunk.sum(0) - best) / 2
+        relaxed.append((0.8 * best + 0.2 * others).sum() / lengths[b])
+        hard.append(best.sum() / lengths[b])
+    assert variety == pytest.approx(np.mean(relaxed), rel=1e-5)
+    assert loss == pytest.approx(0.5 * variety, rel=1e-5)
+    assert variety > np.mean(hard)          # the other draws count too
+    for eps in (-0.1, 1.0):
+        with pytest.raises(ValueError, match='variety_relaxation'):
+            TrainConfig(variety_relaxation=eps)
+
+
 def test_draw_mean_loss_is_the_l1_of_the_mean_of_the_draws(dataset, tmp_path):
     """Without D (the warm start), G's loss is W_v * best-of-K L1 + W_m * L1 of the draws' mean."""
     loss, variety, _, real, lengths, fake = _warm_start_step(dataset, tmp_path,

@@ -44,6 +44,9 @@ def main(argv=None) -> None:
                         'paper; 0 = off)')
     p.add_argument('--variety-weight', type=float, default=defaults.variety_weight,
                    help='weight of the variety loss (L1 of the closest draw) in G\'s loss')
+    p.add_argument('--variety-relaxation', type=float, default=defaults.variety_relaxation,
+                   help='relaxed winner-takes-all: the other draws\' L1 counts with eps / (K - 1) '
+                        'and the closest with 1 - eps (not in the paper; 0 = the hard minimum)')
     p.add_argument('--draw-mean-weight', type=float, default=defaults.draw_mean_weight,
                    help='weight of the L1 of the draws\' mean in G\'s loss (not in the paper; '
                         'needs --variety-samples >= 2)')
@@ -90,6 +93,7 @@ def main(argv=None) -> None:
                              unroll_steps=args.unroll_steps, real_label=args.real_label,
                              variety_samples=args.variety_samples,
                              variety_weight=args.variety_weight,
+                             variety_relaxation=args.variety_relaxation,
                              draw_mean_weight=args.draw_mean_weight,
                              cross_covariance_weight=args.cross_covariance_weight,
                              noise_chunk_frames=args.noise_chunk_frames,

@@ -69,6 +69,12 @@ class TrainConfig:
     # in the paper: 0 = Table 1.
     variety_samples: int = 0
     variety_weight: float = 1.0
+    # Relaxed winner-takes-all (Rupprecht et al. 2017): per chunk the closest draw's L1 counts
+    # with 1 - eps and every other draw's with eps / (K - 1). With the hard minimum a draw that
+    # won the high-f0 phrases never sees a low-f0 one, so draws can split by hand height instead
+    # of following f0 (docs/evaluation.md); eps gives every draw a small pull toward every
+    # target. 0 = the hard minimum (Social GAN).
+    variety_relaxation: float = 0.0
     # Draw-mean loss (ours, not in the paper): the L1 error of the mean of those draws, with
     # this weight. The closest-draw term lets the noise choose a draw's hand height, so G can
     # ignore f0 (docs/evaluation.md: no GAN follows it); the draws' mean is pulled onto the
@@ -132,6 +138,8 @@ class TrainConfig:
                              f'{self.variety_samples} and {self.variety_weight}')
         if self.noise_chunk_frames < 0:
             raise ValueError(f'noise_chunk_frames must be >= 0, got {self.noise_chunk_frames}')
+        if not 0 <= self.variety_relaxation < 1:
+            raise ValueError(f'variety_relaxation must be in [0, 1), got {self.variety_relaxation}')
         if self.draw_mean_weight < 0 or (self.draw_mean_weight and self.variety_samples < 2):
             raise ValueError(f'draw_mean_weight must be >= 0 and needs variety_samples >= 2, '
                              f'got {self.draw_mean_weight} with {self.variety_samples}')
@@ -305,11 +313,12 @@ def masked_mean(per_frame: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
 
 
 def closest_draw_l1(fake: torch.Tensor, real: torch.Tensor, lengths: torch.Tensor, draws: int,
-                    chunk_frames: int = 0) -> torch.Tensor:
+                    chunk_frames: int = 0, relaxation: float = 0.0) -> torch.Tensor:
     """Best-of-K L1: fake (T, K*B, D) with draw j of take b at column j * B + b, real (T, B, D).
 
-    Per chunk of `chunk_frames` (0 = the whole take) the draw nearest the real motion counts;
-    the result is the mean over each take's real frames, then over the batch.
+    Per chunk of `chunk_frames` (0 = the whole take) the draw nearest the real motion counts
+    (with 1 - `relaxation`, the others with `relaxation` / (K - 1)); the result is the mean over
+    each take's real frames, then over the batch.
     """
     steps, batch = real.shape[0], real.shape[1]
     per_frame = (fake - real.repeat(1, draws, 1)).abs().mean(-1)                  # (T, K*B)
@@ -318,7 +327,11 @@ def closest_draw_l1(fake: torch.Tensor, real: torch.Tensor, lengths: torch.Tenso
     chunks = -(-steps // chunk)
     per_frame = F.pad(per_frame, (0, 0, 0, 0, 0, chunks * chunk - steps))
     per_chunk = per_frame.view(chunks, chunk, draws, batch).sum(1)                # (C, K, B)
-    best = per_chunk.min(1).values.sum(0)                                         # (B,)
+    best = per_chunk.min(1).values
+    if relaxation and draws > 1:
+        others = (per_chunk.sum(1) - best) / (draws - 1)
+        best = (1 - relaxation) * best + relaxation * others
+    best = best.sum(0)                                                            # (B,)
     return (best / lengths.to(best.dtype)).mean()
 
 
@@ -474,7 +487,7 @@ class Trainer:
             loss = masked_bce(logits, 1.0, lengths) if adversarial else 0.0
             if draws:
                 variety = closest_draw_l1(fake.float(), real, lengths[:real.shape[1]], draws,
-                                          cfg.noise_chunk_frames)
+                                          cfg.noise_chunk_frames, cfg.variety_relaxation)
                 loss = loss + cfg.variety_weight * variety
                 if cfg.draw_mean_weight and draws > 1:
                     loss = loss + cfg.draw_mean_weight * draw_mean_l1(
