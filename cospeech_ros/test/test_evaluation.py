@@ -13,7 +13,8 @@ from sklearn.neighbors import KernelDensity
 from cospeech_ros.data.dataset import Dataset
 from cospeech_ros.data.prepare import find_corpus_takes, prepare_dataset
 from cospeech_ros.evaluation import metrics, selection
-from cospeech_ros.evaluation.known_answer import detect_modes, frame_labels, known_answer_metrics, load_truth
+from cospeech_ros.evaluation.known_answer import (_phrase_rows, detect_modes, frame_labels,
+                                                  known_answer_metrics, load_truth)
 from cospeech_ros.evaluation.probes import hand_height_and_size, tone
 from cospeech_ros.evaluation.report import EvaluationSettings, evaluate, fixed_bandwidth_key, write_markdown
 from cospeech_ros.features.prosody import extract_prosody
@@ -307,7 +308,8 @@ def test_choose_takes_the_best_dev_kde_among_those_with_the_truths_mode_shares()
                              candidate('z', -1.0, 0.40)]).label == 'y'
 
 
-def test_selection_reads_dev_only_and_writes_the_choice_with_its_chunk_length(synth, tmp_path):
+def test_selection_reads_dev_only_and_writes_the_choice_with_its_chunk_length(synth, tmp_path,
+                                                                              capsys):
     ds, _ = prepare_dataset(find_corpus_takes(synth), dev_fraction=0.3, test_fraction=0.3,
                             progress=False)
     assert ds.indices('dev') and ds.indices('test')
@@ -329,8 +331,19 @@ def test_selection_reads_dev_only_and_writes_the_choice_with_its_chunk_length(sy
     # the hand-height slope on f0 is reported beside them, the truth's own on dev too
     assert all(c['f0_slope'] is not None for c in chosen['candidates'])
     truth = load_truth(synth, chosen['dev_takes'])
-    assert chosen['truth_f0_slope'] == pytest.approx(known_answer_metrics(
-        truth, {t.name: t.samples for t in truth})['truth']['height_slope_cm_per_semitone'])
+    own = known_answer_metrics(truth, {t.name: t.samples for t in truth})['truth']
+    assert chosen['truth_f0_slope'] == pytest.approx(own['height_slope_cm_per_semitone'])
+    # and the mode shares behind each TV, the spread of the raised hands' heights beside the slope
+    assert chosen['truth_mode_shares'] == pytest.approx(own['mode_shares'])
+    heights = [h for t in truth for k in range(len(t.samples))
+               for _, h in _phrase_rows(t.samples[k, :len(t.prosody)], t)[0]]
+    assert chosen['truth_raised_height_sd_cm'] == pytest.approx(np.std(heights)) and heights
+    for c in chosen['candidates']:
+        assert sum(c['mode_shares'].values()) == pytest.approx(1.0)
+        truth_shares = chosen['truth_mode_shares']
+        assert c['mode_tv'] == pytest.approx(0.5 * sum(abs(v - truth_shares[m])
+                                                       for m, v in c['mode_shares'].items()))
+        assert c['raised_height_sd_cm'] >= 0 or np.isnan(c['raised_height_sd_cm'])
     # another test split (motion and speech replaced) cannot change the selection or its numbers
     rng = np.random.default_rng(0)
     other = Dataset.load(tmp_path / 'data.npz')
@@ -349,6 +362,9 @@ def test_selection_reads_dev_only_and_writes_the_choice_with_its_chunk_length(sy
     select_main([str(tmp_path / 'run'), '--dataset', str(tmp_path / 'data.npz'), '--corpus',
                  str(synth), '-o', str(tmp_path / 'chosen.safetensors'), '--runs', '1'])
     evidence = json.loads((tmp_path / 'selection.json').read_text())
+    printed = capsys.readouterr().out
+    assert '/'.join(f'{v:.2f}' for v in evidence['truth_mode_shares'].values()) in printed
+    assert '/'.join(f'{v:.2f}' for v in evidence['chosen']['mode_shares'].values()) in printed
     bundle = load_bundle(tmp_path / 'chosen.safetensors')
     assert bundle.chunk_frames == (evidence['chosen']['chunk_frames'] or 0)
     assert bundle.meta['generation']['snapshot'] == Path(evidence['chosen']['path']).name

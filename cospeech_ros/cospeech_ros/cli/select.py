@@ -86,22 +86,29 @@ def adversarial_snapshots(snapshots: list[tuple[Path, dict]]) -> list[Path]:
     return [p for p, t in snapshots if t.get('iterations_done', 0) > t.get('pretrain_iterations', 0)]
 
 
+def shares_text(shares: dict[str, float] | None) -> str:
+    """Mode shares in MODES order (right/left/both/none), two decimals each."""
+    return '' if shares is None else '/'.join(f'{v:.2f}' for v in shares.values())
+
+
 def print_table(result: selection.Selection) -> None:
     hs = selection.REPORTED_BANDWIDTHS_CM
     print(f'{"candidate":<34} {"F":>4} ' + ' '.join(f'{f"KDE {h:g} cm":>11}' for h in hs)
-          + f' {"mode TV":>8} {"APD cm":>7} {"f0 slope":>8}')
+          + f' {"mode TV":>8} {"r/l/b/none":>19} {"APD cm":>7} {"f0 slope":>8} {"height sd":>9}')
     rows = result.candidates + ([result.baseline] if result.baseline else []) + result.references
     for c in rows:
         mark = ' <- chosen' if c is result.chosen else ''
         tv = '' if c.mode_tv is None else f'{c.mode_tv:.3f}'
         apd = '' if c.apd_cm is None else f'{c.apd_cm:.1f}'
         f0 = '' if c.f0_slope is None else f'{c.f0_slope:.2f}'
+        sd = '' if c.raised_height_sd_cm is None else f'{c.raised_height_sd_cm:.1f}'
         f = '-' if c.chunk_frames is None else str(c.chunk_frames)
         print(f'{c.label:<34} {f:>4} ' + ' '.join(f'{c.kde[h]:11.1f}' for h in hs)
-              + f' {tv:>8} {apd:>7} {f0:>8}{mark}')
+              + f' {tv:>8} {shares_text(c.mode_shares):>19} {apd:>7} {f0:>8} {sd:>9}{mark}')
     if result.truth_f0_slope is not None:
-        print(f'the truth on dev: f0 slope {result.truth_f0_slope:.2f} cm/semitone (reported, '
-              f'not a criterion)')
+        print(f'the truth on dev: mode shares {shares_text(result.truth_mode_shares)}, f0 slope '
+              f'{result.truth_f0_slope:.2f} cm/semitone, raised-hand height sd '
+              f'{result.truth_raised_height_sd_cm:.1f} cm (reported, not criteria)')
 
 
 def main(argv=None) -> None:

@@ -125,6 +125,9 @@ def sample_metrics(takes: list[TruthTake], samples: dict[str, np.ndarray]) -> di
         apd.append(average_pairwise_distance(samples[take.name][:, :n]))
     return {'mode_shares': mode_shares(modes), 'apd_cm': float(np.mean(apd)),
             'height_slope_cm_per_semitone': slope(heights),
+            # the spread of those heights over phrases and samples: a model whose raised hands
+            # all hold at one height has a low slope because its heights do not vary
+            'raised_height_sd_cm': float(np.std([h for _, h in heights])) if heights else float('nan'),
             'stroke_slope_cm_per_db': slope(strokes),
             'beat_consistency': float(np.nanmean(bc)) if bc else float('nan')}
 

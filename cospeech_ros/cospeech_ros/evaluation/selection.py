@@ -46,6 +46,8 @@ class Candidate:
     mode_tv: float | None = None  # None without a truth
     apd_cm: float | None = None
     f0_slope: float | None = None  # hand height on f0, cm/semitone: reported, not a criterion
+    mode_shares: dict[str, float] | None = None     # reported beside the TV they make
+    raised_height_sd_cm: float | None = None         # reported beside the f0 slope
 
     @property
     def score(self) -> float:
@@ -60,6 +62,8 @@ class Selection:
     dev_takes: list[str] = field(default_factory=list)
     references: list[Candidate] = field(default_factory=list)   # measured, never chosen
     truth_f0_slope: float | None = None    # the truth's own on dev (None without a truth)
+    truth_mode_shares: dict[str, float] | None = None
+    truth_raised_height_sd_cm: float | None = None
 
     @property
     def beats_baseline(self) -> bool | None:
@@ -72,13 +76,16 @@ class Selection:
         def row(c: Candidate) -> dict:
             return {'label': c.label, 'path': c.path, 'chunk_frames': c.chunk_frames,
                     'kde': {f'{h:g}': v for h, v in c.kde.items()}, 'mode_tv': c.mode_tv,
-                    'apd_cm': c.apd_cm, 'f0_slope': c.f0_slope}
+                    'apd_cm': c.apd_cm, 'f0_slope': c.f0_slope, 'mode_shares': c.mode_shares,
+                    'raised_height_sd_cm': c.raised_height_sd_cm}
         return {'criterion': f'max dev KDE log-likelihood at {BANDWIDTH_CM:g} cm among '
                              f'candidates with dev mode TV <= max({MAX_MODE_TV}, lowest TV + '
                              f'{MODE_TV_TOLERANCE})',
                 'dev_takes': self.dev_takes, 'chosen': row(self.chosen),
                 'baseline': row(self.baseline) if self.baseline else None,
                 'beats_baseline': self.beats_baseline, 'truth_f0_slope': self.truth_f0_slope,
+                'truth_mode_shares': self.truth_mode_shares,
+                'truth_raised_height_sd_cm': self.truth_raised_height_sd_cm,
                 'candidates': [row(c) for c in self.candidates],
                 'references': [row(c) for c in self.references]}
 
@@ -96,11 +103,10 @@ class DevJudge:
         self.features = [dataset.features[i] for i in dev]
         self.real = np.concatenate([dataset.poses[i] for i in dev])
         self.runs, self.samples, self.seed = runs, samples, seed
-        self.truth, self.truth_f0_slope = None, None
+        self.truth, self.truth_metrics = None, {}
         if corpus is not None and (Path(corpus) / 'truth' / 'meta.json').is_file():
             self.truth = load_truth(corpus, self.names)
-            self.truth_f0_slope = sample_metrics(self.truth, {t.name: t.samples for t in self.truth})[
-                'height_slope_cm_per_semitone']
+            self.truth_metrics = sample_metrics(self.truth, {t.name: t.samples for t in self.truth})
 
     def measure(self, bundle: ModelBundle, label: str, chunk_frames: int | None) -> Candidate:
         kde = {h: [] for h in REPORTED_BANDWIDTHS_CM}
@@ -122,6 +128,8 @@ class DevJudge:
             candidate.mode_tv = known['mode_total_variation']
             candidate.apd_cm = known['model']['apd_cm']
             candidate.f0_slope = known['model']['height_slope_cm_per_semitone']
+            candidate.mode_shares = known['model']['mode_shares']
+            candidate.raised_height_sd_cm = known['model']['raised_height_sd_cm']
         return candidate
 
 
@@ -166,4 +174,7 @@ def select_snapshot(dataset: Dataset, snapshots: list[str | Path], corpus=None,
     chosen = choose(candidates)
     others = [judge.measure(load_bundle(path), label, chosen.chunk_frames)
               for label, path in (references or {}).items()]
-    return Selection(chosen, candidates, reference, judge.names, others, judge.truth_f0_slope)
+    truth = judge.truth_metrics
+    return Selection(chosen, candidates, reference, judge.names, others,
+                     truth.get('height_slope_cm_per_semitone'), truth.get('mode_shares'),
+                     truth.get('raised_height_sd_cm'))
