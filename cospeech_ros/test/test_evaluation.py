@@ -13,8 +13,13 @@ from sklearn.neighbors import KernelDensity
 from cospeech_ros.data.dataset import Dataset
 from cospeech_ros.data.prepare import find_corpus_takes, prepare_dataset
 from cospeech_ros.evaluation import metrics, selection
-from cospeech_ros.evaluation.known_answer import (_phrase_rows, detect_modes, frame_labels,
-                                                  known_answer_metrics, load_truth)
+from cospeech_ros.evaluation.known_answer import (
+    _phrase_rows,
+    detect_modes,
+    frame_labels,
+    known_answer_metrics,
+    load_truth,
+)
 from cospeech_ros.evaluation.probes import hand_height_and_size, tone
 from cospeech_ros.evaluation.report import EvaluationSettings, evaluate, fixed_bandwidth_key, write_markdown
 from cospeech_ros.features.prosody import extract_prosody
