@@ -105,10 +105,11 @@ def print_table(result: selection.Selection) -> None:
         f = '-' if c.chunk_frames is None else str(c.chunk_frames)
         print(f'{c.label:<34} {f:>4} ' + ' '.join(f'{c.kde[h]:11.1f}' for h in hs)
               + f' {tv:>8} {shares_text(c.mode_shares):>19} {apd:>7} {f0:>8} {sd:>9}{mark}')
-    if result.truth_f0_slope is not None:
-        print(f'the truth on dev: mode shares {shares_text(result.truth_mode_shares)}, f0 slope '
-              f'{result.truth_f0_slope:.2f} cm/semitone, raised-hand height sd '
-              f'{result.truth_raised_height_sd_cm:.1f} cm (reported, not criteria)')
+    truth = result.truth_metrics
+    if truth:
+        print(f'the truth on dev: mode shares {shares_text(truth["mode_shares"])}, f0 slope '
+              f'{truth["height_slope_cm_per_semitone"]:.2f} cm/semitone, raised-hand height sd '
+              f'{truth["raised_height_sd_cm"]:.1f} cm (reported, not criteria)')
 
 
 def main(argv=None) -> None:

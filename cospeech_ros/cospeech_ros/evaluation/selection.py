@@ -61,9 +61,8 @@ class Selection:
     baseline: Candidate | None = None
     dev_takes: list[str] = field(default_factory=list)
     references: list[Candidate] = field(default_factory=list)   # measured, never chosen
-    truth_f0_slope: float | None = None    # the truth's own on dev (None without a truth)
-    truth_mode_shares: dict[str, float] | None = None
-    truth_raised_height_sd_cm: float | None = None
+    # the truth's own known-answer metrics on dev (sample_metrics; empty without a truth)
+    truth_metrics: dict = field(default_factory=dict)
 
     @property
     def beats_baseline(self) -> bool | None:
@@ -83,9 +82,10 @@ class Selection:
                              f'{MODE_TV_TOLERANCE})',
                 'dev_takes': self.dev_takes, 'chosen': row(self.chosen),
                 'baseline': row(self.baseline) if self.baseline else None,
-                'beats_baseline': self.beats_baseline, 'truth_f0_slope': self.truth_f0_slope,
-                'truth_mode_shares': self.truth_mode_shares,
-                'truth_raised_height_sd_cm': self.truth_raised_height_sd_cm,
+                'beats_baseline': self.beats_baseline,
+                'truth_f0_slope': self.truth_metrics.get('height_slope_cm_per_semitone'),
+                'truth_mode_shares': self.truth_metrics.get('mode_shares'),
+                'truth_raised_height_sd_cm': self.truth_metrics.get('raised_height_sd_cm'),
                 'candidates': [row(c) for c in self.candidates],
                 'references': [row(c) for c in self.references]}
 
@@ -174,7 +174,4 @@ def select_snapshot(dataset: Dataset, snapshots: list[str | Path], corpus=None,
     chosen = choose(candidates)
     others = [judge.measure(load_bundle(path), label, chosen.chunk_frames)
               for label, path in (references or {}).items()]
-    truth = judge.truth_metrics
-    return Selection(chosen, candidates, reference, judge.names, others,
-                     truth.get('height_slope_cm_per_semitone'), truth.get('mode_shares'),
-                     truth.get('raised_height_sd_cm'))
+    return Selection(chosen, candidates, reference, judge.names, others, judge.truth_metrics)
