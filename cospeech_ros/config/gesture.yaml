@@ -24,7 +24,8 @@ gesture_node:
     seed: 0
     rest_after: 1.0         # s without voice before gliding to rest
     transition: 0.6         # s to glide to or from rest
-    lead_time: 0.1          # s before the first point of each trajectory (with latency 0)
+    lead_time: 0.1          # s from planning a trajectory to its first new point: it may reach the
+                            # controller up to lead_time - 50 ms late and still join seamlessly
     latency: 0.0            # s from audio stamp to motion (speech_node plays its sound as late;
                             # speech:=true sets 0.7); 0 = as soon as possible (a microphone)
     joint_states_topic: joint_states
@@ -47,6 +48,8 @@ speech_node:                # with speech:=true (text -> speech and gestures in 
     latency: -1.0           # negative: follow gesture_node/latency
     output_latency: 0.0     # s the audio output adds (device buffer, player node)
     gesture_node: gesture_node
+    gestures: utterance     # utterance: each one's gestures made whole before its sound starts;
+                            # stream: streamed to prosody_node as it plays, gesture_node's latency later
 sim_arm_node:
   ros__parameters:
     robot: sim

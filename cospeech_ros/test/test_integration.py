@@ -140,21 +140,22 @@ def test_generate_gesture_at_a_future_stamp(pipeline, utterances):
     log.clear()
     response = client.call(request, timeout_sec=30)
     assert response.success, response.message
-    assert len(response.trajectory.points) == len(extract_prosody(audio)) == len(response.frames)
-    # judged on the joint states' own stamps: as the released controller does, the arm moves
-    # from its state at arrival straight to the first point, reached at the stamp + 50 ms
-    # (planned from rest, one limited step away), and then plays the utterance
-    ends_ns = start_ns + round(to_seconds(response.trajectory.points[-1].time_from_start) * 1e9)
+    assert len(response.frames) == len(extract_prosody(audio))
+    assert to_ns(response.frames[0].header.stamp) == start_ns + 25_000_000
+    # judged on the joint states' own stamps: the arm holds where it is until the utterance
+    # starts, plays it, and glides back to rest
+    sent = response.trajectory
+    ends_ns = to_ns(sent.header.stamp) + round(to_seconds(sent.points[-1].time_from_start) * 1e9)
     wait_until(lambda: any(to_ns(m.header.stamp) > ends_ns for _, m in log.snapshot()['joints']), 30,
                'joint states past the end of the requested gesture')
     got = log.snapshot()
-    early = [np.array(m.position) for _, m in got['joints'] if to_ns(m.header.stamp) < start_ns]
-    published = [m for _, m in got['trajectory'] if len(m.points) == len(response.trajectory.points)]
-    assert published and published[0].header.stamp == request.start_stamp
+    # (frame 0 plays at the centre of its audio, start + 25 ms: the arm leaves a frame before)
+    early = [np.array(m.position) for _, m in got['joints'] if to_ns(m.header.stamp) < start_ns - 25_000_000]
+    published = [m for _, m in got['trajectory'] if m.header.stamp == sent.header.stamp]
+    assert published and len(published[0].points) == len(sent.points)
     assert rejection_reason(published[0], ROBOT.joint_names) is None
-    first = np.array(published[0].points[0].positions)
-    assert early and np.all(np.abs(np.array(early) - ROBOT.rest) <= np.abs(first - ROBOT.rest) + 1e-3), \
-        'before the stamp the arm left the segment from rest to the first point'
+    assert early and np.abs(np.array(early) - ROBOT.rest).max() <= 1e-3, \
+        'the arm moved before the utterance started'
     later = np.array([m.position for _, m in got['joints']])
     assert np.abs(later - ROBOT.rest).max() > 0.02, 'the arm did not play the utterance'
     status = log.arm_status()
@@ -198,8 +199,8 @@ def test_generate_gesture_mid_gesture_starts_where_the_arm_is(pipeline, utteranc
     arrivals = [t for t, m in run.got['trajectory'] if len(m.points) == len(wanted) and
                 np.allclose([p.positions for p in m.points], wanted)]
     assert arrivals, 'the utterance did not reach the arm'
-    # while it plays the stream leaves the arm to it, and it takes over afterwards
-    plays = to_seconds(response.trajectory.points[-1].time_from_start)
+    # while it plays the stream leaves the arm to it, and it takes over after its last frame
+    plays = (to_ns(response.frames[-1].header.stamp) - to_ns(response.trajectory.header.stamp)) / 1e9
     during = [t for t, _ in run.got['trajectory'] if arrivals[0] < t < arrivals[0] + plays - 0.2]
     assert not during, f'{len(during)} streamed trajectories cut into the utterance'
     assert any(t > arrivals[0] + plays for t, _ in run.got['trajectory'])

@@ -31,7 +31,7 @@ from cospeech_ros.nodes.bringup import build_nodes  # noqa: E402
 from cospeech_ros.retarget.robot import RobotConfig  # noqa: E402
 from cospeech_ros.ros.audio_stream import audio_chunks, publish_paced  # noqa: E402
 from cospeech_ros.ros.diagnostics import status_values  # noqa: E402
-from cospeech_ros.ros.stamps import time_msg, to_seconds  # noqa: E402
+from cospeech_ros.ros.stamps import time_msg, to_ns, to_seconds  # noqa: E402
 from cospeech_ros.ros.trajectory import rejection_reason  # noqa: E402
 from cospeech_ros_msgs.msg import AudioChunk, Prosody, SkeletonFrame  # noqa: E402
 from cospeech_ros_msgs.srv import GenerateGesture  # noqa: E402
@@ -153,9 +153,10 @@ def test_stream_to_trajectories_markers_and_rest(pipeline, speech):
     joints = RobotConfig.load('sim').joint_names
     trajectories = [m for _, m in got['trajectory']]
     assert len(trajectories) > 10
-    for t in trajectories:
+    for _, t in got['trajectory']:
         assert rejection_reason(t, joints) is None
-        assert t.header.stamp.sec == 0 and t.header.stamp.nanosec == 0
+        # stamped when it was planned (the points' times are absolute), the first point after
+        assert t.header.stamp.sec > 0 and to_seconds(t.points[0].time_from_start) > 0
     status = status_values(got['status'][-1][1], 'sim_arm_node')
     assert status['rejected'] == '0' and status['limit_violations'] == '0'
     assert int(status['accepted']) == len(trajectories)
@@ -246,13 +247,18 @@ def test_generate_gesture_service(pipeline, speech):
     response = client.call(request, timeout_sec=30)
     assert response.success, response.message
     frames = len(extract_prosody(audio))
-    assert len(response.trajectory.points) == frames == len(response.frames)
-    assert rejection_reason(response.trajectory, RobotConfig.load('sim').joint_names,
+    # a frame each, playing at the centre of its 50 ms of audio from start_stamp
+    assert [to_ns(f.header.stamp) for f in response.frames] == \
+        [start + round((i + 0.5) * 50_000_000) for i in range(frames)]
+    # what was sent: from where the arm is, the utterance, and the glide back to rest
+    sent = response.trajectory
+    assert len(sent.points) > frames
+    assert rejection_reason(sent, RobotConfig.load('sim').joint_names,
                             pipeline.test.get_clock().now().nanoseconds / 1e9) is None
-    assert response.trajectory.header.stamp == request.start_stamp
     published = wait_until(lambda: [t for _, t in pipeline.snapshot()['trajectory']
-                                    if len(t.points) == frames], 10, 'the service\'s trajectory published')
-    assert published[-1].header.stamp == request.start_stamp
+                                    if t.header.stamp == sent.header.stamp], 10,
+                           'the service\'s trajectory published')
+    assert len(published[-1].points) == len(sent.points)
     # the same seed gives the same utterance (planned from rest when the caller plays it: a
     # published one starts from wherever the controller is)
     request.publish = False

@@ -1,8 +1,10 @@
 """The guarantees a robot needs before it runs the package (README, "Safety"), property-based:
-for any noise and any prosody, extremes included, with mute, silence, new streams and service
-utterances in between, every trajectory gesture_node's own logic (streaming/session.py, which
-the node only wraps) publishes is within the robot's position and velocity limits, joins the
-motion the controller is executing within them, and is one joint_trajectory_controller accepts."""
+for any noise and any prosody, extremes included, with mute, silence, new streams, stalls and
+service utterances in between, every trajectory gesture_node's own logic (streaming/session.py,
+which the node only wraps) publishes is one joint_trajectory_controller accepts, and what the
+controller is commanded (rebuilt by retarget/audit.py, independently of the session's planning
+and playback code, each message landing anywhere within its lead) stays within the robot's
+position, velocity and acceleration limits, joins included."""
 
 from __future__ import annotations
 
@@ -18,17 +20,22 @@ from cospeech_ros.model.bundle import ModelBundle, build_meta, load_bundle, save
 from cospeech_ros.model.generate import generate_poses, load_model
 from cospeech_ros.model.networks import Generator
 from cospeech_ros.model.scaler import MinMaxScaler
-from cospeech_ros.retarget.playback import TrajectoryPlayback
+from cospeech_ros.retarget.audit import LimitAudit
 from cospeech_ros.retarget.robot import RobotConfig
 from cospeech_ros.streaming.gesture_stream import StreamSettings
-from cospeech_ros.streaming.session import DELIVERY_S, FRAME_NS, TICK_FRAMES, GestureSession, SessionSettings
+from cospeech_ros.streaming.session import (
+    DELIVERY_MIN_NS,
+    FRAME_NS,
+    TICK_FRAMES,
+    GestureSession,
+    SessionSettings,
+)
 from cospeech_ros.timebase import FRAME_PERIOD
 
 trajectory = pytest.importorskip('cospeech_ros.ros.trajectory', reason='trajectory_msgs is not importable')
 time_msg = pytest.importorskip('cospeech_ros.ros.stamps',
                                reason='builtin_interfaces is not importable').time_msg
 
-TOLERANCE = 1e-9
 extreme = st.one_of(st.floats(-1e6, 1e6, allow_nan=False), st.sampled_from([0.0, -1e6, 1e6, 1e-12]))
 
 
@@ -44,20 +51,24 @@ def bundles(tmp_path_factory) -> dict[str, ModelBundle]:
     return {'shipped': load_model(None), 'random': load_bundle(path)}
 
 
-def run_session(bundle, robot, features, seed, chunk, events, measured_every):
+def run_session(bundle, robot, features, seed, chunk, events, measured_every, latency):
     """Drive gesture_node's own logic (GestureSession) frame by frame on a simulated clock, with
-    mute, silence, a new stream and a service utterance where `events` says; return each
-    published hop with its send time, the resyncs and the end time."""
-    settings = SessionSettings(StreamSettings(chunk_frames=chunk, seed=seed))
+    mute, silence, a stall, a new stream and a service utterance where `events` says; return
+    each published hop with its send time, the resyncs and the end time."""
+    settings = SessionSettings(StreamSettings(chunk_frames=chunk, seed=seed), latency=latency)
     session = GestureSession(bundle, robot, settings)
     rng = np.random.default_rng(seed)
     sent = []
     now, seq = 0, 0
 
     def send(hops):
+        nonlocal now
         for hop in hops:
-            sent.append((now, hop))
-            session.sent(hop, now)
+            now += int(rng.integers(0, 60_000_000))   # planned some ms before it can be sent:
+            hop = session.ready(hop, now)             # planned again then, or not sent
+            if hop is not None:
+                sent.append((now, hop))
+                session.sent(hop, now)
 
     for i, frame in enumerate(features):
         now += FRAME_NS
@@ -72,6 +83,8 @@ def run_session(bundle, robot, features, seed, chunk, events, measured_every):
                 send(session.tick(now))
         elif event == 'new_stream':
             seq = 0
+        elif event == 'stall':                 # the computer stops the node for 0.7 s
+            now += 700_000_000
         elif event == 'utterance':             # GenerateGesture with publish: true, mid-gesture
             poses = generate_poses(bundle, features[:30], seed, chunk)
             send([session.utterance(poses, now + 200_000_000, now)])
@@ -89,7 +102,7 @@ def run_session(bundle, robot, features, seed, chunk, events, measured_every):
 
 
 EVENTS = st.dictionaries(st.integers(0, 59), st.sampled_from(
-    ['mute', 'unmute', 'silence', 'new_stream', 'utterance']), max_size=4)
+    ['mute', 'unmute', 'silence', 'new_stream', 'utterance', 'stall']), max_size=4)
 
 
 # Any model, robot, prosody (extremes included), noise, events and arm; derandomized so that CI
@@ -100,43 +113,34 @@ EVENTS = st.dictionaries(st.integers(0, 59), st.sampled_from(
        features=st.integers(20, 60).flatmap(
            lambda n: arrays(np.float64, (n, FEATURE_COUNT), elements=extreme)),
        seed=st.integers(0, 2**31 - 1), chunk=st.one_of(st.none(), st.integers(1, 80)),
-       events=EVENTS, measured_every=st.sampled_from([0, 0, 7]))
+       events=EVENTS, measured_every=st.sampled_from([0, 0, 7]), latency=st.sampled_from([0.0, 0.7]))
 def test_every_trajectory_is_within_the_limits_and_accepted(bundles, model, robot_name, features, seed,
-                                                           chunk, events, measured_every):
+                                                           chunk, events, measured_every, latency):
     robot = RobotConfig.load(robot_name)
     lim = robot.limits
     sent, resyncs, end = run_session(bundles[model], robot, features, seed, chunk,
-                                                 events, measured_every)
+                                     events, measured_every, latency)
     assert sent
-    played = TrajectoryPlayback(robot.rest)
-    path, previous = [robot.rest[None]], 0.0
-    delays = np.random.default_rng(seed).uniform(0, DELIVERY_S, len(sent))   # message in flight
+    audit = LimitAudit(lim.lower, lim.upper, lim.velocity, lim.acceleration, robot.rest)
+    # each message in flight for as long as its lead-in lasts (at least DELIVERY_MIN_NS)
+    rng = np.random.default_rng(seed)
     now = 0
-    for (sent_at, hop), delay in zip(sent, delays):
-        now = max(now, sent_at + round(delay * 1e9))   # when the controller has it (in order)
+    for sent_at, hop in sent:
+        margin = hop.time_ns(hop.new_at) - FRAME_NS - sent_at
+        assert margin >= DELIVERY_MIN_NS
+        now = max(now, sent_at + int(rng.integers(0, margin)))   # when the controller has it (in order)
         positions = hop.positions
         assert np.all(np.isfinite(positions))
-        assert np.all(positions >= lim.lower - TOLERANCE) and np.all(positions <= lim.upper + TOLERANCE)
-        # within one trajectory (final frames, then predicted ones) no segment is too fast
-        assert np.all(np.abs(np.diff(positions, axis=0)) <= lim.velocity * FRAME_PERIOD + TOLERANCE)
         msg = trajectory.make_trajectory(robot.joint_names, positions, FRAME_PERIOD, first=hop.first)
         msg.header.stamp = time_msg(hop.stamp_ns)
         assert trajectory.rejection_reason(msg, robot.joint_names, now / 1e9) is None
-        # what the controller commanded until this message landed, every 10 ms
-        path.append(played.sample(np.arange(previous, now / 1e9, 0.01)))
-        previous = now / 1e9
-        # the join, from where the controller is when the message lands to its first point,
-        # is within the velocity limit too (sim_arm_node counts it)
-        start = hop.stamp_ns or now
-        join = played.replace(now / 1e9, start / 1e9,
-                              hop.first + FRAME_PERIOD * np.arange(len(positions)), positions)
-        if not resyncs:
-            assert np.all(join.speed() <= lim.velocity + 1e-6), join.speed() / lim.velocity
-    path.append(played.sample(np.arange(previous, end / 1e9 + 5, 0.01)))
-    # everything the controller was commanded within the velocity limit (except where the plan
-    # restarted from a measured position: the arm was elsewhere, and the controller joins from it)
+        audit.receive(now / 1e9, hop.stamp_ns / 1e9, hop.first + FRAME_PERIOD * np.arange(len(positions)),
+                      positions)
+    # within the limits everywhere (where the plan restarted from a measured position, the arm
+    # was elsewhere: the first point is timed for the velocity limit, nothing more can be said)
+    kinds = {v.kind for v in audit.violations}
+    assert 'position' not in kinds and audit.refused == 0
     if not resyncs:
-        speed = np.abs(np.diff(np.vstack(path), axis=0)) / 0.01
-        assert np.all(speed <= lim.velocity * (1 + 1e-6) + 1e-9)
+        assert audit.violations == [], audit.violations[:3]
     # and it ends at rest
-    np.testing.assert_allclose(played.sample(end / 1e9 + 5), robot.rest, atol=1e-3)
+    np.testing.assert_allclose(audit.state(end / 1e9 + 5)[0], robot.rest, atol=1e-3)

@@ -1,4 +1,8 @@
-"""streaming/session.py: gesture_node's decisions on a simulated clock (no ROS)."""
+"""streaming/session.py: gesture_node's decisions on a simulated clock (no ROS).
+
+What the controller is commanded is checked with retarget/audit.py, which rebuilds it from the
+messages by the controller's rules without the session's own playback or planning code.
+"""
 
 from __future__ import annotations
 
@@ -6,11 +10,20 @@ import numpy as np
 import pytest
 
 from cospeech_ros.model.generate import generate_poses, load_model
+from cospeech_ros.retarget.audit import LimitAudit
 from cospeech_ros.retarget.limits import JointLimits, RateLimiter
-from cospeech_ros.retarget.playback import TrajectoryPlayback
-from cospeech_ros.retarget.robot import Retargeter, RobotConfig
-from cospeech_ros.streaming.session import FRAME_NS, LATE_S, TICK_FRAMES, UNTIL_RELEASED, GestureSession
+from cospeech_ros.retarget.robot import RobotConfig
+from cospeech_ros.streaming.session import (
+    DELIVERY_MIN_NS,
+    FRAME_NS,
+    TICK_FRAMES,
+    UNTIL_RELEASED,
+    GestureSession,
+    SessionSettings,
+)
 from cospeech_ros.timebase import FRAME_PERIOD
+
+UPSTREAM_NS = 150_000_000     # Prosody arrives 150 ms after its stamp (prosody lookahead, hop)
 
 
 @pytest.fixture(scope='module')
@@ -28,21 +41,44 @@ def speech_features(n: int, seed: int = 0) -> np.ndarray:
                             f0, rng.normal(0, .01, n), rng.normal(0, .001, n)])
 
 
-class Clock:
-    """Drives a session as gesture_node does and plays what it sends like the controller."""
+def audit_for(robot: RobotConfig) -> LimitAudit:
+    lim = robot.limits
+    return LimitAudit(lim.lower, lim.upper, lim.velocity, lim.acceleration, robot.rest)
 
-    def __init__(self, session: GestureSession) -> None:
+
+def received(audit: LimitAudit, hop, arrival_ns: int) -> list:
+    return audit.receive(arrival_ns / 1e9, hop.stamp_ns / 1e9,
+                         hop.first + FRAME_PERIOD * np.arange(len(hop.positions)), hop.positions)
+
+
+class Clock:
+    """Drives a session as gesture_node does and hands what it sends to an independent audit,
+    each message landing `delay_ns` after it was sent (a callable of the message's number)."""
+
+    def __init__(self, session: GestureSession, delay_ns=lambda k: 0) -> None:
         self.session, self.now, self.seq, self.sent = session, 0, 0, []
+        self.audit = audit_for(session.robot)
+        self.audit.acceleration = session.robot.limits.acceleration / session.settings.acceleration_scale
+        self.delay_ns = delay_ns
 
     def send(self, hops) -> None:
         for hop in hops:
-            self.sent.append((self.now, hop))
+            hop = self.session.ready(hop, self.now)
+            if hop is None:
+                continue
             self.session.sent(hop, self.now)
+            self.sent.append((self.now, hop))
+            received(self.audit, hop, self.now + self.delay_ns(len(self.sent)))
 
-    def speak(self, features) -> None:
+    def speak(self, features, stamp_ns=None, upstream_ns: int = FRAME_NS) -> None:
+        """Real-time Prosody, each frame arriving `upstream_ns` after its audio stamp (the stamps
+        go on from the stream's first frame; `stamp_ns(seq)` gives others)."""
         for frame in features:
-            self.now += FRAME_NS
-            self.send(self.session.prosody(frame, self.seq, self.now, True, self.now))
+            if self.seq == 0:
+                self.stamp0 = self.now + FRAME_NS - upstream_ns - FRAME_NS // 2
+            stamp = stamp_ns(self.seq) if stamp_ns else self.stamp0 + round((self.seq + 0.5) * FRAME_NS)
+            self.now = max(self.now, stamp + upstream_ns)      # (a backlog comes at once)
+            self.send(self.session.prosody(frame, self.seq, stamp, True, self.now))
             self.seq += 1
             if self.seq % TICK_FRAMES == 0:
                 self.send(self.session.tick(self.now))
@@ -52,68 +88,215 @@ class Clock:
             self.now += TICK_FRAMES * FRAME_NS
             self.send(self.session.tick(self.now))
 
+    def at(self, t_ns: int) -> np.ndarray:
+        """What the controller is commanded at `t_ns` (by the audit's account)."""
+        return self.audit.state(t_ns / 1e9)[0]
 
-def gesturing(bundle, name: str):
-    """A session that has streamed 3 s of speech: (robot, session, clock, where the arm is)."""
+
+def gesturing(bundle, name: str, settings: SessionSettings | None = None):
+    """A session that has streamed 3 s of speech: (robot, session, clock)."""
     robot = RobotConfig.load(name)
-    session = GestureSession(bundle, robot)
+    session = GestureSession(bundle, robot, settings or SessionSettings())
     clock = Clock(session)
     clock.speak(speech_features(60))
-    arm = session.playback.sample(clock.now / 1e9)
-    assert np.abs(arm - robot.rest).max() > 0.1, 'the arm should be gesturing by now'
-    return robot, session, clock, arm
+    assert np.abs(clock.at(clock.now) - robot.rest).max() > 0.1, 'the arm should be gesturing by now'
+    return robot, session, clock
 
 
-def test_a_service_utterance_mid_gesture_starts_where_the_arm_is(bundle):
-    robot, session, clock, arm = gesturing(bundle, 'sim')
-    now = clock.now
+def frame_times(sent) -> dict[int, tuple[int, int]]:
+    """Audio stamp -> (when its pose plays, when its hop was sent), over the hops sent."""
+    return {audio: (play, at) for at, hop in sent for audio, play, _ in hop.frames if audio}
+
+
+def test_a_stream_is_led_in_by_the_path_the_controller_executes_and_ends_in_a_stop(bundle):
+    _, session, clock = gesturing(bundle, 'sim')
+    assert clock.audit.violations == []
+    lim = session.robot.limits
+    for (_, previous), (at, hop) in zip(clock.sent, clock.sent[1:]):
+        # before its new motion, each hop repeats what the one before commanded at those times
+        times = np.array([hop.time_ns(i) for i in range(hop.new_at)])
+        assert len(times) and times[0] > at and hop.time_ns(hop.new_at) >= at + 0.1e9
+        before = np.array([previous.positions[(t - previous.time_ns(0)) // FRAME_NS] for t in times
+                           if t <= previous.time_ns(len(previous.positions) - 1)])
+        np.testing.assert_allclose(hop.positions[:len(before)], before, atol=1e-12)
+        # and ends still: its last steps brake within the planned acceleration
+        v = np.diff(hop.positions[-3:], axis=0) / FRAME_PERIOD
+        assert np.all(np.abs(v[-1]) <= lim.acceleration * FRAME_PERIOD * (1 + 1e-9))
+
+
+def test_every_frame_plays_once_on_its_schedule_and_the_hops_are_always_in_time(bundle):
+    # latency 0: the stream's frames play a fixed delay after their audio, the first hop's
+    _, session, clock = gesturing(bundle, 'nao')
+    played = frame_times(clock.sent)
+    delays = {play - audio for audio, (play, _) in played.items()}
+    assert len(delays) == 1, f'the delay changed within the stream: {sorted(delays)}'
+    assert session.latency_s == pytest.approx(delays.pop() / 1e9)
+    # each frame was sent at least lead_time - one frame - DELIVERY_MIN before it plays
+    assert min(play - at for play, at in played.values()) >= 0.1e9 - FRAME_NS - DELIVERY_MIN_NS
+    assert session.counts == {'late_hops': 0, 'skipped_frames': 0}
+
+
+@pytest.mark.parametrize('latency', [0.6, 0.8])
+def test_with_a_latency_each_frame_plays_at_its_audio_stamp_plus_latency(bundle, latency):
+    _, session, clock = gesturing(bundle, 'sim', SessionSettings(latency=latency))
+    clock.speak(speech_features(40, seed=1), upstream_ns=UPSTREAM_NS)
+    played = frame_times(clock.sent)
+    assert len(played) > 90
+    assert all(play - audio == round(latency * 1e9) for audio, (play, _) in played.items())
+    assert 'late' not in {cause for cause, _ in session.report.warnings}
+    assert clock.audit.violations == []
+
+
+@pytest.mark.parametrize('robot_name', ['sim', 'nao', 'pepper'])
+def test_messages_landing_up_to_lead_time_minus_a_frame_late_join_within_every_limit(bundle, robot_name):
+    """Each hop starts with the controller's own path: whenever the message lands within its
+    lead, the controller goes on along that path into the new motion. Later than that, the
+    audit sees the jump (so the audit, and this test, can fail)."""
+    robot = RobotConfig.load(robot_name)
+    tolerance = 0.1e9 - FRAME_NS - DELIVERY_MIN_NS
+    for latency in (0.0, 0.7):
+        rng = np.random.default_rng(1)
+        session = GestureSession(bundle, robot, SessionSettings(latency=latency))
+        clock = Clock(session, lambda k, rng=rng: round(rng.uniform(0, tolerance)))
+        clock.speak(speech_features(100), upstream_ns=UPSTREAM_NS)
+        clock.idle(3.0)
+        assert clock.audit.violations == [], clock.audit.summary()
+        np.testing.assert_allclose(clock.at(clock.now + 5 * 10**9), robot.rest, atol=1e-9)
+    late = Clock(GestureSession(bundle, robot), lambda k: 0.15e9)
+    late.speak(speech_features(100))
+    assert {v.kind for v in late.audit.violations} >= {'jump'}
+
+
+def test_a_stalled_pipeline_skips_ahead_instead_of_queueing(bundle):
+    """Prosody held up for 0.8 s and then delivered at once (a busy computer): the frames that
+    can no longer play on time are skipped, the rest play at audio + latency as before, and the
+    hop is reported late with how late; the motion does not fall behind for the rest of it."""
+    latency = 0.7
+    session = GestureSession(bundle, RobotConfig.load('sim'), SessionSettings(latency=latency))
+    clock = Clock(session)
+    features = speech_features(120)
+    stall = range(40, 56)                       # frames 40-55 arrive together, 0.8 s late
+    for seq, frame in enumerate(features):
+        stamp = 10**9 + round((seq + 0.5) * FRAME_NS)
+        clock.now = max(clock.now, stamp + UPSTREAM_NS + (stall.stop - seq) * FRAME_NS * (seq in stall))
+        clock.send(session.prosody(frame, seq, stamp, True, clock.now, seq == len(features) - 1))
+        if seq % TICK_FRAMES == 0:
+            clock.send(session.tick(clock.now))
+    played = frame_times(clock.sent)
+    assert all(play - audio == round(latency * 1e9) for audio, (play, _) in played.items())
+    late = [message for cause, message in session.report.warnings if cause == 'late']
+    assert late and 'ms behind its sound' in late[0]
+    assert session.counts['late_hops'] >= 1 and session.counts['skipped_frames'] >= 4
+    skipped = {10**9 + round((k + 0.5) * FRAME_NS) for k in range(len(features))} - set(played)
+    assert skipped and max(skipped) < 10**9 + 60 * FRAME_NS, 'frames after the stall were skipped'
+    assert session.behind_s == 0 and clock.audit.violations == []
+
+
+def test_an_unsynchronised_stream_adapts_its_delay_by_whole_frames(bundle):
+    """Latency 0: the first hop sets the delay; a hop that comes later raises it a frame at a
+    time (no frame skipped), and room to spare for ADAPT_QUIET_S lowers it again."""
+    from cospeech_ros.streaming.session import ADAPT_QUIET_S
+
+    session = GestureSession(bundle, RobotConfig.load('sim'))
+    clock = Clock(session)
+    clock.speak(speech_features(20))
+    first = session.offset_ns
+    clock.speak(speech_features(20, seed=1), upstream_ns=FRAME_NS + 70_000_000)   # 70 ms slower
+    raised = session.offset_ns
+    assert raised - first == 2 * FRAME_NS
+    clock.speak(speech_features(round(ADAPT_QUIET_S / FRAME_PERIOD) + 20, seed=2))  # fast again
+    assert first <= session.offset_ns < raised
+    assert session.counts['skipped_frames'] == 0 and clock.audit.violations == []
+    delays = sorted({play - audio for audio, (play, _) in frame_times(clock.sent).items()})
+    assert delays[0] == first and delays[-1] == raised
+    assert all(d % FRAME_NS == first % FRAME_NS for d in delays)
+
+
+def test_a_hop_sent_too_late_for_its_lead_is_planned_again_from_then(bundle):
+    _, session, clock = gesturing(bundle, 'sim')
+    hops = []
+    for frame in speech_features(4, seed=3):
+        clock.now += FRAME_NS
+        hops += session.prosody(frame, clock.seq, clock.now - FRAME_NS, True, clock.now)
+        clock.seq += 1
+    hop = hops[-1]
+    assert session.ready(hop, hop.send_by_ns) is hop
+    later = hop.send_by_ns + 5_000_000                  # planning took 5 ms too long
+    again = session.ready(hop, later)
+    assert again is not hop and again.stamp_ns == later
+    assert again.time_ns(again.new_at) >= later + 0.1e9 - 1
+    # its frames keep their schedule; the first one could no longer be played on time
+    assert [play for _, play, _ in again.frames] == [play for _, play, _ in hop.frames][1:]
+    assert again.skipped == 1 and again.lateness_s > 0
+    clock.now = later
+    clock.send([again])
+    assert clock.audit.violations == []
+    assert session.ready(hop, hop.time_ns(len(hop.positions) - 1) + 1) is None
+
+
+def test_a_trajectory_never_followed_stops_the_arm_within_the_limits(bundle):
+    # the last hop of a stream that then stalls for good: the arm brakes to a stop
+    _, _, clock = gesturing(bundle, 'pepper')
+    last = clock.sent[-1][1]
+    state = clock.audit.state(last.time_ns(len(last.positions) - 1) / 1e9)
+    assert not np.any(state[1]), 'the commanded path should end still'
+    assert clock.audit.violations == []
+
+
+def test_a_service_utterance_mid_gesture_plays_each_frame_at_its_audio_centre(bundle):
+    robot, session, clock = gesturing(bundle, 'sim')
     poses = generate_poses(bundle, speech_features(40, seed=1), 0, None)
-    start = now + 100_000_000
-    hop = session.utterance(poses, start, now)
-    # the controller goes from where it is at arrival to the first point at start + one frame
-    span = (start - now) / 1e9 + FRAME_PERIOD
-    assert np.all(np.abs(hop.positions[0] - arm) <= robot.limits.velocity * span + 1e-9)
-    # the bug this replaces: planned from a fresh retargeter at rest, the first point is a rush
-    old = Retargeter(robot, FRAME_PERIOD).retarget(poses)
-    assert np.any(np.abs(old[0] - arm) > robot.limits.velocity * span)
+    start = clock.now + 200_000_000 + 12_345_678      # off the running trajectory's 50 ms grid
+    hop = session.utterance(poses, start, clock.now)
+    assert hop.kind == 'utterance' and hop.skipped == 0 and hop.lateness_s == 0
+    assert [play for _, play, _ in hop.frames] == [start + round((i + 0.5) * FRAME_NS) for i in range(40)]
     clock.send([hop])
-    # while it plays the stream publishes nothing and does not advance its plan
+    # the points lie on the moving arm's grid; the poses between them are interpolated
+    point_times = {hop.time_ns(i) % FRAME_NS for i in range(len(hop.positions))}
+    assert len(point_times) == 1
+    # while it plays (and glides back to rest) the stream publishes nothing
     sent_before = len(clock.sent)
     clock.speak(speech_features(30, seed=2))
     assert len(clock.sent) == sent_before
-    np.testing.assert_allclose(session.planner.position, hop.positions[-1])
-    # after it, the stream joins from its last point within the velocity limit
-    clock.speak(speech_features(20, seed=3))
-    assert len(clock.sent) > sent_before
-    arrival, first = clock.sent[sent_before]
-    assert arrival >= start + len(poses) * FRAME_NS
-    distance = np.abs(first.positions[0] - hop.positions[-1])
-    assert np.all(distance <= robot.limits.velocity * first.first + 1e-9)
+    end = hop.time_ns(len(hop.positions) - 1)
+    np.testing.assert_allclose(clock.at(end), robot.rest, atol=1e-9)
+    # after it, new speech gestures again, within the limits all the way
+    clock.now, clock.seq = max(clock.now, end), 0
+    clock.speak(speech_features(40, seed=3))
+    assert len(clock.sent) > sent_before and clock.audit.violations == []
 
 
-def test_an_utterance_whose_first_point_is_due_is_refused(bundle):
+def test_an_utterance_starting_too_soon_skips_what_it_cannot_play_on_time(bundle):
     session = GestureSession(bundle, RobotConfig.load('sim'))
     poses = generate_poses(bundle, speech_features(20), 0, None)
+    now = 2_000_000_000
+    hop = session.utterance(poses, now - 60_000_000, now)        # its sound started 60 ms ago
+    plays = [play for _, play, _ in hop.frames]
+    assert plays[0] >= now + 0.1e9 - FRAME_NS // 2 and hop.skipped == 20 - len(plays)
+    assert hop.lateness_s == pytest.approx(0.1 + 0.06 - 0.025, abs=1e-9)
+    assert all(p == now - 60_000_000 + round((i + 0.5) * FRAME_NS)
+               for i, p in zip(range(hop.skipped, 20), plays))
     with pytest.raises(ValueError, match='in the past'):
-        session.utterance(poses, 1_000_000_000, 2_000_000_000)
+        session.utterance(poses, now - 1_500_000_000, now)
 
 
 def test_an_utterance_held_past_its_planned_end_keeps_the_arm_until_released(bundle):
     # a FollowJointTrajectory goal accepted late plays past the end utterance() planned: the
     # glide to rest on the topic would abort it, so nothing goes out until its result came
-    robot, session, clock, _ = gesturing(bundle, 'sim')
+    _, session, clock = gesturing(bundle, 'sim')
     clock.idle(3.0)
     poses = generate_poses(bundle, speech_features(20, seed=1), 0, None)
     hop = session.utterance(poses, 0, clock.now)
     session.utterance_holds_until(UNTIL_RELEASED)
     clock.send([hop])
     sent_before = len(clock.sent)
+    clock.speak(speech_features(60, seed=2))
     clock.idle(3.0)                       # well past the 1 s it was planned to play
     assert len(clock.sent) == sent_before
     session.utterance_holds_until(clock.now)
-    clock.idle(3.0)
-    assert len(clock.sent) > sent_before  # then the stream glides to rest, as after any utterance
-    np.testing.assert_allclose(session.playback.sample(clock.now / 1e9), robot.rest, atol=1e-4)
+    clock.seq = 0
+    clock.speak(speech_features(20, seed=3))
+    assert len(clock.sent) > sent_before
 
 
 def test_mute_and_silence_glide_to_rest(bundle):
@@ -130,9 +313,51 @@ def test_mute_and_silence_glide_to_rest(bundle):
     assert session.activity == 1.0
     clock.idle(3.0)                      # the stream's tail is flushed, then the arm goes to rest
     # on rest, not near it: the glide lands on it once within 1e-4 rad
-    np.testing.assert_array_equal(session.playback.sample(clock.now / 1e9), robot.rest)
-    np.testing.assert_array_equal(session.planner.position, robot.rest)
+    np.testing.assert_array_equal(clock.at(clock.now), robot.rest)
     assert session.streamer.frames_emitted == session.streamer.frames_received
+    assert clock.audit.violations == []
+    sent = len(clock.sent)
+    clock.idle(1.0)
+    assert len(clock.sent) == sent, 'at rest, nothing more to send'
+
+
+@pytest.mark.parametrize('name', ['nao', 'pepper'])
+def test_the_glide_to_rest_goes_on_smoothly_even_when_a_tick_comes_late(bundle, name):
+    # each glide hop predicts the rest of the way, so a tick that comes 0.4 s late does not stop it
+    robot = RobotConfig.load(name)
+    session = GestureSession(bundle, robot)
+    clock = Clock(session)
+    clock.speak(speech_features(30))
+    spoken = len(clock.sent)
+    clock.idle(1.4)
+    clock.now += 400_000_000
+    clock.idle(2.0)
+    glide = [hop for _, hop in clock.sent[spoken:] if hop.kind == 'glide']
+    assert len(glide) > 5
+    t = np.arange(clock.sent[spoken][0], clock.now, 10_000_000)
+    path = np.array([clock.at(u) for u in t])
+    assert np.abs(np.diff(path, axis=0)).max() > 0, 'the glide should move the arm'
+    speed = np.abs(np.diff(path, axis=0)) / 0.01
+    assert np.all(speed <= robot.limits.velocity * (1 + 1e-6))
+    np.testing.assert_array_equal(path[-1], robot.rest)
+    assert clock.audit.violations == []
+
+
+@pytest.mark.parametrize('scale', [1.0, 0.7, 0.4])
+def test_motion_is_planned_within_the_acceleration_scale(bundle, scale):
+    # a hop's points change speed by at most scale x the limit per frame: the margin that lets
+    # an arm a control step behind its commands brake for a reversal (bench/bench_tracking.py)
+    robot = RobotConfig.load('sim')
+    session = GestureSession(bundle, robot, SessionSettings(acceleration_scale=scale))
+    clock = Clock(session)
+    clock.speak(speech_features(120))
+    clock.idle(3.0)
+    used = max(float((np.abs(np.diff(hop.positions, 2, axis=0)) /
+                      (robot.limits.acceleration * FRAME_PERIOD ** 2)).max())
+               for _, hop in clock.sent if len(hop.positions) > 2)
+    assert used == pytest.approx(scale, rel=1e-6)      # all of the budget, none beyond it
+    with pytest.raises(ValueError, match='acceleration scale'):
+        robot.with_acceleration_scale(1.5)
 
 
 def test_a_problem_is_reported_again_after_it_cleared(bundle):
@@ -143,6 +368,18 @@ def test_a_problem_is_reported_again_after_it_cleared(bundle):
     session.prosody(bad, 1, 3 * FRAME_NS, True, 3 * FRAME_NS)
     assert [c for c, _ in session.report.warnings] == ['nan', 'nan']
     assert 'nan' in session.report.cleared
+
+
+def test_frames_that_cannot_be_used_do_not_keep_the_arm_up(bundle):
+    # NaN frames after speech are no speech: the arm rests as after silence
+    robot, session, clock = gesturing(bundle, 'sim')
+    for _ in range(round(3.0 / FRAME_PERIOD)):
+        clock.now += FRAME_NS
+        clock.send(session.prosody(np.full(6, np.nan), clock.seq, clock.now, True, clock.now))
+        clock.seq += 1
+        if clock.seq % TICK_FRAMES == 0:
+            clock.send(session.tick(clock.now))
+    np.testing.assert_array_equal(clock.at(clock.now), robot.rest)
 
 
 def test_a_nonfinite_target_holds_the_joint_instead_of_moving_it():
@@ -157,32 +394,38 @@ def test_a_nonfinite_target_holds_the_joint_instead_of_moving_it():
     assert limiter.nonfinite_targets == 3
 
 
+def test_the_brake_stops_every_joint_within_its_limits():
+    limits = JointLimits([-1, -1, -1], [1, 1, 1], [3, 3, 3], [10, 10, 10])
+    limiter = RateLimiter(limits, 0.05, [0.0, 0.9, -0.5], velocity=[2.5, 0.5, -1.0])
+    stop = limiter.brake()
+    path = np.vstack([[0.0, 0.9, -0.5], stop])
+    v = np.vstack([[2.5, 0.5, -1.0], np.diff(path, axis=0) / 0.05, [0, 0, 0]])
+    assert np.all(np.abs(np.diff(v, axis=0)) <= 10 * 0.05 + 1e-9)
+    assert np.all(path <= 1) and np.all(path >= -1) and not np.any(limiter.velocity)
+    assert len(RateLimiter(limits, 0.05, [0.2, 0, 0]).brake()) == 0
+
+
 def test_shutdown_glides_to_rest_within_the_limits_in_one_trajectory(bundle):
-    robot, session, clock, arm = gesturing(bundle, 'pepper')
-    now = clock.now
-    hop = session.to_rest(now)
-    assert hop is not None and hop.stamp_ns == 0
-    lim = robot.limits
-    assert np.all(np.abs(hop.positions[0] - arm) <= lim.velocity * hop.first + 1e-9)
-    assert np.all(np.abs(np.diff(hop.positions, axis=0)) <= lim.velocity * FRAME_PERIOD + 1e-9)
-    np.testing.assert_allclose(hop.positions[-1], robot.rest)
-    # already at rest: nothing to send
+    robot, session, clock = gesturing(bundle, 'pepper')
+    hop = session.to_rest(clock.now)
+    assert hop is not None and hop.kind == 'rest'
     clock.send([hop])
-    assert session.to_rest(now + round(len(hop.positions) * FRAME_PERIOD * 1e9) + FRAME_NS) is None
+    np.testing.assert_array_equal(hop.positions[-1], robot.rest)
+    assert clock.audit.violations == []
+    assert session.to_rest(hop.time_ns(len(hop.positions) - 1) + FRAME_NS) is None   # at rest
 
 
 def test_a_tail_flushed_after_its_lookahead_played_goes_on_along_the_path(bundle, tmp_path):
     # The stream's last hop carries its lookahead as predicted points; once Prosody stops, the
     # tail comes flush_after later, when the controller has played those predictions. The frames
-    # due by then are left out and the rest play when their predictions would, so the arm goes
-    # on instead of turning back: test_launch_pipeline's sim arm lagged 0.52 rad behind that turn.
+    # due by then are left out and the rest play on the stream's schedule, so the arm goes on
+    # instead of turning back: test_launch_pipeline's sim arm lagged 0.52 rad behind that turn.
     from inputs import espeak
 
     from cospeech_ros.features.audio import read_wav
     from cospeech_ros.features.prosody import extract_prosody
     from cospeech_ros.model.generate import chunk_frames_for
     from cospeech_ros.streaming.gesture_stream import StreamSettings
-    from cospeech_ros.streaming.session import SessionSettings
 
     wav = espeak(tmp_path / 'en.wav', 'Hello! I am a robot, and when I speak my arms move with my voice.')
     robot = RobotConfig.load('sim')
@@ -196,289 +439,143 @@ def test_a_tail_flushed_after_its_lookahead_played_goes_on_along_the_path(bundle
         nonlocal t
         while t < clock.now:
             t += 10_000_000
-            target = session.playback.sample(t / 1e9)
+            target = clock.at(t)
             lag.append(float(np.abs(target - arm.step(target)).max()))
 
     for frame in extract_prosody(read_wav(wav)).features:
         clock.speak([frame])
         follow()
-    speech_end, (last_at, last) = clock.now, clock.sent[-1]
     speaking = len(lag)
     for _ in range(10):
         clock.idle(TICK_FRAMES * FRAME_PERIOD)
         follow()
-    at, tail = next((at, hop) for at, hop in clock.sent if at > speech_end)
-    assert tail.frames, 'the first hop after the speech should be its tail'
-
-    def when(hop, sent_ns, audio_ns):     # when the hop plays the frame of that audio stamp
-        audio0, point0, _ = hop.frames[0]
-        return sent_ns + round(hop.first * 1e9) + (point0 + (audio_ns - audio0) // FRAME_NS) * FRAME_NS
-
-    lead_ns = round(session.settings.lead_time * 1e9)
-    for audio, point, _ in tail.frames:
-        predicted = when(last, last_at, audio)
-        if point < 0:           # left out: its prediction had played by the tail's first point
-            assert predicted < at + lead_ns
-        elif predicted >= at + lead_ns - FRAME_NS // 2:       # it plays when its prediction would
-            assert abs(when(tail, at, audio) - predicted) <= FRAME_NS // 2
-    assert tail.frames[-1][1] >= 0, 'the last frame is always sent'
-    # the tail lags no more than the speech did (turning back, seed 2's tail lagged 0.28 rad
-    # behind against 0.17 in its speech; on the path 0.09)
-    assert max(lag[speaking:]) <= max(lag[:speaking]), \
+    # what plays of the tail plays on the stream's schedule; the rest played as predictions
+    # (late by design, not reported: speech_node marks its last frame instead)
+    offset = session.offset_ns
+    played = frame_times(clock.sent)
+    assert all(play - audio == offset for audio, (play, _) in played.items())
+    assert len(played) < session.streamer.frames_emitted and session.counts['skipped_frames'] == 0
+    assert clock.audit.violations == []
+    # the arm follows the tail as closely as the speech (turning back along its path, seed 2's
+    # tail lagged 0.28 rad behind against 0.17 in its speech; its brake and glide: a few 0.01)
+    assert max(lag[speaking:]) <= max(max(lag[:speaking]), 0.05), \
         f'the arm lagged {max(lag[speaking:]):.3f} rad behind the tail, ' \
         f'{max(lag[:speaking]):.3f} in the speech'
-
-
-@pytest.mark.parametrize('name', ['nao', 'pepper'])
-def test_the_glide_to_rest_keeps_its_speed_from_hop_to_hop(bundle, name):
-    # each hop of the glide goes on from the previous one's last point, one frame later, with its
-    # velocity: the controller runs on into it (it once counted as holding there, by a few ulp of
-    # float time, and the plan stopped and started again every 0.5 s on its way to rest)
-    # (1.5 s of speech: the glide's hops are sent at 2.5 s and on, where such float times are)
-    robot = RobotConfig.load(name)
-    session = GestureSession(bundle, robot)
-    clock = Clock(session)
-    clock.speak(speech_features(30))
-    spoken = len(clock.sent)
-    clock.idle(3.0)
-    glide = [hop for _, hop in clock.sent[spoken:] if hop.first_index is None]
-    assert len(glide) > 5 and all(hop.first == pytest.approx(0.1) for hop in glide)
-    path = np.vstack([hop.positions for hop in glide])
-    np.testing.assert_array_equal(path[-1], robot.rest)
-    assert np.abs(np.diff(path, axis=0)).max() / FRAME_PERIOD > 1.0, 'the glide should move the arm'
-    budget = session.planner.robot.limits.acceleration * FRAME_PERIOD ** 2
-    assert np.all(np.abs(np.diff(path, 2, axis=0)) <= budget * (1 + 1e-6)), \
-        f'{(np.abs(np.diff(path, 2, axis=0)) / budget).max():.2f} x the planned acceleration'
-
-
-@pytest.mark.parametrize('scale', [1.0, 0.7, 0.4])
-def test_motion_is_planned_within_the_acceleration_scale(bundle, scale):
-    # a hop's points change speed by at most scale x the limit per frame: the margin that lets
-    # an arm a control step behind its commands brake for a reversal (bench/bench_tracking.py)
-    from cospeech_ros.streaming.session import SessionSettings
-
-    robot = RobotConfig.load('sim')
-    session = GestureSession(bundle, robot, SessionSettings(acceleration_scale=scale))
-    clock = Clock(session)
-    clock.speak(speech_features(120))
-    clock.idle(3.0)
-    used = max(float((np.abs(np.diff(hop.positions, 2, axis=0)) /
-                      (robot.limits.acceleration * FRAME_PERIOD ** 2)).max())
-               for _, hop in clock.sent if len(hop.positions) > 2)
-    assert used == pytest.approx(scale, rel=1e-6)      # all of the budget, none beyond it
-    with pytest.raises(ValueError, match='acceleration scale'):
-        robot.with_acceleration_scale(1.5)
-
-
-UPSTREAM_NS = 150_000_000     # Prosody arrives 150 ms after its stamp (prosody lookahead, hop)
-
-
-def synchronised(bundle, latency: float, seconds: float = 4.0, robot: RobotConfig | None = None):
-    """A session with `latency` fed real-time Prosody: (session, [(sent ns, hop)])."""
-    from cospeech_ros.streaming.session import SessionSettings
-
-    session = GestureSession(bundle, robot or RobotConfig.load('sim'), SessionSettings(latency=latency))
-    sent = []
-    features = speech_features(round(seconds / FRAME_PERIOD))
-    for seq, frame in enumerate(features):
-        stamp = 10 ** 9 + round((seq + 0.5) * FRAME_NS)
-        now = stamp + UPSTREAM_NS
-        for hop in session.prosody(frame, seq, stamp, True, now) + \
-                (session.tick(now) if seq % TICK_FRAMES == 0 else []):
-            session.sent(hop, now)
-            sent.append((now, hop))
-    return session, sent
-
-
-def plays_at(hop, point: int) -> int:
-    return hop.stamp_ns + round(hop.first * 1e9) + point * FRAME_NS
-
-
-@pytest.mark.parametrize('latency', [0.6, 0.8])
-def test_with_a_latency_each_frame_plays_at_its_audio_stamp_plus_latency(bundle, latency):
-    session, sent = synchronised(bundle, latency)
-    frames = [(hop, point, audio) for _, hop in sent for audio, point, _ in hop.frames]
-    assert len(frames) > 60
-    behind = np.array([plays_at(hop, point) - (audio + round(latency * 1e9)) for hop, point, audio in frames])
-    # on time to the nanosecond's rounding, but where a join needs a few ms more than the
-    # velocity limit allows from where the controller may be (it is reported beyond LATE_S)
-    assert np.mean(np.abs(behind) <= 1_000) >= 0.9
-    assert behind.min() >= -1_000 and behind.max() <= LATE_S * 1e9
-    assert 'late' not in {cause for cause, _ in session.report.warnings}
-    assert session.behind_s <= LATE_S
-    # a hop replaces the running trajectory on arrival: every final point sent before that has
-    # not played yet leads the new one, at the same time and position
-    final, checked = {}, 0
-    for now, hop in sent:
-        times = {plays_at(hop, i): hop.positions[i] for i in range(len(hop.positions))}
-        for t, q in final.items():
-            if t >= now + 60_000_000 and hop.frames:
-                near = [u for u in times if abs(u - t) <= LATE_S * 1e9]   # (a join may stretch it)
-                assert near and np.allclose(times[near[0]], q), (now, t)
-                checked += 1
-        final.update({plays_at(hop, point): hop.positions[point] for _, point, _ in hop.frames})
-    if latency > 0.7:     # hops come 300 ms before their first frame plays: points carried over
-        assert checked > len(frames)
-
-
-@pytest.mark.parametrize('latency', [0.6, 0.8])
-@pytest.mark.parametrize('robot_name,slower', [('sim', 1.0), ('nao', 1.0), ('sim', 0.5), ('pepper', 0.5)])
-def test_joins_keep_every_frame_on_its_sound_within_the_velocity_limit(bundle, latency, robot_name, slower):
-    """Where a hop's first point is further from the controller than the velocity limit allows
-    in time: it was stretched a few ms late, and the next hop then dropped the final points
-    carried over from it (on the NAO with the shipped model, and at half the velocity limits).
-    Now such a hop is planned again from where the controller is, and carried points keep their
-    times: every frame on time, none dropped, every join within the limit."""
-    import dataclasses
-
-    from cospeech_ros.streaming.session import DELIVERY_S
-
-    robot = RobotConfig.load(robot_name)
-    robot = dataclasses.replace(robot, joints=tuple(dataclasses.replace(j, velocity=j.velocity * slower)
-                                                    for j in robot.joints))
-    session, sent = synchronised(bundle, latency, robot=robot)
-    frames = [(hop, point, audio) for _, hop in sent for audio, point, _ in hop.frames]
-    behind = np.array([plays_at(hop, point) - (audio + round(latency * 1e9)) for hop, point, audio in frames])
-    assert np.abs(behind).max() <= 1_000, behind.max() / 1e6
-    assert 'late' not in {cause for cause, _ in session.report.warnings}
-    final, playback = {}, TrajectoryPlayback(robot.rest)
-    for now, hop in sent:
-        times = {plays_at(hop, i): hop.positions[i] for i in range(len(hop.positions))}
-        for t, q in final.items():
-            if t >= now + 60_000_000 and hop.frames:
-                assert t in times and np.allclose(times[t], q), (now, t)
-        final.update({plays_at(hop, point): hop.positions[point] for _, point, _ in hop.frames})
-        for delay in (0.0, DELIVERY_S):       # landing now, or up to DELIVERY_S later
-            at = now / 1e9 + delay
-            speed = np.abs(hop.positions[0] - playback.sample(at)) / (hop.first - delay)
-            assert np.all(speed <= robot.limits.velocity * (1 + 1e-6)), (now, delay)
-        playback.replace(now / 1e9, (hop.stamp_ns or now) / 1e9,
-                         hop.first + FRAME_PERIOD * np.arange(len(hop.positions)), hop.positions)
 
 
 @pytest.mark.parametrize('marked', [True, False])
 def test_a_last_frame_marked_end_of_stream_emits_the_tail_when_it_comes(bundle, marked):
     """speech_node marks an utterance's end: its last lookahead_frames leave with the last frame,
-    each on its sound; unmarked, they wait for flush_after without Prosody, and the frames the
-    controller played as predictions meanwhile are not played again."""
+    each on its sound; unmarked, they wait for flush_after without Prosody, and those that can
+    no longer play on time are skipped."""
     from cospeech_ros.speech.playout import SPEECH_LATENCY
-    from cospeech_ros.streaming.session import SessionSettings
 
     session = GestureSession(bundle, RobotConfig.load('sim'), SessionSettings(latency=SPEECH_LATENCY))
+    clock = Clock(session)
     features = speech_features(80)
-    sent = []
     for seq, frame in enumerate(features):
         stamp = 10 ** 9 + round((seq + 0.5) * FRAME_NS)
-        now = stamp + UPSTREAM_NS
+        clock.now = stamp + UPSTREAM_NS
         end = marked and seq == len(features) - 1
-        for hop in session.prosody(frame, seq, stamp, True, now, end_of_stream=end) + \
-                (session.tick(now) if seq % TICK_FRAMES == 0 else []):
-            session.sent(hop, now)
-            sent.append((now, hop))
-    last_arrived = now
-    for _ in range(10):                                   # 1 s without Prosody
-        now += TICK_FRAMES * FRAME_NS
-        for hop in session.tick(now):
-            session.sent(hop, now)
-            sent.append((now, hop))
-    final = {audio: (sent_ns, hop, point) for sent_ns, hop in sent for audio, point, _ in hop.frames if audio}
-    assert sorted(final) == [10 ** 9 + round((k + 0.5) * FRAME_NS) for k in range(len(features))]
-    tail_sent = final[max(final)][0]
+        clock.send(session.prosody(frame, seq, stamp, True, clock.now, end_of_stream=end))
+        if seq % TICK_FRAMES == 0:
+            clock.send(session.tick(clock.now))
+    last_arrived = clock.now
+    clock.idle(1.0)                                    # 1 s without Prosody
+    played = frame_times(clock.sent)
+    audio = [10 ** 9 + round((k + 0.5) * FRAME_NS) for k in range(len(features))]
+    assert all(play - a == round(SPEECH_LATENCY * 1e9) for a, (play, _) in played.items())
     if not marked:
-        assert tail_sent - last_arrived > session.settings.flush_after * 1e9
+        assert max(at for _, at in played.values()) - last_arrived > session.settings.flush_after * 1e9
         return
-    assert tail_sent == last_arrived
-    behind = np.array([plays_at(hop, point) - (audio + round(SPEECH_LATENCY * 1e9))
-                       for audio, (_, hop, point) in final.items()])
-    assert np.abs(behind).max() <= LATE_S * 1e9
+    assert sorted(played) == audio
+    assert played[audio[-1]][1] == last_arrived
     assert 'late' not in {cause for cause, _ in session.report.warnings}
 
 
 def test_a_latency_the_pipeline_cannot_meet_is_reported_with_how_late(bundle):
-    session, _ = synchronised(bundle, 0.2, seconds=2.0)
-    late = [message for cause, message in session.report.warnings if cause == 'late']
-    assert late and 'raise it' in late[0]
-    # the frames play as soon as the join allows, not at audio + 0.2 s
-    assert session.behind_s > 0.1
+    # 0.2 s: no frame could play at audio + latency, so the stream plays as soon as it can, a
+    # fixed delay behind its sound (never queued, never growing), and says by how much
+    session = GestureSession(bundle, RobotConfig.load('sim'), SessionSettings(latency=0.2))
+    clock = Clock(session)
+    clock.speak(speech_features(40), upstream_ns=UPSTREAM_NS)
+    behind = [message for cause, message in session.report.warnings if cause == 'behind']
+    assert behind and 'raise latency' in behind[0]
+    delays = {play - audio for audio, (play, _) in frame_times(clock.sent).items()}
+    assert len(delays) == 1 and delays.pop() > 0.4e9
+    assert session.behind_s == pytest.approx(session.latency_s - 0.2) and session.behind_s > 0.2
+    assert clock.audit.violations == []
 
 
 def test_stop_glides_to_rest_from_where_the_controller_is_and_drops_the_rest(bundle):
-    session, sent = synchronised(bundle, 0.6)
-    robot, lim = session.robot, session.robot.limits
-    now = sent[-1][0] + 10_000_000
-    arm = session.playback.sample(now / 1e9)
-    assert np.abs(arm - robot.rest).max() > 0.05, 'not gesturing: nothing to stop'
-    hops = session.stop(now, now)
-    assert len(hops) == 1
-    hop = hops[0]
-    assert np.all(np.abs(hop.positions[0] - arm) <= lim.velocity * hop.first + 1e-9)
-    session.sent(hop, now)
+    robot, session, clock = gesturing(bundle, 'sim', SessionSettings(latency=0.6))
+    clock.now += 10_000_000
+    assert np.abs(clock.at(clock.now) - robot.rest).max() > 0.05, 'not gesturing: nothing to stop'
+    hops = session.stop(clock.now, clock.now)
+    assert len(hops) == 1 and hops[0].kind == 'glide'
+    assert hops[0].time_ns(hops[0].new_at) < clock.now + 0.1e9 + FRAME_NS   # at once
+    clock.send(hops)
     # the stopped utterance's Prosody, still arriving, is dropped
-    assert session.prosody(speech_features(1)[0], 999, now - FRAME_NS, True, now) == []
+    assert session.prosody(speech_features(1)[0], 999, clock.now - FRAME_NS, True, clock.now) == []
     # the glide goes on without waiting rest_after, and reaches rest within the limits
-    glide = [hop]
-    for _ in range(round(1.5 / (TICK_FRAMES * FRAME_PERIOD))):
-        now += TICK_FRAMES * FRAME_NS
-        for hop in session.tick(now):
-            session.sent(hop, now)
-            glide.append(hop)
-    assert np.abs(session.playback.sample(now / 1e9) - robot.rest).max() <= 1e-3
-    for hop in glide:
-        assert np.all(np.abs(np.diff(hop.positions, axis=0)) <= lim.velocity * FRAME_PERIOD + 1e-9)
+    clock.idle(1.5)
+    np.testing.assert_array_equal(clock.at(clock.now), robot.rest)
+    assert clock.audit.violations == []
     # new speech after the stop starts a new stream and gestures again
-    stamp = now
-    out = []
-    for seq, frame in enumerate(speech_features(40)):
-        out += session.prosody(frame, seq, stamp + seq * FRAME_NS, True, now + seq * FRAME_NS + UPSTREAM_NS)
-    assert out and out[-1].frames
+    clock.seq = 0
+    before = len(clock.sent)
+    clock.speak(speech_features(40))
+    assert any(hop.frames for _, hop in clock.sent[before:])
 
 
 def test_a_stream_stamped_off_the_ros_clock_plays_as_soon_as_possible(bundle):
     """A bag replayed with its recorded stamps: no latency can be held to, so no hop waits for
-    one (nor is reported late); it plays lead_time after it is computed, as with latency 0."""
-    from cospeech_ros.streaming.session import SessionSettings
-
+    one (nor is reported late); the stream's delay is its first hop's, as with latency 0."""
     session = GestureSession(bundle, RobotConfig.load('sim'), SessionSettings(latency=0.7))
-    hops = []
-    for seq, frame in enumerate(speech_features(60)):
-        stamp = 10 ** 9 + round((seq + 0.5) * FRAME_NS)
-        now = stamp + 3600 * 10 ** 9 + UPSTREAM_NS          # recorded an hour ago
-        for hop in session.prosody(frame, seq, stamp, True, now):
-            session.sent(hop, now)
-            hops.append(hop)
+    clock = Clock(session)
+    clock.now = 3600 * 10 ** 9                 # the clock runs an hour ahead of the stamps
+    clock.speak(speech_features(60), stamp_ns=lambda seq: 10 ** 9 + round((seq + 0.5) * FRAME_NS))
     causes = {cause for cause, _ in session.report.warnings}
-    assert 'clock' in causes and 'late' not in causes
-    assert hops and all(hop.stamp_ns == 0 for hop in hops)
-    assert min(hop.first for hop in hops) == pytest.approx(session.settings.lead_time)
+    assert 'late' not in causes
+    assert not session.synchronised
+    played = frame_times(clock.sent)
+    assert played and min(play - at for play, at in played.values()) < 0.2e9
+
+
+def test_an_hour_old_stream_is_not_held_to_its_latency(bundle):
+    session = GestureSession(bundle, RobotConfig.load('sim'), SessionSettings(latency=0.7))
+    stamp = 10 ** 9
+    session.prosody(speech_features(1)[0], 0, stamp, True, stamp + 3600 * 10 ** 9)
+    assert 'clock' in {cause for cause, _ in session.report.warnings} and not session.synchronised
 
 
 @pytest.mark.parametrize('latency', [0.0, 0.45])
-def test_a_hop_planned_from_the_measured_joints_joins_within_the_limits(bundle, latency):
-    """From the measured joints, and from the commanded state, which the shipped controller
-    joins from (interpolate_from_desired_state). 0.45 s: a latency the pipeline cannot quite
-    meet, so hops come late and their first points as soon as allowed."""
-    from cospeech_ros.streaming.session import DELIVERY_S, SessionSettings
-
+def test_a_hop_planned_from_the_measured_joints_leaves_time_for_either_join(bundle, latency):
+    """The arm is measured far from where the trajectories should have put it (the controller
+    rejected them): the next trajectory starts where it was measured, timed so that the
+    controller reaches it within the velocity limit from there or from the state it was
+    commanded, landing as late as its lead allows. 0.45 s: a latency the pipeline cannot quite
+    meet."""
     robot = RobotConfig.load('sim')
     session = GestureSession(bundle, robot, SessionSettings(latency=latency))
-    features = speech_features(80)
-    for seq, frame in enumerate(features):
+    clock = Clock(session)
+    tolerance = 0.1 - FRAME_PERIOD - DELIVERY_MIN_NS / 1e9
+    for seq, frame in enumerate(speech_features(80)):
         stamp = 10 ** 9 + round((seq + 0.5) * FRAME_NS)
-        now = stamp + UPSTREAM_NS
-        if seq == 50:      # the arm is not where the trajectories put it (a rejected one)
-            lim, arm = robot.limits, session.playback.sample(now / 1e9)
-            # (within the joint limits, as far from the commanded position as they allow)
+        clock.now = stamp + UPSTREAM_NS
+        if seq == 50:      # (within the joint limits, as far from the commanded position as they allow)
+            lim, arm = robot.limits, clock.at(clock.now)
             measured = np.where(arm > (lim.lower + lim.upper) / 2, lim.lower, lim.upper) * 0.95
-            session.joint_states(measured, now)
-        for hop in session.prosody(frame, seq, stamp, True, now):
-            commanded = session.playback.sample(now / 1e9)
-            session.sent(hop, now)
-            if seq >= 50 and 'desync' in {c for c, _ in session.report.warnings}:
-                # stamped now, the message may land up to DELIVERY_S later (stamped 0: on arrival)
-                span = hop.first - (DELIVERY_S if hop.stamp_ns else 0.0)
-                for state in (measured, commanded):
-                    speed = np.abs(hop.positions[0] - state) / span
+            session.joint_states(measured, clock.now)
+        hops = session.prosody(frame, seq, stamp, True, clock.now)
+        if 'desync' in {c for c, _ in session.report.warnings}:
+            hop = hops[0]
+            np.testing.assert_allclose(hop.positions[0], measured)
+            for delay in np.linspace(0, tolerance, 5):
+                arrival = clock.now / 1e9 + delay
+                for state in (measured, clock.audit.state(arrival)[0]):
+                    speed = np.abs(hop.positions[0] - state) / (hop.stamp_ns / 1e9 + hop.first - arrival)
                     assert np.all(speed <= robot.limits.velocity * (1 + 1e-9))
-                return
+            return
+        clock.send(hops)
     pytest.fail('the measured joints never caused a replan')
-

@@ -1,7 +1,9 @@
 """speech_node end to end, with the nodes as processes and rclpy's ActionClient as a dialogue
 manager: a Say goal plays with feedback and its motion lines up with its words; cancel stops it
 and the arm glides to rest; a newer utterance interrupts (barge-in), a lower priority is
-rejected; text on /say is spoken too."""
+rejected; text on /say is spoken too. Here with `gestures: utterance` (the default: each
+utterance's gestures generated whole before its sound starts); test_speech_node_stream.py runs
+the streamed way."""
 
 from __future__ import annotations
 
@@ -28,6 +30,11 @@ SENTENCE = 'Hello! I am a robot, and my arms move with the rhythm of my voice wh
 
 @pytest.fixture(scope='module')
 def pipeline(tmp_path_factory):
+    yield from start_pipeline(tmp_path_factory, 'utterance')
+
+
+def start_pipeline(tmp_path_factory, gestures: str):
+    """The four nodes as processes and a dialogue manager's node; yields what the tests use."""
     from rclpy.action import ActionClient
     from rclpy.executors import MultiThreadedExecutor
     from sensor_msgs.msg import JointState
@@ -46,7 +53,8 @@ def pipeline(tmp_path_factory):
     nodes = [NodeProcess('prosody_node', env, logs),
              NodeProcess('gesture_node', env, logs, ('-p', f'latency:={SPEECH_LATENCY}')),
              NodeProcess('sim_arm_node', env, logs),
-             NodeProcess('speech_node', env, logs, ('-p', f'wav_folder:={speech_dir}'))]
+             NodeProcess('speech_node', env, logs, ('-p', f'wav_folder:={speech_dir}',
+                                                    '-p', f'gestures:={gestures}'))]
     rclpy.init()
     node = rclpy.create_node('dialogue_manager')
     got = {'skeleton': [], 'joints': [], 'trajectory': [], 'chunks': []}
@@ -72,7 +80,7 @@ def pipeline(tmp_path_factory):
         # to /prosody plays its first seconds without motion (CI saw 7 words of 16 lost)
         wait_until(lambda: latency, 60, 'gesture_node publishes its latency')
         pipeline = {'client': client, 'Say': Say, 'got': got, 'speech_dir': speech_dir, 'say': say_pub,
-                    'nodes': nodes}
+                    'nodes': nodes, 'gestures': gestures}
         warm_up(pipeline)
         yield pipeline
     finally:
@@ -125,15 +133,19 @@ def test_a_goal_plays_with_feedback_and_its_motion_lines_up_with_its_words(pipel
     assert played == sorted(played) and {'robot', 'rhythm'} & {f.word for f in feedback}
     record = records(pipeline)[-1]
     assert record['outcome'] == 'completed' and [w[0] for w in record['words']][:2] == ['Hello', 'I']
-    # its last chunk, and only that one, ends the stream (prosody_node and gesture_node flush it at once)
     marks = [end for stamp, end in pipeline['got']['chunks'] if stamp >= record['stamp_ns']]
-    assert len(marks) == -(-record['total_samples'] // round(0.02 * record['sample_rate']))
-    assert marks == [False] * (len(marks) - 1) + [True]
+    if pipeline['gestures'] == 'stream':
+        # its last chunk, and only that one, ends the stream (prosody_node and gesture_node
+        # flush it at once)
+        assert len(marks) == -(-record['total_samples'] // round(0.02 * record['sample_rate']))
+        assert marks == [False] * (len(marks) - 1) + [True]
+    else:
+        assert marks == [], 'the gestures were made for the whole utterance: nothing to stream'
     offsets = word_offsets(record, pipeline['got']['skeleton'])
     assert len(offsets) >= len(record['words']) - 1
     # in sync: the typical word's gesture within half a frame of its sound (as soon as possible
     # it would trail by most of the latency); a word late on a busy machine is the benchmark's
-    # to count (bench/bench_speech_sync.py), not a test's
+    # to count (bench/bench_under_load.py), not a test's
     assert np.median([abs(o.offset_s) for o in offsets]) < 0.025, [(o.word, o.offset_s) for o in offsets]
     at_rest(pipeline, 10)
 
@@ -167,12 +179,17 @@ def test_a_newer_goal_interrupts_and_a_lower_priority_one_is_rejected(pipeline):
     assert [r['outcome'] for r in last] == ['stopped', 'completed']
     # the interrupted utterance's sound ends before the new one's begins
     assert last[0]['played'][-1][1] < last[1]['played'][0][1]
-    # its stream ended with the mark alone, so the new one is a stream of its own, not a gap
-    # in it (nor was any stream of this module ended by a gap: each ended with its mark)
-    marks = [(stamp, end) for stamp, end in pipeline['got']['chunks']
-             if last[0]['stamp_ns'] <= stamp < last[1]['stamp_ns']]
-    assert marks[-1][1] and not any(end for _, end in marks[:-1])
-    assert 'audio gap' not in pipeline['nodes'][0].output()
+    if pipeline['gestures'] == 'stream':
+        # its stream ended with the mark alone, so the new one is a stream of its own, not a
+        # gap in it (nor was any stream of this module ended by a gap: each ended with its mark)
+        marks = [(stamp, end) for stamp, end in pipeline['got']['chunks']
+                 if last[0]['stamp_ns'] <= stamp < last[1]['stamp_ns']]
+        assert marks[-1][1] and not any(end for _, end in marks[:-1])
+        assert 'audio gap' not in pipeline['nodes'][0].output()
+    else:
+        # the new one's gestures play with its words, from where the glide had taken the arm
+        offsets = word_offsets(last[1], pipeline['got']['skeleton'])
+        assert offsets and np.median([abs(o.offset_s) for o in offsets]) < 0.025
     at_rest(pipeline, 10)
 
 

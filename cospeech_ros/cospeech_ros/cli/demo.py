@@ -9,8 +9,12 @@ pause, so the same speech shows the model's two motions for it. Leaves in the ou
     joints.png        the robot's joint angles against f0 and intensity over time
     repeat.png        the hands' heights in each repetition of the utterance, over each other
     bag/              all topics (ros2 bag play bag/ on a ROS install)
-    summary.json      frames, trajectories accepted/rejected, limit violations, latency, and
-                      the distance between the repetitions' motions
+    summary.json      frames, trajectories accepted/rejected, limit violations (the simulated
+                      controller's count and one from outside the nodes), late and unsent
+                      trajectories, latency, the distance between the repetitions' motions,
+                      and the verdict
+
+It ends with one line: OK, or DEGRADED and why (a run on a computer too busy for it).
 """
 
 from __future__ import annotations
@@ -104,6 +108,7 @@ def run(out: Path, wav: str | None, model: str, realtime: float, repeat: int = 2
     from cospeech_ros.ros.audio_stream import audio_chunks, publish_paced
     from cospeech_ros.ros.bag import BagRecorder
     from cospeech_ros.ros.diagnostics import status_values
+    from cospeech_ros.ros.watch import PipelineWatch
     from cospeech_ros_msgs.msg import AudioChunk, Prosody, SkeletonFrame
 
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -142,6 +147,7 @@ def run(out: Path, wav: str | None, model: str, realtime: float, repeat: int = 2
     demo.create_subscription(SkeletonFrame, '/skeleton', keep('skeleton'), 500)
     demo.create_subscription(DiagnosticArray, '/diagnostics', keep_arm_status, 50)
     demo.create_subscription(JointTrajectory, f'/{controller}/joint_trajectory', keep('trajectory'), 500)
+    watch = PipelineWatch(demo, nodes[1].robot, controller)
     publisher = demo.create_publisher(AudioChunk, '/robot_speech', qos_profile_sensor_data)
     executor = SingleThreadedExecutor()
     for node in [*nodes, demo]:
@@ -159,6 +165,7 @@ def run(out: Path, wav: str | None, model: str, realtime: float, repeat: int = 2
                                           total=-(-len(audio.samples) // step)),
                   audio.sample_rate, realtime)
     time.sleep(2.5)                       # the tail of the speech, then the glide to rest
+    pipeline = watch.summary()
     executor.shutdown()
     recorder.close()
     for node in [*nodes, demo]:
@@ -166,18 +173,22 @@ def run(out: Path, wav: str | None, model: str, realtime: float, repeat: int = 2
     rclpy.try_shutdown()
     return {'audio': audio, 'wav': wav_path, 'log': log, 'start_wall': started,
             'start_ns': start_ns, 'bag_messages': recorder.count, 'robot': nodes[1].robot,
-            'period': period, 'repeat': repeat, 'model': nodes[1].bundle}
+            'period': period, 'repeat': repeat, 'model': nodes[1].bundle, 'pipeline': pipeline}
 
 
 def summarise(result: dict, out: Path) -> dict:
     from cospeech_ros.ros.diagnostics import status_values
+    from cospeech_ros.ros.watch import verdict
 
     log = result['log']
     status = status_values(log['status'][-1][1], 'sim_arm_node') if log['status'] else {}
     voiced = [t for t, m in log['prosody'] if m.voiced]
     moving = [t for t, m in log['trajectory']
               if np.abs(np.array(m.points[-1].positions) - result['robot'].rest).max() > 0.02]
+    ok, line = verdict(result['pipeline'])
     summary = {
+        'verdict': line,
+        'ok': ok,
         'speech_seconds': round(result['audio'].duration, 2),
         'prosody_frames': len(log['prosody']),
         'trajectories_accepted': int(status.get('accepted', 0)),
@@ -191,6 +202,7 @@ def summarise(result: dict, out: Path) -> dict:
         'model_kind': result['model'].kind,
         'model': result['model'].description,
         'repetition_distance_cm': _round(repetition_distance_cm(_motions(result))),
+        'pipeline': result['pipeline'],
     }
     (out / 'summary.json').write_text(json.dumps(summary, indent=1))
     return summary
@@ -347,6 +359,7 @@ def main(argv=None) -> None:
     render_video(result, out)
     print(json.dumps(summary, indent=1))
     print(f'look at {out}/demo.mp4, {out}/joints.png; the bag is {out}/bag')
+    print(summary['verdict'])
 
 
 if __name__ == '__main__':

@@ -11,7 +11,11 @@ in the output folder:
                                 arm (its joint states), with the sound as it was played
     speech_and_motion.png       the sound and the joint angles on one time axis, words marked
     summary.json                per sentence: words, |offset| p50 / p95 / max between each word's
-                                sound and the motion generated from it, and the Say results
+                                sound and the motion generated from it, and the Say results; the
+                                trajectories' limit violations (counted from outside the nodes),
+                                refused, late and unsent ones, and the verdict
+
+It ends with one line: OK, or DEGRADED and why (a run on a computer too busy for it).
 """
 
 from __future__ import annotations
@@ -39,7 +43,7 @@ TEXT = ('Hello! I am a robot. When I speak, my arms move with the rhythm of my v
 
 
 def run(out: Path, sentences: list[str], latency: float | None, robot: str,
-        interrupt_after: float | None = None) -> dict:
+        interrupt_after: float | None = None, gestures: str = 'utterance') -> dict:
     import rclpy
     import yaml
     from rclpy.action import ActionClient
@@ -49,6 +53,7 @@ def run(out: Path, sentences: list[str], latency: float | None, robot: str,
     from cospeech_ros.launch_description import default_params_file
     from cospeech_ros.retarget.robot import RobotConfig
     from cospeech_ros.ros.stamps import to_ns
+    from cospeech_ros.ros.watch import PipelineWatch
     from cospeech_ros.speech.playout import SPEECH_LATENCY
     from cospeech_ros_msgs.action import Say
     from cospeech_ros_msgs.msg import SkeletonFrame
@@ -60,6 +65,7 @@ def run(out: Path, sentences: list[str], latency: float | None, robot: str,
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     params = yaml.safe_load(default_params_file().read_text())
     params['speech_node']['ros__parameters']['wav_folder'] = str(speech_dir.resolve())
+    params['speech_node']['ros__parameters']['gestures'] = gestures
     params['gesture_node']['ros__parameters']['latency'] = SPEECH_LATENCY if latency is None else latency
     (out / 'params.yaml').write_text(yaml.safe_dump(params))
     command = ['cospeech-bringup', '--sim-arm', '--speech', '--robot', robot,
@@ -77,6 +83,7 @@ def run(out: Path, sentences: list[str], latency: float | None, robot: str,
     node.create_subscription(JointTrajectory, f'/{RobotConfig.load(robot).controller}/joint_trajectory',
                              lambda m: trajectories.append((node.get_clock().now().nanoseconds,
                                                             to_ns(m.header.stamp))), 1000)
+    watch = PipelineWatch(node, RobotConfig.load(robot))
     client = ActionClient(node, Say, '/skill/say')
     results, barge_ins = [], []
     try:
@@ -93,19 +100,21 @@ def run(out: Path, sentences: list[str], latency: float | None, robot: str,
                 while time.monotonic() < end:
                     rclpy.spin_once(node, timeout_sec=0.01)
                 barge_ins.append(node.get_clock().now().nanoseconds)
+            asked = node.get_clock().now().nanoseconds
             goal = client.send_goal_async(Say.Goal(text=text))
             rclpy.spin_until_future_complete(node, goal, timeout_sec=10)
             if pending is not None:
                 results.append(finish(node, pending))
-            pending = (text, goal.result().get_result_async())
+            pending = (text, goal.result().get_result_async(), asked)
             if not interrupt_after:
                 results.append(finish(node, pending))
                 pending = None
         if pending is not None:
             results.append(finish(node, pending))
-        end = time.monotonic() + 1.5          # the last words' motion, then the glide to rest
-        while time.monotonic() < end:
+        end = time.monotonic() + 2.0          # the last words' motion, the glide to rest, and
+        while time.monotonic() < end:         # the nodes' diagnostics after them
             rclpy.spin_once(node, timeout_sec=0.05)
+        pipeline_summary = watch.summary()
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
@@ -116,17 +125,22 @@ def run(out: Path, sentences: list[str], latency: float | None, robot: str,
             pipeline.kill()
         log.close()
     return {'results': results, 'skeleton': skeleton, 'joints': joints, 'speech_dir': speech_dir,
-            'barge_ins': barge_ins, 'trajectories': trajectories, 'robot': robot}
+            'barge_ins': barge_ins, 'trajectories': trajectories, 'robot': robot,
+            'pipeline': pipeline_summary}
 
 
 def finish(node, pending) -> dict:
     import rclpy
 
-    text, result = pending
+    from cospeech_ros.ros.stamps import to_ns
+
+    text, result, asked = pending
     rclpy.spin_until_future_complete(node, result, timeout_sec=120)
     r = result.result().result
+    started = to_ns(r.started)
     return {'text': text, 'error_code': r.error_code, 'error_msg': r.error_msg,
-            'played_seconds': round(r.played_seconds, 3)}
+            'played_seconds': round(r.played_seconds, 3), 'total_seconds': round(r.total_seconds, 3),
+            'first_sound_after_goal_ms': round((started - asked) / 1e6, 1) if started else None}
 
 
 def barge_in_delays(run_result: dict) -> list[dict]:
@@ -148,7 +162,8 @@ def barge_in_delays(run_result: dict) -> list[dict]:
     return out
 
 
-def summarise(run_result: dict, out: Path) -> dict:
+def summarise(run_result: dict, out: Path, barge_in: bool = False) -> dict:
+    from cospeech_ros.ros.watch import verdict
     from cospeech_ros.speech.sync import offset_summary, word_offsets
 
     sentences, everything = [], []
@@ -158,8 +173,11 @@ def summarise(run_result: dict, out: Path) -> dict:
         everything += offsets
         sentences.append({**said, 'wav': str(path.with_suffix('.wav')), **offset_summary(offsets),
                           'offsets_ms': [[o.word, round(o.offset_s * 1e3, 1)] for o in offsets]})
-    summary = {'all_words': offset_summary(everything), 'sentences': sentences,
-               'barge_ins': barge_in_delays(run_result)}
+    words = offset_summary(everything)
+    # (interrupted sentences have their last words' gestures stopped: judge the limits only)
+    ok, line = verdict(run_result['pipeline'], None if barge_in else words)
+    summary = {'verdict': line, 'ok': ok, 'all_words': words, 'sentences': sentences,
+               'barge_ins': barge_in_delays(run_result), 'pipeline': run_result['pipeline']}
     (out / 'summary.json').write_text(json.dumps(summary, indent=1))
     return summary
 
@@ -245,21 +263,27 @@ def main(argv=None) -> None:
     p = parser('cospeech-say', __doc__, EXAMPLES)
     p.add_argument('sentences', nargs='*', help='what to say (default: the demo sentence)')
     p.add_argument('-o', '--output', default='out/say')
-    p.add_argument('--latency', type=float, help="gesture_node's latency in s (default 0.7, as speech:=true)")
+    p.add_argument('--gestures', choices=('utterance', 'stream'), default='utterance',
+                   help="speech_node's gestures: each utterance's generated whole before it plays, or "
+                        'streamed as it plays (gesture_node held to --latency)')
+    p.add_argument('--latency', type=float,
+                   help="gesture_node's latency in s for --gestures stream (default 0.7, as speech:=true)")
     p.add_argument('--robot', default='sim')
     p.add_argument('--interrupt-after', type=float, metavar='S',
                    help='barge-in: send each next sentence S seconds into the one playing')
     args = p.parse_args(argv)
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
-    result = run(out, args.sentences or [TEXT], args.latency, args.robot, args.interrupt_after)
-    summary = summarise(result, out)
+    result = run(out, args.sentences or [TEXT], args.latency, args.robot, args.interrupt_after,
+                 args.gestures)
+    summary = summarise(result, out, bool(args.interrupt_after))
     plot(result, out)
     video(result, out)
     print(json.dumps(summary['all_words'], indent=1))
     failed = [s for s in summary['sentences'] if s['error_code'] and not args.interrupt_after]
     print(f'look at {out}/say.mp4, {out}/speech_and_motion.png and {out}/speech/; per word: '
           f'{out}/summary.json')
+    print(summary['verdict'])
     if failed or len(summary['sentences']) < len(args.sentences or [TEXT]):
         sys.exit(f'cospeech-say: {len(failed)} sentence(s) failed: {failed}')
 

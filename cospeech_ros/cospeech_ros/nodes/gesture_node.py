@@ -15,6 +15,7 @@ plays at t + latency, published on ~/latency for a speech node to delay its soun
 from __future__ import annotations
 
 import time
+from collections import deque
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -95,7 +96,10 @@ class GestureNode(Node):
         declare('seed', 0, int_param('noise seed', 0, 2**31 - 1))
         declare('rest_after', 1.0, float_param('seconds without voice before returning to rest', 0.1, 30.0))
         declare('transition', 0.6, float_param('seconds to glide to or from rest', 0.05, 5.0))
-        declare('lead_time', 0.1, float_param('time_from_start of the first point of a hop (s)', 0.0, 2.0))
+        declare('lead_time', 0.1, float_param(
+            's from planning a hop to its first new point; the hop leads in with the motion the '
+            'controller executes until then, so it may reach the controller up to lead_time - 50 ms '
+            'late and still join it seamlessly', 0.06, 2.0))
         declare('latency', 0.0, float_param(
             's from a frame\'s audio stamp to when its motion plays (published on ~/latency for '
             'speech_node to delay its sound by; speech:=true sets 0.7); 0 = as soon as possible, '
@@ -124,6 +128,11 @@ class GestureNode(Node):
         self.session = GestureSession(self.bundle, self.robot, self._settings(), self.once)
         self.hop_latency = 0.0
         self.published = 0
+        self.counts = {'replanned': 0, 'not_sent': 0}   # hops planned again, or dropped, at sending
+        self.lateness_ms: deque[float] = deque(maxlen=200)   # the last hops' lateness
+        self.utterance_frames: deque = deque()   # a published utterance's skeleton frames to come
+        self.utterance_hop: Hop | None = None
+        self.latency_published: float | None = None
         self.trajectory_pub = self.create_publisher(
             JointTrajectory, f'{self.controller}/joint_trajectory', RELIABLE)
         self.skeleton_pub = self.create_publisher(SkeletonFrame, 'skeleton', 10)
@@ -142,7 +151,7 @@ class GestureNode(Node):
                             callback_group=self.utterances)
         self.action_client = self._action_client(p('utterance_output'))
         self.add_post_set_parameters_callback(self._on_parameters)
-        self.latency_pub.publish(Float64(data=float(p('latency'))))
+        self._publish_latency()
         self.create_timer(TICK_FRAMES * FRAME_PERIOD, self.on_tick)
         self.create_timer(1.0, self.publish_diagnostics)
         self.get_logger().info(f'model {self.bundle.path} ({self.bundle.description}), robot '
@@ -166,7 +175,7 @@ class GestureNode(Node):
 
     def _on_parameters(self, _) -> None:
         self.session.configure(self._settings())
-        self.latency_pub.publish(Float64(data=float(self.get_parameter('latency').value)))
+        self._publish_latency()
 
     def _settings(self) -> SessionSettings:
         p = lambda name: self.get_parameter(name).value  # noqa: E731
@@ -200,8 +209,8 @@ class GestureNode(Node):
 
     def on_stop(self, msg: Header) -> None:
         """Stop now: glide to rest, and drop the Prosody stamped before msg.header.stamp."""
-        hops = self.session.stop(to_ns(msg.stamp), self.now_ns())
-        for hop in hops:
+        self.utterance_frames.clear()
+        for hop in self.session.stop(to_ns(msg.stamp), self.now_ns()):
             self.publish(hop)
         self.get_logger().info(f'stopped{" by " + msg.frame_id if msg.frame_id else ""}: gliding to rest')
 
@@ -214,6 +223,8 @@ class GestureNode(Node):
         for hop in hops:
             self.publish(hop)
         self.hop_latency = time.perf_counter() - received
+        self.lateness_ms.append(1e3 * self.session.behind_s)
+        self._publish_latency()
         frames = len(hops[-1].positions)
         if self.hop_latency > self.session.settings.stream.hop_frames * FRAME_PERIOD:
             self.once.warn('slow', f'generation takes {1e3 * self.hop_latency:.0f} ms a hop of '
@@ -224,43 +235,88 @@ class GestureNode(Node):
         self.get_logger().debug(f'hop of {frames} points in {1e3 * self.hop_latency:.1f} ms')
 
     def on_tick(self) -> None:
-        for hop in self.session.tick(self.now_ns()):
+        now = self.now_ns()
+        for hop in self.session.tick(now):
             self.publish(hop)
+        self._publish_due_frames(now)
 
     # -- output --------------------------------------------------------------------------------
-    def publish(self, hop: Hop) -> None:
-        trajectory = make_trajectory(self.robot.joint_names, hop.positions, FRAME_PERIOD, first=hop.first)
-        trajectory.header.stamp = time_msg(hop.stamp_ns)
-        reason = rejection_reason(trajectory, self.robot.joint_names)
+    def publish(self, hop: Hop) -> Hop | None:
+        """Send `hop` as planned for the time it is really sent, or not at all; what was sent."""
+        now = self.now_ns()
+        ready = self.session.ready(hop, now)
+        if ready is not hop:
+            self.counts['replanned' if ready is not None else 'not_sent'] += 1
+        if ready is None:      # nothing of it can still play on time: the arm stops on its path
+            self.once.warn('unsent', f'a trajectory was planned too late to be sent '
+                                     f'({1e3 * (now - hop.stamp_ns) / 1e9:.0f} ms after it was due to '
+                                     f'leave): not sent, the arm goes on along its path and stops')
+            return None
+        self.once.clear('unsent')
+        trajectory = self.trajectory(ready)
+        reason = rejection_reason(trajectory, self.robot.joint_names, now / 1e9)
         if reason is not None:   # never publish what the controller would refuse
             self.once.warn('invalid', f'not publishing an invalid trajectory: {reason}')
-            return
+            return None
         self.once.clear('invalid')
-        now = self.now_ns()
         self.trajectory_pub.publish(trajectory)
-        self.session.sent(hop, now)
+        self.session.sent(ready, now)
         self.published += 1
+        if ready.kind == 'utterance':     # its frames come up one by one (on_tick)
+            self.utterance_hop, self.utterance_frames = ready, deque(ready.frames)
+        else:
+            self._publish_skeleton(ready, ready.frames)
+        return ready
+
+    def trajectory(self, hop: Hop) -> JointTrajectory:
+        msg = make_trajectory(self.robot.joint_names, hop.positions, FRAME_PERIOD, first=hop.first)
+        msg.header.stamp = time_msg(hop.stamp_ns)
+        return msg
+
+    def _publish_skeleton(self, hop: Hop, frames: list) -> None:
+        """A SkeletonFrame per final frame, stamped when it plays, and the markers of the last.
+
+        A hop without audio frames (the glide to rest) holds its pose: one frame, audio stamp 0.
+        """
         if hop.pose is None:
             return
         frame_id = self.get_parameter('frame_id').value
-        start = (hop.stamp_ns or now) + round(hop.first * 1e9)
-        # a frame per generated pose; a glide to rest holds the last one (no audio frame: 0)
-        frames = hop.frames or [(0, 0, hop.pose)]
-        for audio_ns, point, pose in frames:
-            header = Header(frame_id=frame_id, stamp=time_msg(start + point * FRAME_NS))
+        frames = frames or [(0, hop.time_ns(hop.new_at), hop.pose)]
+        shown = None
+        for audio_ns, play_ns, pose in frames:
             joints_m = to_rep103_metres(pose)
             if np.all(np.isfinite(joints_m)):
-                self.skeleton_pub.publish(skeleton_frame(joints_m, header, audio_ns))
-        if np.all(np.isfinite(joints_m)):      # the markers show the last, stamped as its frame
-            self.marker_pub.publish(skeleton_markers(joints_m, header))
+                shown = (joints_m, Header(frame_id=frame_id, stamp=time_msg(play_ns)))
+                self.skeleton_pub.publish(skeleton_frame(joints_m, shown[1], audio_ns))
+        if shown is not None:          # the markers show the last, stamped as its frame
+            self.marker_pub.publish(skeleton_markers(*shown))
+
+    def _publish_due_frames(self, now: int) -> None:
+        """An utterance's skeleton frames as they come up (within lead_time of playing)."""
+        due = now + round(self.session.settings.lead_time * 1e9)
+        frames = []
+        while self.utterance_frames and self.utterance_frames[0][1] <= due:
+            frames.append(self.utterance_frames.popleft())
+        if frames and self.utterance_hop is not None:
+            self._publish_skeleton(self.utterance_hop, frames)
+
+    def _publish_latency(self) -> None:
+        latency = float(self.session.latency_s)
+        if latency != self.latency_published:
+            self.latency_pub.publish(Float64(data=latency))
+            self.latency_published = latency
 
     def publish_diagnostics(self) -> None:
+        lateness = np.array(self.lateness_ms) if self.lateness_ms else np.zeros(1)
         values = {'speaking': self.session.activity > 0.5, 'enabled': self.session.enabled,
                   'model': self.bundle.path, 'robot': self.robot.name,
                   'hop_latency_ms': round(1e3 * self.hop_latency, 2),
-                  'latency_s': self.session.settings.latency,
+                  'latency_s': round(self.session.latency_s, 3),
                   'behind_ms': round(1e3 * self.session.behind_s, 1),
+                  'lateness_p50_ms': round(float(np.percentile(lateness, 50)), 1),
+                  'lateness_max_ms': round(float(lateness.max()), 1),
                   'trajectories_published': self.published,
+                  **self.session.counts, **self.counts,
                   'prosody_problems': sum(self.once.counts.values()),
                   **{f'count {cause}': n for cause, n in sorted(self.once.counts.items())}}
         self.diagnostics_pub.publish(diagnostic_array(
@@ -269,8 +325,7 @@ class GestureNode(Node):
     def shutdown(self) -> None:
         """Leave the arm gliding to rest: the controller plays it after the node has gone."""
         hop = self.session.to_rest(self.now_ns())
-        if hop is not None:
-            self.publish(hop)
+        if hop is not None and self.publish(hop) is not None:
             self.get_logger().info('shutting down: sent the arm to rest')
 
     # -- whole utterances ----------------------------------------------------------------------
@@ -289,56 +344,63 @@ class GestureNode(Node):
             chunk_frames_for(self.bundle, self.get_parameter('chunk_frames').value)
         poses = generate_poses(self.bundle, prosody.features, seed, chunk_frames)
         start_ns = to_ns(request.start_stamp)
-        now = self.now_ns()
-        if request.publish:
-            try:
-                hop = self.session.utterance(poses, start_ns, now)
-            except ValueError as err:
-                response.success, response.message = False, str(err)
-                return response
-            positions = hop.positions
-        else:
-            positions = self.session.plan_utterance(poses)
-        response.trajectory = make_trajectory(self.robot.joint_names, positions, FRAME_PERIOD)
-        response.trajectory.header.stamp = request.start_stamp
-        frame_id = self.get_parameter('frame_id').value
-        for i, joints_m in enumerate(to_rep103_metres(poses)):
-            header = Header(frame_id=frame_id, stamp=time_msg(start_ns + (i + 1) * FRAME_NS))
-            response.frames.append(skeleton_frame(joints_m, header, round((i + 0.5) * FRAME_NS)))
-        reason = rejection_reason(response.trajectory, self.robot.joint_names, now / 1e9)
-        if reason is not None:
-            if request.publish:
-                self.session.utterance_refused()
-            response.success, response.message = False, f'the trajectory would be rejected: {reason}'
-            return response
         summary = f'{len(poses)} frames ({len(poses) * FRAME_PERIOD:.2f} s)'
-        if request.publish and self.action_client is not None:
-            response.success, response.message = await self._play_as_goal(hop, response.trajectory)
-            response.message = f'{summary}: {response.message}'
+        if not request.publish:
+            response.trajectory = make_trajectory(self.robot.joint_names,
+                                                  self.session.plan_utterance(poses), FRAME_PERIOD,
+                                                  first=FRAME_PERIOD / 2)
+            response.trajectory.header.stamp = request.start_stamp
+            response.frames = self._utterance_frames(poses, start_ns)
+            response.success, response.message = True, summary
             return response
-        if request.publish:
-            self.trajectory_pub.publish(response.trajectory)
-            self.session.sent(hop, now)
-            self.published += 1
-        response.success = True
-        response.message = summary + (' published' if request.publish else '')
+        now = self.now_ns()
+        try:
+            hop = self.session.utterance(poses, start_ns, now)
+        except ValueError as err:
+            response.success, response.message = False, str(err)
+            return response
+        start_ns = start_ns or hop.frames[0][1] - FRAME_NS // 2
+        response.frames = self._utterance_frames(poses, start_ns)
+        late = f'; its first {hop.skipped} frames skipped: start_stamp was too soon' if hop.skipped else ''
+        if self.action_client is not None:
+            response.success, response.message = await self._play_as_goal(hop, response)
+            response.message = f'{summary}: {response.message}{late}'
+            return response
+        sent = self.publish(hop)
+        if sent is None:
+            response.success, response.message = False, f'{summary}: not published (see the log)'
+            return response
+        response.trajectory = self.trajectory(sent)
+        response.success, response.message = True, f'{summary} published{late}'
         return response
 
-    async def _play_as_goal(self, hop: Hop, trajectory: JointTrajectory) -> tuple[bool, str]:
+    def _utterance_frames(self, poses: np.ndarray, start_ns: int) -> list:
+        """The utterance's SkeletonFrames: frame i at start + (i + 0.5) frames (its audio's centre)."""
+        frame_id = self.get_parameter('frame_id').value
+        out = []
+        for i, joints_m in enumerate(to_rep103_metres(poses)):
+            at = start_ns + round((i + 0.5) * FRAME_NS)
+            out.append(skeleton_frame(joints_m, Header(frame_id=frame_id, stamp=time_msg(at)), at))
+        return out
+
+    async def _play_as_goal(self, hop: Hop, response) -> tuple[bool, str]:
         """Send the utterance as a FollowJointTrajectory goal; (success, message) once it ends."""
         action = self.follow_joint_trajectory
         if not self.action_client.server_is_ready():
-            self.session.utterance_refused()
             return False, f'no FollowJointTrajectory server on {self.action_name}'
-        goal = await self.action_client.send_goal_async(action.Goal(trajectory=trajectory))
+        hop = self.session.ready(hop, self.now_ns())
+        if hop is None:
+            return False, 'planned too late to be sent'
+        response.trajectory = self.trajectory(hop)
+        goal = await self.action_client.send_goal_async(action.Goal(trajectory=response.trajectory))
         if not goal.accepted:
-            self.session.utterance_refused()
             return False, 'the controller rejected the goal'
         # the goal plays from its acceptance, which a busy machine may delay past the utterance's
         # planned end: until its result, the stream must not publish on the topic (the controller
         # would abort the goal for it)
         self.session.utterance_holds_until(UNTIL_RELEASED)
         self.session.sent(hop, self.now_ns())
+        self.utterance_hop, self.utterance_frames = hop, deque(hop.frames)
         self.published += 1
         try:
             result = (await goal.get_result_async()).result

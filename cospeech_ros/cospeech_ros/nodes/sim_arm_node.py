@@ -183,7 +183,13 @@ class SimArmNode(Node):
             self.once.warn('join', f'a trajectory\'s first point asks for up to '
                                    f'{join.speed().max():.2f} rad/s from the state the controller '
                                    f'was in (limit {lim.velocity.min():.2f} rad/s)')
-        return outside + fast_join + int(np.sum(fast > bound))
+        fast_segments = int(np.sum(fast > bound))
+        if fast_segments:
+            self.once.warn('segment', f'a trajectory asks for up to {(fast / lim.velocity).max():.2f} x '
+                                      f'the velocity limit between its points')
+        if outside:
+            self.once.warn('outside', 'a trajectory has points outside the position limits')
+        return outside + fast_join + fast_segments
 
     def on_tick(self) -> None:
         # Integrate in steps of dt up to now, so a late timer (a busy machine) does not slow

@@ -3,11 +3,14 @@
 A dialogue manager publishes text on `say` (std_msgs/String, as naoqi_driver2's /speech) or sends
 a `skill/say` goal (cospeech_ros_msgs/action/Say: text or audio, start stamp, seed, priority;
 feedback while it plays; a result with ROS4HRI's error codes). The node synthesises the text
-(speech/tts.py: espeak-ng, or any TextToSpeech), streams the samples to prosody_node on
-`robot_speech` as they would be spoken, and plays them `latency` seconds after their stamps:
-gesture_node plays the motion of audio stamped t at t + latency and publishes that latency on
-gesture_node/latency, which this node follows. Sound goes to `playback`: a WAV file per utterance
-(with the time each block played), nothing, or an audio_common player's topic `speaker`.
+(speech/tts.py: espeak-ng, or any TextToSpeech) and, with `gestures: utterance` (the default),
+hands the whole utterance to gesture_node's generate_gesture service before it plays: its
+gestures are generated with the model's full context, sent to the controller stamped to start
+with the sound, and the sound starts when the service says. Nothing of it then depends on the
+computer keeping up in real time. With `gestures: stream` it streams the samples to prosody_node
+on `robot_speech` as they would be spoken instead, and plays them `latency` seconds after their
+stamps (gesture_node/latency). Sound goes to `playback`: a WAV file per utterance (with the time
+each block played), nothing, or an audio_common player's topic `speaker`.
 
 A new utterance of at least the playing one's priority, or a cancel, stops it at once (sound
 within a block of 20 ms) and sends gesture_node/stop, which glides the arm to rest.
@@ -40,10 +43,14 @@ from cospeech_ros.ros.node_tools import (
 from cospeech_ros.ros.stamps import time_msg, to_ns
 from cospeech_ros.speech.playout import SPEECH_LATENCY, CallbackSink, NullSink, UtterancePlayer, WavSink
 from cospeech_ros.speech.tts import EspeakNG, Speech, SpeechError
+from cospeech_ros.timebase import FRAME_NS
 from cospeech_ros_msgs.action import Say
 from cospeech_ros_msgs.msg import AudioChunk
+from cospeech_ros_msgs.srv import GenerateGesture
 
 PLAYBACKS = ('wav', 'null', 'AudioStamped', 'AudioData')
+GESTURES = ('utterance', 'stream')
+GENERATE_TIMEOUT_S = 5.0     # the most an utterance waits for its gestures before it plays without
 AUDIO_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -65,13 +72,21 @@ class SpeechNode(Node):
         declare('output_latency', 0.0, float_param(
             's the audio output itself takes to sound a block (device buffer, player node)', 0.0, 1.0))
         declare('gesture_node', 'gesture_node', plain_param(
-            'gesture_node\'s name: its latency, stop and seed', read_only=True))
+            'gesture_node\'s name: its generate_gesture service, latency, stop and seed', read_only=True))
+        declare('gestures', 'utterance', plain_param(
+            'utterance: each utterance\'s gestures generated whole before its sound starts '
+            '(gesture_node/generate_gesture); stream: the audio streamed to prosody_node as it is '
+            'spoken, its sound played gesture_node/latency later', read_only=True))
         p = lambda name: self.get_parameter(name).value  # noqa: E731
         self.once = OncePerCause(self.get_logger())
+        self.gestures = p('gestures')
+        if self.gestures not in GESTURES:
+            raise ValueError(f'gestures must be one of {", ".join(GESTURES)}, got {self.gestures!r}')
         self.tts = EspeakNG(p('voice'), p('words_per_minute'))     # SpeechError: what is missing
         self.new_sink = self._sink_factory(p('playback'))
         self.gesture_latency: float | None = None
         self.utterances = 0
+        self.generate_ms = 0.0                    # how long the last utterance's gestures took
         self.lock = threading.Lock()
         self.current: dict | None = None          # the utterance playing: player, goal, priority
         gesture = p('gesture_node')
@@ -81,6 +96,7 @@ class SpeechNode(Node):
         self.create_subscription(Float64, f'{gesture}/latency',
                                  lambda msg: setattr(self, 'gesture_latency', msg.data), LATENCY_QOS)
         self.seed_client = self._seed_client(gesture)
+        self.generate_client = self.create_client(GenerateGesture, f'{gesture}/generate_gesture')
         group = ReentrantCallbackGroup()
         self.create_subscription(String, 'say', self.on_say, 10, callback_group=group)
         self.action_server = ActionServer(
@@ -145,7 +161,7 @@ class SpeechNode(Node):
             self.once.warn('tts', f'cannot say {msg.data[:40]!r}: {err}')
             return
         self.once.clear('tts')
-        self.play(speech, 0, None, Say.Goal.NORMAL_PRIORITY)
+        self.play(speech, 0, None, Say.Goal.NORMAL_PRIORITY, -1)
 
     def on_goal(self, goal: Say.Goal) -> GoalResponse:
         with self.lock:
@@ -175,9 +191,9 @@ class SpeechNode(Node):
             result.error_msg = str(err)
             goal_handle.abort()
             return result
-        if goal.seed >= 0:
+        if goal.seed >= 0 and self.gestures == 'stream':
             self._set_seed(int(goal.seed))
-        utterance = self.play(speech, to_ns(goal.start_stamp), goal_handle, goal.priority)
+        utterance = self.play(speech, to_ns(goal.start_stamp), goal_handle, goal.priority, goal.seed)
         player = utterance['player']
         polls = 0
         while not player.join(0.01):
@@ -229,28 +245,76 @@ class SpeechNode(Node):
             self.once.warn('seed', 'gesture_node did not answer the seed request within 2 s')
 
     # -- playing -------------------------------------------------------------------------------
-    def play(self, speech: Speech, start_ns: int, goal_handle, priority: int) -> dict:
-        """Stop what plays (barge-in) and start `speech`; its first sample sounds at start_ns."""
-        latency = self.latency()
-        now = self.now_ns()
-        stamp = max(now, start_ns - round(latency * 1e9)) if start_ns else now
+    def play(self, speech: Speech, start_ns: int, goal_handle, priority: int, seed: int) -> dict:
+        """Stop what plays (barge-in) and start `speech`; its first sample sounds at start_ns.
+
+        With `gestures: utterance` this waits for gesture_node to have sent the utterance's motion
+        (up to GENERATE_TIMEOUT_S), and the sound starts when that motion does.
+        """
         with self.lock:
             if self.current is not None:
                 self.interrupt(self.current, 'interrupted')
             self.utterances += 1
-            utterance = {'goal': goal_handle, 'priority': priority}
-            if start_ns and stamp + round(latency * 1e9) > start_ns + 1_000_000:
-                utterance['note'] = (f'started {(stamp + latency * 1e9 - start_ns) / 1e6:.0f} ms after '
-                                     f'start_stamp: it was less than the latency ({latency} s) away')
-            player = UtterancePlayer(
-                speech, self.new_sink(), f'utterance-{self.utterances:04d}',
-                lambda samples, stamp_ns, last: self._stream(samples, stamp_ns, speech.sample_rate,
-                                                             last),
-                self.now_ns, stamp, latency, output_latency=self.get_parameter('output_latency').value)
-            utterance['player'] = player
+            utterance = {'goal': goal_handle, 'priority': priority, 'player': None,
+                         'name': f'utterance-{self.utterances:04d}'}
             self.current = utterance
+        if self.gestures == 'utterance':
+            stamp, note = self._gestures_for(speech, start_ns, seed, utterance)
+            latency, publish = 0.0, None
+        else:
+            latency = self.latency()
+            now = self.now_ns()
+            stamp = max(now, start_ns - round(latency * 1e9)) if start_ns else now
+            note = ''
+            if start_ns and stamp + round(latency * 1e9) > start_ns + 1_000_000:
+                note = (f'started {(stamp + latency * 1e9 - start_ns) / 1e6:.0f} ms after '
+                        f'start_stamp: it was less than the latency ({latency} s) away')
+
+            def publish(samples, stamp_ns, last):
+                self._stream(samples, stamp_ns, speech.sample_rate, last)
+        if note:
+            utterance['note'] = note
+        with self.lock:
+            utterance['player'] = UtterancePlayer(
+                speech, self.new_sink(), utterance['name'], publish, self.now_ns, stamp, latency,
+                output_latency=self.get_parameter('output_latency').value)
+            if utterance.get('ended'):          # interrupted while its gestures were made
+                utterance['player'].stop()
+                self._stop_gestures(self.now_ns(), utterance['ended'])
         threading.Thread(target=self._run, args=(utterance,), daemon=True).start()
         return utterance
+
+    def _gestures_for(self, speech: Speech, start_ns: int, seed: int, utterance: dict) -> tuple[int, str]:
+        """Ask gesture_node for the utterance's motion; (when its sound starts, a note)."""
+        client = self.generate_client
+        if not client.service_is_ready():
+            gesture = self.get_parameter('gesture_node').value
+            self.once.warn('no-gestures', f'{gesture}/generate_gesture is not there (is gesture_node '
+                                          f'running?): speaking without gestures')
+            return max(start_ns, self.now_ns()), 'spoken without gestures: gesture_node not running'
+        audio = AudioChunk(sample_rate=speech.sample_rate, channels=1, encoding=AudioChunk.ENCODING_S16LE,
+                           data=encode_pcm(speech.samples, 'S16LE'))
+        request = GenerateGesture.Request(audio=audio, seed=int(seed), publish=True,
+                                          start_stamp=time_msg(start_ns))
+        done = threading.Event()
+        future = client.call_async(request)
+        future.add_done_callback(lambda _: done.set())
+        asked = self.now_ns()
+        if not done.wait(GENERATE_TIMEOUT_S) or future.result() is None:
+            self._stop_gestures(self.now_ns(), 'gestures too late')
+            self.once.warn('gestures-late', f'gesture_node did not answer within {GENERATE_TIMEOUT_S} s: '
+                                            f'speaking without gestures')
+            return max(start_ns, self.now_ns()), 'spoken without gestures: gesture_node did not answer'
+        response = future.result()
+        self.generate_ms = (self.now_ns() - asked) / 1e6
+        if not response.success:
+            self.once.warn('gestures-failed', f'gesture_node could not make gestures: {response.message}')
+            return max(start_ns, self.now_ns()), f'spoken without gestures: {response.message}'
+        self.once.clear('no-gestures', 'gestures-late', 'gestures-failed')
+        # frame i plays at the centre of its 50 ms of audio: the sound starts half a frame before
+        start = to_ns(response.frames[0].header.stamp) - FRAME_NS // 2
+        skipped = response.message.split('; ', 1)[1] if 'skipped' in response.message else ''
+        return start, f'some gestures skipped: {skipped}' if skipped else ''
 
     def _run(self, utterance: dict) -> None:
         utterance['player'].run()
@@ -260,20 +324,26 @@ class SpeechNode(Node):
 
     def interrupt(self, utterance: dict, why: str) -> None:
         """Stop `utterance` now and glide the arm to rest (the caller holds self.lock or need not)."""
-        if utterance.get('ended') or utterance['player'].done.is_set():
+        player = utterance['player']
+        if utterance.get('ended') or (player is not None and player.done.is_set()):
             return
         utterance['ended'] = why
-        player = utterance['player']
+        if player is None:          # still waiting for its gestures: play() stops them
+            return
         player.stop()
         player.silent.wait(1.0)      # not the sink's closing (a WAV written, its first import)
         p = player.playout
         # everything streamed of it is stamped before this: gesture_node drops it
         end = p.stamp_ns_of(p.streamed_samples)
-        self.stop_pub.publish(Header(stamp=time_msg(max(end, p.stamp_ns + 1)), frame_id=f'speech_node {why}'))
-        # and its audio stream ends here (the mark alone), so that the next utterance starts
-        # a stream of its own rather than a gap in this one
-        self._stream(np.zeros(0, np.float32), end, player.speech.sample_rate, last=True)
+        self._stop_gestures(max(end, p.stamp_ns + 1), why)
+        if self.gestures == 'stream':
+            # its audio stream ends here (the mark alone), so that the next utterance starts
+            # a stream of its own rather than a gap in this one
+            self._stream(np.zeros(0, np.float32), end, player.speech.sample_rate, last=True)
         self.get_logger().info(f'{player.name} {why} after {p.played_seconds:.2f} s')
+
+    def _stop_gestures(self, before_ns: int, why: str) -> None:
+        self.stop_pub.publish(Header(stamp=time_msg(before_ns), frame_id=f'speech_node {why}'))
 
     def _stream(self, samples: np.ndarray, stamp_ns: int, sample_rate: int, last: bool) -> None:
         # the last chunk ends the stream: prosody_node and gesture_node emit its tail at once
@@ -287,8 +357,10 @@ class SpeechNode(Node):
     def publish_diagnostics(self) -> None:
         with self.lock:
             speaking = self.current is not None
-        values = {'speaking': speaking, 'utterances': self.utterances,
-                  'latency_s': self.latency(), 'playback': self.get_parameter('playback').value,
+        values = {'speaking': speaking, 'utterances': self.utterances, 'gestures': self.gestures,
+                  'gesture_generation_ms': round(self.generate_ms, 1),
+                  'playback': self.get_parameter('playback').value,
+                  **({'latency_s': self.latency()} if self.gestures == 'stream' else {}),
                   **{f'count {cause}': n for cause, n in sorted(self.once.counts.items())}}
         self.diagnostics_pub.publish(diagnostic_array(
             'speech_node', 'espeak-ng', self.once, frozenset({'tts'}), values,

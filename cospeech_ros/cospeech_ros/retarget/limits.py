@@ -96,3 +96,20 @@ class RateLimiter:
     def follow(self, targets: np.ndarray) -> np.ndarray:
         """(T, n) targets -> (T, n) commanded positions."""
         return np.array([self.step(t) for t in np.asarray(targets)]).reshape(np.shape(targets))
+
+    def brake(self) -> np.ndarray:
+        """(K, n) positions that bring every joint to a stop at the acceleration limit.
+
+        Empty when the joints are still. The limiter keeps every joint able to stop before its
+        position limits, so the stop lies within them; the limiter ends at rest there.
+        """
+        out = []
+        while np.any(self.velocity != 0):
+            speed = np.maximum(np.abs(self.velocity) - self.limits.acceleration * self.dt, 0.0)
+            position = np.clip(self.position + np.sign(self.velocity) * speed * self.dt,
+                               self.limits.lower, self.limits.upper)
+            self.velocity = (position - self.position) / self.dt
+            self.position = position
+            self._last_target = position.copy()
+            out.append(position.copy())
+        return np.array(out).reshape(-1, len(self.position))

@@ -26,6 +26,9 @@ from typing import NamedTuple
 import numpy as np
 
 SEMANTICS = ('jazzy', 'kilted', 'master')
+# rad: what a joint moves in float64's resolution of a ROS time in seconds (2.4e-7 s in 2026) at
+# a few rad/s. A message landing on the path it continues comes out this close to it, not equal.
+JUMP_RAD = 1e-5
 
 
 class Join(NamedTuple):
@@ -37,12 +40,12 @@ class Join(NamedTuple):
     end: np.ndarray
 
     def speed(self) -> np.ndarray:
-        """|velocity| per joint along the join (inf for a jump that moves)."""
+        """|velocity| per joint along the join (inf for a jump of more than JUMP_RAD)."""
         distance = np.abs(self.end - self.start)
         span = self.end_time - self.start_time
         if span > 0:
             return distance / span
-        return np.where(distance > 0, np.inf, 0.0)
+        return np.where(distance > JUMP_RAD, np.inf, 0.0)
 
 
 class TrajectoryPlayback:

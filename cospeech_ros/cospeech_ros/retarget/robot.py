@@ -138,8 +138,11 @@ class Retargeter:
         out = self._offset + self._sign * canonical
         return np.angle(np.exp(1j * out))            # wrap to (-pi, pi]
 
-    def retarget(self, poses: np.ndarray, activity: np.ndarray | float = 1.0) -> np.ndarray:
+    def goals(self, poses: np.ndarray, activity: np.ndarray | float = 1.0) -> np.ndarray:
+        """(T, n) joint targets before the limits: rest blended with the retargeted poses."""
         goal = self.targets(poses)
         weight = np.broadcast_to(np.asarray(activity, dtype=np.float64), (len(goal),))[:, None]
-        blended = self.robot.rest + np.clip(weight, 0, 1) * (goal - self.robot.rest)
-        return self.limiter.follow(blended)
+        return self.robot.rest + np.clip(weight, 0, 1) * (goal - self.robot.rest)
+
+    def retarget(self, poses: np.ndarray, activity: np.ndarray | float = 1.0) -> np.ndarray:
+        return self.limiter.follow(self.goals(poses, activity))

@@ -130,7 +130,8 @@ class WavSink(Sink):
 class UtterancePlayer:
     """Stream `speech` to `publish(samples, stamp_ns, last)` and play it to `sink` `latency` later.
 
-    `last` is True for the utterance's last block only (not for the one a stop cuts it at).
+    `last` is True for the utterance's last block only (not for the one a stop cuts it at);
+    `publish` None: nothing is streamed (the gestures were made for the whole utterance).
 
     `start_ns`: the ROS time the first sample is stamped with (it sounds at start_ns + latency);
     `output_latency`: seconds the sink itself takes to sound a block (a device buffer, a player
@@ -138,7 +139,7 @@ class UtterancePlayer:
     """
 
     def __init__(self, speech: Speech, sink: Sink, name: str,
-                 publish: Callable[[np.ndarray, int, bool], None],
+                 publish: Callable[[np.ndarray, int, bool], None] | None,
                  now_ns: Callable[[], int], start_ns: int, latency: float, chunk_s: float = 0.02,
                  output_latency: float = 0.0) -> None:
         self.speech, self.sink, self.name, self.publish = speech, sink, name, publish
@@ -164,7 +165,8 @@ class UtterancePlayer:
     def events(self):
         """(due ns, 'stream' or 'play', first sample) in time order."""
         n, p = len(self.speech.samples), self.playout
-        stream = [(p.stamp_ns_of(min(i + self.chunk, n)), 0, 'stream', i) for i in range(0, n, self.chunk)]
+        stream = [(p.stamp_ns_of(min(i + self.chunk, n)), 0, 'stream', i) for i in range(0, n, self.chunk)
+                  if self.publish is not None]
         play = [(p.stamp_ns_of(i) + p.latency_ns - self.output_latency_ns, 1, 'play', i)
                 for i in range(0, n, self.chunk)]
         return [(t, kind, i) for t, _, kind, i in sorted(stream + play)]

@@ -1,34 +1,39 @@
 """gesture_node's behaviour without ROS: Prosody frames and clock ticks in, trajectories out.
 
-One object holds everything the node decides: the gesture stream (GestureStreamer) and the
-planner under the robot's limits; the activity that ramps between rest (0) and gesturing (1)
-over `transition` seconds, up with the voice and down `rest_after` seconds after it or when
-muted; a new stream on seq 0 or a gap; the flush of a stream's tail on its last frame (marked
-end_of_stream) or when Prosody stops, and the glide to rest; whole utterances (the
-GenerateGesture service) that start from where the controller is and hand the plan back to the
-stream when they end. The node only converts
-messages; the tests drive this class directly (test_safety.py, test_session.py).
+One object holds everything the node decides: the gesture stream (GestureStreamer); the activity
+that ramps between rest (0) and gesturing (1) over `transition` seconds, up with the voice and
+down `rest_after` seconds after it or when muted; a new stream on seq 0 or a gap; the flush of a
+stream's tail on its last frame (marked end_of_stream) or when Prosody stops, and the glide to
+rest; whole utterances (the GenerateGesture service). The node only converts messages; the
+tests drive this class directly (test_safety.py, test_session.py).
 
-With `latency` > 0 the motion of the audio frame stamped t plays at t + latency (a speech node
-that plays its sound `latency` after the stamps then hears and sees them together): each hop is
-stamped now, its first point set to that time, and the final points of the previous hops that
-have not played yet lead it, so that the replacement on arrival loses none of them. With
-latency 0 a hop plays `lead_time` after it arrives, as soon as possible; so does a stream whose
-audio is not stamped on the ROS clock (a bag replayed with its recorded stamps), which no
-latency can be held to. `stop()` ends an
-utterance at once (barge-in): its remaining Prosody is dropped and the arm glides to rest.
+**When a frame plays.** Frame k of a stream plays at its audio stamp + an offset that is fixed
+for the stream: `latency` when the stream is synchronised to a sound played that much after its
+stamps, else (latency 0, or audio not stamped on the ROS clock) the delay of the stream's first
+hop, which adapts by whole frames to how late the pipeline runs (up when a hop would come late,
+down a frame after ADAPT_QUIET_S with room to spare). A hop never queues behind a late one: its
+frames that can no longer play on time are skipped, the rest play at their own times, so the
+motion never drifts behind its sound.
 
-Every time is a ROS-clock time in integer nanoseconds, passed in (so simulated time works). The
-session also keeps what the controller is executing (retarget/playback.py, the released
-joint_trajectory_controller's rules), so that no trajectory's first point asks for more than
-the velocity limit from where the controller will be when it arrives, and so that a hop that
-comes after the controller played its frames as predictions (the stream's tail) goes on from
-there instead of playing them again.
+**What a trajectory is.** Every hop is stamped with the time it is planned (header.stamp, the
+points' times absolute) and starts with the motion the controller is already executing (what it
+was sent, played by the released controller's rules, retarget/playback.py) until its first new
+point, which lies at least `lead_time` ahead: the message may reach the controller up to
+`lead_time` minus a frame late and the controller simply goes on along its path into the new
+motion, which is planned from the controller's position and velocity there, within the velocity
+and acceleration limits. Every trajectory ends by braking to a stop within the limits, so one
+that is never followed (a stalled computer) leaves the arm still, not lurching; and one that
+would be sent too late for its lead (`ready`) is planned again from the time it is sent, or not
+sent. All points of a moving arm lie on one 50 ms grid, so a new trajectory's points coincide
+with the running one's.
+
+Every time is a ROS-clock time in integer nanoseconds, passed in (so simulated time works).
 """
 
 from __future__ import annotations
 
 import copy
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -36,7 +41,6 @@ import numpy as np
 from cospeech_ros.features.prosody import FEATURE_COUNT
 from cospeech_ros.model.bundle import ModelBundle
 from cospeech_ros.retarget.limits import RateLimiter
-from cospeech_ros.retarget.planner import TrajectoryPlanner
 from cospeech_ros.retarget.playback import TrajectoryPlayback
 from cospeech_ros.retarget.robot import Retargeter, RobotConfig
 from cospeech_ros.streaming.gesture_stream import GestureStreamer, StreamSettings
@@ -44,14 +48,18 @@ from cospeech_ros.timebase import FRAME_NS, FRAME_PERIOD
 
 TICK_FRAMES = 2          # the idle work (flush, glide to rest) runs every 100 ms
 MEASURED_FRESH_S = 0.5   # joint states older than this are not used
-SLACK = 1e-9             # rad: float noise allowed on a velocity bound
-# s a trajectory may take to reach the controller: it joins from where it is when the message
-# lands, which moves on meanwhile (and the previous one may have landed late as well); joins
-# are checked, and planned, for any such delay up to this
-DELIVERY_S = 0.03
-DELIVERY_NS = round(DELIVERY_S * 1e9)
 UNTIL_RELEASED = 2**63 - 1   # ns: an utterance's hold with no end yet (int64's largest stamp)
-LATE_S = 0.01            # a synchronised hop later than this behind its sound is reported
+LATE_S = 0.01            # a hop whose first frame is later than this behind its schedule is reported
+# ns a trajectory is allowed at least to reach the controller: one sent later than its first new
+# point minus a frame minus this (planning took long on a busy computer) is planned again
+DELIVERY_MIN_NS = 20_000_000
+SETTLE_FRAMES = 40       # a glide's prediction runs at most 2 s past its ramp, until at rest
+REST_TOLERANCE = 1e-4    # rad: this close to rest is on it
+# an unsynchronised stream's latency adapts by whole frames: up when a hop would be late (by at
+# most ADAPT_MAX_S; later ones skip ahead instead), down a frame once every hop for
+# ADAPT_QUIET_S had two frames to spare
+ADAPT_MAX_S = 0.25
+ADAPT_QUIET_S = 2.0
 
 
 @dataclass(frozen=True)
@@ -59,11 +67,11 @@ class SessionSettings:
     stream: StreamSettings = field(default_factory=StreamSettings)
     rest_after: float = 1.0       # s without voice before returning to rest
     transition: float = 0.6       # s to glide to or from rest
-    lead_time: float = 0.1        # time_from_start of a hop's first point (0 = one frame)
+    lead_time: float = 0.1        # s from planning a hop to its first new point (>= 50 ms)
     resync_threshold: float = 0.1  # rad beyond velocity x lead_time; 0 = never
     flush_after: float = 0.3      # s without Prosody before the tail of a stream is emitted
                                   # (when its last frame came without end_of_stream)
-    latency: float = 0.0          # s from a frame's audio stamp to its motion; 0 = lead_time after arrival
+    latency: float = 0.0          # s from a frame's audio stamp to its motion; 0 = as soon as possible
     # the plans use this fraction of each joint's acceleration limit: an arm that follows its
     # commands a control step late overshoots a reversal planned at the full limit (up to 0.46
     # rad with a vigorous model, bench/bench_tracking.py); read when the session is made
@@ -72,21 +80,36 @@ class SessionSettings:
 
 @dataclass
 class Hop:
-    """One trajectory to publish.
+    """One trajectory to publish: header.stamp `stamp_ns`, a point every frame from `first` s.
 
-    header.stamp `stamp_ns` (0 = on arrival), a point every frame from `first` seconds, and the
-    last final skeleton pose (cm) for the markers. `frames`: the new final frames, (audio stamp ns,
-    index of their point in `positions`, pose cm), for the skeleton topic (a negative index: a
-    frame that played already as the previous hop's prediction, at that point's time).
-    `first_index`: the stream's frame index of the first point (None: not a stream's frames).
+    Points before `new_at` are the controller's own path (the running trajectory); the frames of
+    the hop follow, then the frames only predicted so far and a stop. `frames`: the hop's final
+    frames, (audio stamp ns, index of their point, pose cm), for the skeleton topic; `pose` the
+    last of them. `lateness_s`: how far behind its schedule the hop's first frame came;
+    `skipped`: its frames left out for it.
     """
 
     positions: np.ndarray
     first: float
-    stamp_ns: int = 0
+    stamp_ns: int
     pose: np.ndarray | None = None
     frames: list = field(default_factory=list)
-    first_index: int | None = None
+    new_at: int = 0
+    kind: str = 'stream'          # stream, glide, rest or utterance
+    lateness_s: float = 0.0
+    skipped: int = 0
+    final_end_ns: int = 0         # when its last final point plays
+    end_activity: float = 0.0     # the activity (before smoothstep) there, for an utterance
+    committed: RateLimiter | None = field(default=None, repr=False)   # the limiter there
+    replan: Callable[[int], Hop | None] | None = field(default=None, repr=False)
+
+    def time_ns(self, point: int) -> int:
+        return self.stamp_ns + round(self.first * 1e9) + point * FRAME_NS
+
+    @property
+    def send_by_ns(self) -> int:
+        """Sent later than this, it may reach the controller after its own path has ended."""
+        return self.time_ns(self.new_at) - FRAME_NS - DELIVERY_MIN_NS
 
 
 class Reporter:
@@ -106,15 +129,25 @@ class Reporter:
         self.cleared.extend(causes)
 
 
+def grid_from(ref_ns: int, t_ns: int) -> int:
+    """The first time at or after `t_ns` on the 50 ms grid through `ref_ns`."""
+    return int(ref_ns + -(-(int(t_ns) - int(ref_ns)) // FRAME_NS) * FRAME_NS)
+
+
+def smoothstep(x: np.ndarray | float) -> np.ndarray:
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3 - 2 * x)
+
+
 class GestureSession:
     def __init__(self, bundle: ModelBundle, robot: RobotConfig,
                  settings: SessionSettings = SessionSettings(), reporter=None) -> None:
         self.bundle, self.settings = bundle, settings
         self.robot = robot.with_acceleration_scale(settings.acceleration_scale)
         self.report = reporter or Reporter()
-        self.planner = TrajectoryPlanner(self.robot, FRAME_PERIOD, settings.resync_threshold)
+        self.retargeter = Retargeter(self.robot, FRAME_PERIOD)
         self.streamer = GestureStreamer(bundle, settings.stream)
-        self.playback = TrajectoryPlayback(robot.rest)
+        self.playback = TrajectoryPlayback(robot.rest)    # what the controller executes
         self.enabled = True
         self.activity = 0.0
         self.expected_seq: int | None = None
@@ -122,21 +155,41 @@ class GestureSession:
         self.last_voiced_ns: int | None = None
         self.last_prosody_ns: int | None = None
         self.last_pose: np.ndarray | None = None
-        self.utterance_until_ns = 0       # a service utterance is playing until then
+        self.utterance_until_ns = 0       # a service utterance owns the arm until then
         self.measured: tuple[int, np.ndarray] | None = None
-        self.pending: list[tuple[int, int, np.ndarray]] = []   # (frame index, play ns, point) not played yet
-        self.behind_s = 0.0              # how late the last synchronised hop was (0 = on time)
-        self.drop_before_ns = 0          # Prosody stamped before this belongs to a stopped utterance
-        self.stopping = False            # stopped: gliding to rest until voice comes again
-        self.synchronised = False        # this stream's motion is held to audio + latency
-        # the running trajectory as the stream's frames: (index of its first point, when that
-        # plays ns, index of its last point); None when it is not the stream's (rest, utterance)
-        self.schedule: tuple[int, int, int] | None = None
+        self.no_points_before_ns = 0      # after a resync: time for the controller to join
+        self.resynced = False             # the last planning found the arm elsewhere
+        self.drop_before_ns = 0           # Prosody stamped before this belongs to a stopped utterance
+        self.stopping = False             # stopped: gliding to rest until voice comes again
+        self.synchronised = False         # this stream's motion is held to audio + latency
+        self.offset_ns: int | None = None   # this stream's frame k plays at its audio stamp + this
+        self.roomy_since_ns: int | None = None   # adapting: every hop since then had room to spare
+        self.committed: tuple[RateLimiter, int] | None = None   # the last sent hop's final state
+        self.next_ns: int | None = None   # the frame after the last sent hop's final ones
+        self.lateness_s = 0.0             # how late the last hop's first frame was (0 = on time)
+        self.fell_back = False            # this stream could not be held to its latency
+        self.counts = {'late_hops': 0, 'skipped_frames': 0}
 
     def configure(self, settings: SessionSettings) -> None:
         """New settings; the stream settings apply from the next stream."""
         self.settings = settings
-        self.planner.resync_threshold = settings.resync_threshold
+
+    @property
+    def behind_s(self) -> float:
+        """How far the motion is behind its sound now.
+
+        The last hop's lateness, or all of this stream's when it could not be held to the latency.
+        """
+        if self.fell_back:
+            return max(0.0, self.offset_ns / 1e9 - self.settings.latency)
+        return self.lateness_s
+
+    @property
+    def latency_s(self) -> float:
+        """From a frame's audio stamp to its motion, in this stream (the setting before one)."""
+        if self.offset_ns is None or self.synchronised:
+            return self.settings.latency
+        return self.offset_ns / 1e9
 
     # -- input ---------------------------------------------------------------------------------
     def set_enabled(self, enabled: bool) -> None:
@@ -155,7 +208,6 @@ class GestureSession:
         """
         if stamp_ns < self.drop_before_ns:
             return []          # the tail of a stopped utterance
-        self.last_prosody_ns = now_ns
         features = np.asarray(features, dtype=np.float64)
         if features.shape != (FEATURE_COUNT,):
             self.report.warn('count', f'dropping Prosody frames with {features.size} features: the '
@@ -179,6 +231,7 @@ class GestureSession:
             hops += self._new_stream(seq, stamp_ns, now_ns)
         else:
             self.report.clear('order', 'gap')
+        self.last_prosody_ns = now_ns     # (only usable frames count as a stream going on)
         self.expected_seq = seq + 1
         if voiced:
             self.last_voiced_ns = stamp_ns
@@ -196,9 +249,10 @@ class GestureSession:
             hops = self._emit(self.streamer.flush(), now_ns)
         self.streamer = GestureStreamer(self.bundle, self.settings.stream)
         self.stream_start_ns = stamp_ns - round((seq + 0.5) * FRAME_NS)
-        self.pending = []
-        self.schedule = None
-        self.behind_s = 0.0
+        self.offset_ns = None
+        self.roomy_since_ns = None
+        self.lateness_s = 0.0
+        self.fell_back = False
         self.synchronised = self._can_synchronise(stamp_ns, now_ns)
         self.last_voiced_ns = None      # a new stream's clock may start anywhere (e.g. a replay)
         return hops
@@ -227,26 +281,15 @@ class GestureSession:
         """Every TICK_FRAMES frames: without Prosody, flush the stream's tail, then glide to rest."""
         idle = (now_ns - self.last_prosody_ns) / 1e9 if self.last_prosody_ns is not None else np.inf
         if self.streamer.frames_received > self.streamer.frames_emitted and idle > self.settings.flush_after:
-            return self._emit(self.streamer.flush(), now_ns)
-        away = np.any(np.abs(self.planner.position - self.robot.rest) > 1e-4)
+            # (an unmarked stream's tail: late by design, its predictions played meanwhile)
+            return self._emit(self.streamer.flush(), now_ns, report=False)
+        if now_ns < self.utterance_until_ns:
+            return []
+        away = np.any(np.abs(self.playback.positions[-1] - self.robot.rest) > REST_TOLERANCE)
         if (idle > self.settings.rest_after or self.stopping) and self.last_pose is not None and \
                 (self.activity > 0 or away):
             return self._glide(now_ns)
         return []
-
-    def _glide(self, now_ns: int) -> list[Hop]:
-        """A hop toward rest; once within 1e-4 rad of it (at rest, for the session), on it."""
-        hops = self._emit([(None, self.last_pose)] * TICK_FRAMES, now_ns, voiced_recently=False)
-        rest = self.robot.rest
-        for hop in hops:
-            settled = np.all(np.abs(hop.positions - rest) <= 1e-4, axis=1)
-            if self.activity == 0 and settled[-1]:
-                # the limiter approaches a target without reaching it; 1e-4 rad in one step is
-                # far below any joint's velocity and acceleration limits
-                trailing = len(settled) if settled.all() else int(np.argmin(settled[::-1]))
-                hop.positions[len(settled) - trailing:] = rest
-                self.planner.retargeter.limiter.reset(rest)
-        return hops
 
     def stop(self, before_ns: int, now_ns: int) -> list[Hop]:
         """The speech stopped (barge-in, cancel): glide to rest from where the controller is, now.
@@ -259,187 +302,10 @@ class GestureSession:
         self.expected_seq = None
         self.last_voiced_ns = None
         self.utterance_until_ns = 0
-        self.pending = []
-        self.schedule = None
         self.stopping = True
         if self.last_pose is None:
             return []
-        # the plan went on to the stream's last final point, which may be well ahead of the
-        # controller (with a latency, up to that much): glide from where the controller is
-        self.planner.retargeter.limiter = self._retargeter_from_controller(now_ns).limiter
-        return self._glide(now_ns)
-
-    # -- output --------------------------------------------------------------------------------
-    def _emit(self, frames: list, now_ns: int, voiced_recently: bool | None = None,
-              predicted: list = ()) -> list[Hop]:
-        """Plan a hop of final frames followed by `predicted` ones.
-
-        The next hop replaces the predicted ones, but if it comes late the arm keeps moving
-        instead of stopping and lurching.
-        """
-        if not frames:
-            return []
-        s = self.settings
-        step = FRAME_PERIOD / s.transition
-        activities = []
-        for index, _ in frames:
-            speaking = voiced_recently
-            if speaking is None:
-                t = self._audio_ns(index)
-                speaking = self.last_voiced_ns is not None and (t - self.last_voiced_ns) / 1e9 <= s.rest_after
-            target = 1.0 if (speaking and self.enabled) else 0.0
-            self.activity = float(np.clip(self.activity + np.sign(target - self.activity) * step, 0, 1))
-            activities.append(self.activity * self.activity * (3 - 2 * self.activity))  # smoothstep
-        poses = np.array([pose for _, pose in frames])
-        self.last_pose = poses[-1]
-        if now_ns < self.utterance_until_ns:
-            return []         # an utterance owns the arm: it hands the plan over when it ends
-        first = s.lead_time or FRAME_PERIOD
-        index0 = frames[0][0]
-        sync = self.synchronised and index0 is not None
-        carry = []
-        if sync:
-            target_ns = self._audio_ns(index0) + round(s.latency * 1e9)
-            # the final points already sent that have not played: they lead this hop at their own
-            # times, since it replaces the running trajectory on arrival (a join that stretched
-            # their hop left them, and so this hop, some ms behind the schedule)
-            carry = [(k, t, q) for k, t, q in self.pending if t >= now_ns + 2 * DELIVERY_NS]
-            if carry and carry[-1][0] != index0 - 1:
-                carry = []
-            start_ns = carry[0][1] if carry else target_ns
-            first = max((start_ns - now_ns) / 1e9, DELIVERY_S)
-        played = 0 if sync or index0 is None else \
-            self._played_ahead(index0, len(frames), now_ns + round(first * 1e9))
-        if played:     # the rest at the times their predictions had
-            first = max(first, (self._scheduled_ns(index0 + played) - now_ns) / 1e9)
-            poses, activities = poses[played:], activities[played:]
-        before_first_ns = now_ns + round((first - FRAME_PERIOD) * 1e9)
-        if played or (not sync and self.playback.end_time < before_first_ns / 1e9 - 1e-6):
-            # planned on from where the controller is then, position and velocity (holding, when
-            # its trajectory ended; the plan's own state was moving): the final frames may differ
-            # from the predicted ones, and the arm reaches them within its acceleration limit.
-            # (A trajectory that ends on that time, as each hop of the glide to rest does, in float
-            # seconds a few ulp before it, runs on into this hop: not held.)
-            self.planner.retargeter.limiter = self._retargeter_from_controller(before_first_ns).limiter
-        measured, age = None, 0.0
-        if self.measured is not None and (now_ns - self.measured[0]) / 1e9 < MEASURED_FRESH_S:
-            measured, age = self.measured[1], max(0.0, (now_ns - self.measured[0]) / 1e9)
-        before = copy.deepcopy(self.planner.retargeter.limiter)
-        before_nonfinite = before.nonfinite_targets
-        ahead = np.array([pose for _, pose in predicted]) if predicted else None
-        # (measured `age` ago, against the first new point, which plays after the carried ones)
-        positions, gap = self.planner.plan(poses, np.array(activities), ahead, measured,
-                                           age + first + len(carry) * FRAME_PERIOD)
-        if gap is not None:
-            carry = []
-            # planned a step from the measured joints; the controller may join from its commanded
-            # state instead (interpolate_from_desired_state): time enough for either join
-            delivery = DELIVERY_S if sync else 0.0
-            first = max(first, FRAME_PERIOD + delivery,
-                        self._join_time(positions[0], now_ns / 1e9) + delivery)
-            self.report.warn('desync', f'the arm is {gap:.2f} rad from where the last trajectories '
-                                       f'should have put it (did the controller reject them?): going '
-                                       f'on from its measured position')
-        else:
-            self.report.clear('desync')
-        # carried points are the running trajectory's own, at their own times: joining them is
-        # following it, so only a hop without them has a join to check (checked as a join, they
-        # were stretched behind their sound, and the next hop dropped them)
-        if gap is None and not carry:
-            t = now_ns / 1e9
-            late = self._join_time(positions[0], t)
-            delivery = DELIVERY_S if sync else 0.0
-            # held to its sound, a hop that cannot join in time; otherwise one far from where the
-            # controller is (it came very early or late): plan it again from there, with the
-            # controller's velocity (on time beats a few ms closer to the generated pose)
-            if late > first + (-DELIVERY_S if sync else 2 * DELIVERY_S):
-                self.planner.retargeter.limiter = before
-                self.planner.retargeter.limiter.position = self.playback.sample(t)
-                self.planner.retargeter.limiter.velocity = self._commanded_velocity(now_ns)
-                positions, _ = self.planner.plan(poses, np.array(activities), ahead, None, first)
-                late = self._join_time(positions[0], t)
-            # the first point a little later when the join needs it, so it stays within the
-            # velocity limit from wherever the controller is when the message lands (stamped
-            # now, a synchronised hop's delivery comes out of that time)
-            first = max(first, late + delivery)
-        if self.planner.retargeter.limiter.nonfinite_targets > before_nonfinite:
-            self.report.warn('nonfinite', 'the retargeted pose has NaN or Inf angles (a degenerate '
-                                          'skeleton): those joints hold their last target')
-        if carry:
-            positions = np.vstack([np.array([q for _, _, q in carry]), positions])
-        n = len(carry) - played
-        hop = Hop(positions, first, now_ns if sync else 0, poses[-1],
-                  [(self._audio_ns(k), n + j, pose) for j, (k, pose) in enumerate(frames) if k is not None],
-                  None if index0 is None else index0 - n)
-        if sync:
-            first_ns = round(first * 1e9)
-            start = carry[0][0] if carry else index0
-            self.pending = [(start + j, now_ns + first_ns + j * FRAME_NS, positions[j])
-                            for j in range(n + len(frames))]
-            self.behind_s = max(0.0, (now_ns + first_ns + n * FRAME_NS - target_ns) / 1e9)
-            if self.behind_s > LATE_S:
-                self.report.warn('late', f'motion is {1e3 * self.behind_s:.0f} ms behind its sound: '
-                                         f'the pipeline needs more than latency = {s.latency} s; '
-                                         f'raise it (gesture_node latency, in seconds)')
-            else:
-                self.report.clear('late')
-        return [hop]
-
-    def _played_ahead(self, index0: int, count: int, first_ns: int) -> int:
-        """How many of a hop's `count` frames from `index0` the controller has played already.
-
-        A hop that comes late (the stream's tail, flushed once Prosody stopped; a stalled
-        generator) brings frames whose predictions the running trajectory has been playing: put
-        first at `first_ns`, they would play again, the arm turning back along its path (the
-        join then reverses it at once, faster than it can brake). The frames due by then are
-        left out, the last one always kept; joining the next is following the path.
-        """
-        if self.schedule is None:
-            return 0
-        played = 0
-        for k in range(index0, min(index0 + count - 1, self.schedule[2] + 1)):
-            if self._scheduled_ns(k) >= first_ns - FRAME_NS // 2:
-                break
-            played += 1
-        return played
-
-    def _scheduled_ns(self, index: int) -> int:
-        """When the running trajectory plays (or played) the stream's frame `index`."""
-        first_index, first_ns, _ = self.schedule
-        return first_ns + (index - first_index) * FRAME_NS
-
-    def _audio_ns(self, index: int) -> int:
-        """The audio stamp of frame `index`'s centre in the current stream."""
-        return self.stream_start_ns + round((index + 0.5) * FRAME_NS)
-
-    def _join_time(self, point: np.ndarray, t: float) -> float:
-        """The shortest time from the controller's state to `point` within the velocity limit.
-
-        For this message, or the one before it, landing up to DELIVERY_S early or late.
-        """
-        arrivals = self.playback.sample(t + np.linspace(-DELIVERY_S, DELIVERY_S, 7))
-        return float(np.max(np.abs(point - arrivals) / self.robot.limits.velocity)) * (1 + 1e-9)
-
-    def _retargeter_from_controller(self, now_ns: int) -> Retargeter:
-        """A retargeter whose limiter starts where the controller is (position and velocity)."""
-        path = Retargeter(self.robot, FRAME_PERIOD)
-        path.limiter = RateLimiter(self.robot.limits, FRAME_PERIOD, self.playback.sample(now_ns / 1e9),
-                                   self._commanded_velocity(now_ns))
-        return path
-
-    def _commanded_velocity(self, now_ns: int) -> np.ndarray:
-        # (a join planned from a measured position may be faster than the limit: the controller
-        # moves from the measured state, not along it, so it is no velocity to continue)
-        v = self.robot.limits.velocity
-        return np.clip(self.playback.velocity(now_ns / 1e9), -v, v)
-
-    def sent(self, hop: Hop, now_ns: int) -> None:
-        """`hop` was published at `now_ns`: the controller now executes it."""
-        start = hop.stamp_ns if hop.stamp_ns else now_ns
-        times = hop.first + FRAME_PERIOD * np.arange(len(hop.positions))
-        self.playback.replace(now_ns / 1e9, start / 1e9, times, hop.positions)
-        self.schedule = None if hop.first_index is None else \
-            (hop.first_index, start + round(hop.first * 1e9), hop.first_index + len(hop.positions) - 1)
+        return self._glide(now_ns, at_once=True)
 
     def to_rest(self, now_ns: int) -> Hop | None:
         """One trajectory from where the controller is to rest, for shutdown.
@@ -448,19 +314,18 @@ class GestureSession:
         limits), in one message, since none can follow. None when the arm is at rest already.
         """
         t = now_ns / 1e9
-        if np.abs(self.playback.sample(t) - self.robot.rest).max() <= 1e-4 and \
+        if np.abs(self.playback.sample(t) - self.robot.rest).max() <= REST_TOLERANCE and \
                 not np.any(self.playback.velocity(t)):
             return None
-        path = self._retargeter_from_controller(now_ns)
-        ramp = np.clip(self.activity - FRAME_PERIOD / self.settings.transition *
-                       np.arange(1, 1 + int(np.ceil(self.settings.transition / FRAME_PERIOD))), 0, 1)
-        activity = np.concatenate([ramp * ramp * (3 - 2 * ramp), np.zeros(round(10 / FRAME_PERIOD))])
+        activity = np.concatenate([self._ramp_down(self.activity), np.zeros(SETTLE_FRAMES)])
         pose = self.last_pose if self.last_pose is not None else np.zeros(33)
-        positions = path.retarget(np.tile(pose, (len(activity), 1)), activity)
-        settled = np.all(np.abs(positions - self.robot.rest) <= 1e-4, axis=1)
-        end = int(np.argmax(settled)) + 1 if settled.any() else len(positions)
-        positions[end - 1:] = self.robot.rest      # (within 1e-4 rad of it: the same point)
-        return Hop(positions[:end], FRAME_PERIOD)
+        poses = np.tile(pose, (len(activity), 1))
+
+        def plan(now: int) -> Hop | None:
+            return self._anchored(now, self._on_grid(self._earliest(now), now), poses, activity,
+                                  kind='rest', replan=plan)
+
+        return plan(now_ns)
 
     # -- whole utterances ----------------------------------------------------------------------
     def plan_utterance(self, poses: np.ndarray) -> np.ndarray:
@@ -468,22 +333,48 @@ class GestureSession:
         return Retargeter(self.robot, FRAME_PERIOD).retarget(poses)
 
     def utterance(self, poses: np.ndarray, start_ns: int, now_ns: int) -> Hop:
-        """An utterance to publish now that starts at `start_ns` (0 = on arrival).
+        """An utterance whose audio starts at `start_ns` (0 = as soon as possible), to publish now.
 
-        It is planned from where the controller is (position and velocity), and the stream's
-        plan continues from its end. Raises ValueError when its first point is already due.
+        Frame i's pose plays at start + (i + 0.5) frames, the centre of its audio frame, on the
+        moving arm's grid (interpolated between frames when the grid is offset); it glides in
+        and, after the last frame, back to rest. Frames that can no longer be played on time
+        are skipped; ValueError when none is left.
         """
-        start = start_ns or now_ns
-        if start + FRAME_NS <= now_ns:
-            raise ValueError(f'start_stamp is {(now_ns - start) / 1e9:.3f} s in the past: its first '
-                             f'point is already due, and the controller would jump onto it')
-        path = self._retargeter_from_controller(now_ns)
-        positions = path.retarget(poses)
-        self._before_utterance = (self.planner.retargeter.limiter, self.last_pose, self.utterance_until_ns)
-        self.planner.retargeter.limiter = path.limiter
-        self.last_pose = np.asarray(poses)[-1]
-        self.utterance_until_ns = start + len(poses) * FRAME_NS
-        return Hop(positions, FRAME_PERIOD, start_ns, self.last_pose)
+        poses = np.asarray(poses, dtype=np.float64)
+        start = start_ns or self._earliest(now_ns) - FRAME_NS // 2
+        centres = start + (np.arange(len(poses)) + 0.5) * FRAME_NS
+        step = FRAME_PERIOD / self.settings.transition
+        rise = self.activity + step * (1 + np.arange(len(poses)))
+
+        def plan(now: int) -> Hop | None:
+            earliest = self._earliest(now)
+            running = self.next_ns is not None and self.playback.end_time > now / 1e9
+            first = grid_from(self.next_ns if running else int(centres[0]), max(int(centres[0]), earliest))
+            if first > centres[-1]:
+                return None
+            grid = np.arange(first, centres[-1] + 1, FRAME_NS, dtype=np.float64)
+            sampled = np.column_stack([np.interp(grid, centres, poses[:, j]) for j in range(poses.shape[1])])
+            activity = np.concatenate([smoothstep(np.interp(grid, centres, rise)),
+                                       self._ramp_down(1.0), np.zeros(SETTLE_FRAMES)])
+            held = np.vstack([sampled, np.tile(sampled[-1], (len(activity) - len(grid), 1))])
+            kept = centres >= first - FRAME_NS // 2
+            frames = [(round(c), round(c), pose) for c, pose in zip(centres[kept], poses[kept])]
+            end_activity = float(min(1.0, np.interp(grid[-1], centres, rise)))
+            # (the glide back to rest after its last frame is a prediction: speech that goes on
+            # takes over from there)
+            hop = self._anchored(now, first, held, activity, kind='utterance', frames=frames,
+                                 final=len(grid), lateness=max(0.0, (earliest - centres[0]) / 1e9),
+                                 skipped=int(np.sum(~kept)), replan=plan)
+            if hop is not None:
+                hop.end_activity = end_activity
+            return hop
+
+        hop = plan(now_ns)
+        if hop is None:
+            raise ValueError(f'start_stamp is {(now_ns - start) / 1e9:.3f} s in the past: the '
+                             f'utterance would be over before its first point could play')
+        return hop
+
 
     def utterance_holds_until(self, until_ns: int) -> None:
         """The utterance owns the arm until `until_ns` (UNTIL_RELEASED: until the next call).
@@ -493,6 +384,279 @@ class GestureSession:
         """
         self.utterance_until_ns = until_ns
 
-    def utterance_refused(self) -> None:
-        """The utterance from `utterance()` did not go out (refused): the stream goes on as before."""
-        self.planner.retargeter.limiter, self.last_pose, self.utterance_until_ns = self._before_utterance
+    # -- output --------------------------------------------------------------------------------
+    def ready(self, hop: Hop, now_ns: int) -> Hop | None:
+        """`hop` as it may be sent at `now_ns`: itself, planned again from now, or None.
+
+        Planning took so long (a busy computer) that, sent now, it could reach the controller
+        after the path it starts with: it is planned again from now (its frames that can no
+        longer play on time are skipped). None when nothing of it can still play.
+        """
+        if now_ns <= hop.send_by_ns:
+            return hop
+        return hop.replan(now_ns) if hop.replan is not None else None
+
+    def sent(self, hop: Hop, now_ns: int) -> None:
+        """`hop` was published at `now_ns`: the controller now executes it."""
+        times = hop.first + FRAME_PERIOD * np.arange(len(hop.positions))
+        self.playback.replace(now_ns / 1e9, hop.stamp_ns / 1e9, times, hop.positions)
+        self.committed = (hop.committed, hop.final_end_ns)
+        self.next_ns = hop.final_end_ns + FRAME_NS
+        self.lateness_s = hop.lateness_s
+        if hop.kind == 'utterance':
+            # the stream waits until its last frame; then it glides back to rest, unless speech
+            # goes on
+            self.utterance_until_ns = max(self.utterance_until_ns, hop.final_end_ns)
+            self.last_pose, self.activity = hop.pose, hop.end_activity
+        elif hop.kind == 'rest':
+            self.activity = 0.0
+
+    def _emit(self, frames: list, now_ns: int, voiced_recently: bool | None = None,
+              predicted: list = (), report: bool = True) -> list[Hop]:
+        """Plan a hop of a stream's final frames followed by its `predicted` ones.
+
+        The next hop replaces the predicted ones, but if it comes late the arm keeps moving
+        instead of stopping and lurching.
+        """
+        if not frames:
+            return []
+        activities = self._ramp([index for index, _ in frames], voiced_recently)
+        poses = np.array([pose for _, pose in frames])
+        self.last_pose = poses[-1]
+        if now_ns < self.utterance_until_ns:
+            return []         # an utterance owns the arm
+        index0 = frames[0][0]
+        earliest = self._earliest(now_ns)
+        if self.offset_ns is None:
+            self.offset_ns = self._first_offset(index0, earliest, now_ns)
+            if self.synchronised and self._frame_ns(index0) < earliest:
+                # from its first hop on it could not keep up: as soon as possible, not at all
+                self.synchronised, self.fell_back = False, True
+                self.offset_ns = self._first_offset(index0, earliest, now_ns)
+        if not self.synchronised:
+            self._adapt((earliest - self._frame_ns(index0)) / 1e9, now_ns)
+        if self.fell_back:
+            self.report.warn('behind', f'the pipeline needs more than latency = '
+                                       f'{self.settings.latency} s: this stream plays as soon as it '
+                                       f'can, {1e3 * self.behind_s:.0f} ms behind its sound; raise '
+                                       f'latency (gesture_node, in seconds)')
+        elif self.synchronised:
+            self.report.clear('behind')
+        audio = [self._audio_ns(index) for index, _ in frames]
+        ahead = np.array([pose for _, pose in predicted]) if len(predicted) else np.zeros((0, poses.shape[1]))
+        everything = np.vstack([poses, ahead])
+        activity = np.concatenate([activities, np.full(len(ahead), activities[-1])])
+        start = self._frame_ns(index0)
+
+        def plan(now: int) -> Hop | None:
+            soon = self._earliest(now)
+            skip = max(0, -(-(soon - start) // FRAME_NS))     # frames that can no longer play on time
+            if skip >= len(everything):
+                return None
+            kept = [(a, start + (skip + j) * FRAME_NS, pose)
+                    for j, (a, pose) in enumerate(zip(audio[skip:], poses[skip:]))]
+            return self._anchored(now, start + skip * FRAME_NS, everything[skip:], activity[skip:],
+                                  kind='stream', frames=kept, final=max(0, len(poses) - skip),
+                                  lateness=max(0.0, (soon - start) / 1e9),
+                                  skipped=min(skip, len(poses)), replan=plan)
+
+        hop = plan(now_ns)
+        if report:
+            self._report_lateness(hop.lateness_s if hop else (earliest - start) / 1e9,
+                                  hop.skipped if hop else len(poses))
+        if hop is None and self.resynced:
+            hop = self._hold(now_ns)
+        self.resynced = False
+        return [hop] if hop is not None else []
+
+    def _hold(self, now_ns: int) -> Hop:
+        """Hold where the arm was measured, reached in time from where the controller may be."""
+        at = max(self.no_points_before_ns, now_ns + FRAME_NS)
+        position = self.playback.positions[-1]
+        return Hop(position[None].copy(), (at - now_ns) / 1e9, now_ns, self.last_pose, [], 0, 'hold',
+                   final_end_ns=at, committed=RateLimiter(self.robot.limits, FRAME_PERIOD, position))
+
+    def _ramp(self, indices: list, voiced_recently: bool | None) -> np.ndarray:
+        """The activity (smoothstepped) at each frame: towards 1 while speaking, else towards 0."""
+        s = self.settings
+        step = FRAME_PERIOD / s.transition
+        out = []
+        for index in indices:
+            speaking = voiced_recently
+            if speaking is None:
+                t = self._audio_ns(index)
+                speaking = self.last_voiced_ns is not None and (t - self.last_voiced_ns) / 1e9 <= s.rest_after
+            target = 1.0 if (speaking and self.enabled) else 0.0
+            self.activity = float(np.clip(self.activity + np.sign(target - self.activity) * step, 0, 1))
+            out.append(smoothstep(self.activity))
+        return np.array(out)
+
+    def _ramp_down(self, activity: float) -> np.ndarray:
+        """The smoothstepped activity of the frames after one at `activity`, down to 0."""
+        step = FRAME_PERIOD / self.settings.transition
+        return smoothstep(activity - step * np.arange(1, int(np.ceil(activity / step)) + 1))
+
+    def _glide(self, now_ns: int, at_once: bool = False) -> list[Hop]:
+        """A hop toward rest, with the rest of the way predicted (a late tick does not stall it)."""
+        activity = np.concatenate([self._ramp([None] * TICK_FRAMES, False),
+                                   self._ramp_down(self.activity), np.zeros(SETTLE_FRAMES)])
+        poses = np.tile(self.last_pose, (len(activity), 1))
+        follow_on = None if at_once else self.next_ns
+
+        def plan(now: int) -> Hop | None:
+            earliest = self._earliest(now)
+            start = follow_on if follow_on is not None and follow_on >= earliest else \
+                self._on_grid(earliest, now)
+            return self._anchored(now, start, poses, activity, kind='glide', final=TICK_FRAMES,
+                                  replan=plan)
+
+        hop = plan(now_ns)
+        return [hop] if hop is not None else []
+
+    # -- planning --------------------------------------------------------------------------------
+    def _anchored(self, now_ns: int, start_ns: int, poses: np.ndarray, activity: np.ndarray,
+                  kind: str, frames: list = (), final: int | None = None, lateness: float = 0.0,
+                  skipped: int = 0, replan=None) -> Hop | None:
+        """The trajectory whose new motion starts at `start_ns`, led in by the controller's path.
+
+        `poses`: the first `final` of them final, the rest predicted. `frames`: (audio ns, play
+        ns, pose) of the final frames, for the skeleton topic.
+        """
+        final = len(poses) if final is None else final
+        after = max(now_ns, self.no_points_before_ns)
+        lead_in = max(0, (start_ns - after - 1) // FRAME_NS)
+        times = start_ns - FRAME_NS * np.arange(lead_in, 0, -1)
+        path = self.playback.sample(times / 1e9).reshape(len(times), len(self.robot.rest))
+        limiter = self._limiter_at(start_ns - FRAME_NS)
+        goals = self.retargeter.goals(poses, activity)
+        before = limiter.nonfinite_targets
+        points = limiter.follow(goals[:final])
+        committed = copy.deepcopy(limiter)
+        points = np.vstack([points, limiter.follow(goals[final:])])
+        if limiter.nonfinite_targets > before:
+            self.report.warn('nonfinite', 'the retargeted pose has NaN or Inf angles (a degenerate '
+                                          'skeleton): those joints hold their last target')
+        if kind != 'stream':
+            points, final, committed = self._settle(points, final, committed, activity)
+        stop = limiter.brake() if len(points) == len(poses) else np.zeros((0, points.shape[1]))
+        first_ns = int(times[0]) if len(times) else start_ns
+        last = max(final, 1) - 1
+        return Hop(np.vstack([path, points, stop]), (first_ns - now_ns) / 1e9, now_ns,
+                   poses[min(last, len(poses) - 1)], list(frames), new_at=lead_in, kind=kind,
+                   lateness_s=lateness, skipped=skipped, final_end_ns=start_ns + (final - 1) * FRAME_NS,
+                   committed=committed, replan=replan)
+
+    def _settle(self, points: np.ndarray, final: int, committed: RateLimiter, activity: np.ndarray):
+        """On the way to rest: once within REST_TOLERANCE of it with the activity 0, on it.
+
+        (The limiter approaches a target without reaching it; such a step is far below every
+        limit.) The points up to there, how many of them are final, and the limiter after those.
+        """
+        rest = self.robot.rest
+        done = np.all(np.abs(points - rest) <= REST_TOLERANCE, axis=1) & (activity[:len(points)] == 0)
+        if not done.any():
+            return points, final, committed
+        at = int(np.argmax(done))
+        if at < final:
+            final, committed = at + 1, RateLimiter(self.robot.limits, FRAME_PERIOD, rest)
+        return np.vstack([points[:at], rest[None]]), final, committed
+
+    def _limiter_at(self, t_ns: int) -> RateLimiter:
+        """A limiter in the controller's state at `t_ns` (its position and velocity there).
+
+        The last sent hop's own limiter when the plan goes on from its last final point (the same
+        state, and its memory of the target's motion).
+        """
+        position = self.playback.sample(t_ns / 1e9)
+        if self.committed is not None:
+            limiter, at_ns = self.committed
+            if at_ns == t_ns and np.allclose(limiter.position, position, rtol=0, atol=1e-9):
+                return copy.deepcopy(limiter)
+        v = self.robot.limits.velocity
+        velocity = np.clip(self.playback.velocity(t_ns / 1e9 - 1e-6), -v, v)
+        return RateLimiter(self.robot.limits, FRAME_PERIOD, position, velocity)
+
+    def _earliest(self, now_ns: int) -> int:
+        """The first time new motion planned at `now_ns` may start, after a resync check.
+
+        When the measured joints show that the arm is not where the controller should have put it
+        (it rejected trajectories, or was inactive), the plan goes on from the measured position,
+        and its first point leaves the controller time to join it from either state.
+        """
+        lead = max(round(self.settings.lead_time * 1e9), FRAME_NS + 1_000_000)
+        if self.measured is not None and self.settings.resync_threshold > 0:
+            stamp, measured = self.measured
+            age = (now_ns - stamp) / 1e9
+            if 0 <= age < MEASURED_FRESH_S:
+                v = self.robot.limits.velocity
+                commanded = self.playback.sample(now_ns / 1e9)
+                gap = np.abs(self.playback.sample(stamp / 1e9) - measured)
+                if np.any(gap > v * (self.settings.lead_time + age) + self.settings.resync_threshold):
+                    self.report.warn('desync', f'the arm is {gap.max():.2f} rad from where the last '
+                                               f'trajectories should have put it (did the controller '
+                                               f'reject them?): going on from its measured position')
+                    # time to join from either, for a message landing as late as its lead allows
+                    # (while the controller may go on along its old path meanwhile)
+                    join = float(np.max(np.abs(commanded - measured) / v)) + \
+                        2 * (lead / 1e9 - FRAME_PERIOD)
+                    self.playback = TrajectoryPlayback(measured)
+                    self.committed = None
+                    self.no_points_before_ns = now_ns + round(join * 1e9)
+                    self.measured = None
+                    self.resynced = True
+                else:
+                    self.report.clear('desync')
+        return max(now_ns, self.no_points_before_ns) + lead
+
+    def _on_grid(self, t_ns: int, now_ns: int, nearest: bool = False) -> int:
+        """`t_ns`, moved onto the running trajectory's 50 ms grid while the controller executes one.
+
+        The first grid time from `t_ns` on (`nearest`: the nearest): the new points then coincide
+        with the running trajectory's.
+        """
+        if self.next_ns is None or self.playback.end_time <= now_ns / 1e9:
+            return int(t_ns)
+        return grid_from(self.next_ns, t_ns - FRAME_NS // 2 if nearest else t_ns)
+
+    def _first_offset(self, index0: int, earliest: int, now_ns: int) -> int:
+        """The stream's offset from audio stamp to play time, set by its first hop."""
+        audio = self._audio_ns(index0)
+        if self.synchronised:
+            return self._on_grid(audio + round(self.settings.latency * 1e9), now_ns, nearest=True) - audio
+        return self._on_grid(earliest, now_ns) - audio
+
+    def _adapt(self, lateness: float, now_ns: int) -> None:
+        """An unsynchronised stream's latency, adapted to how late its hops come.
+
+        Up by whole frames when this hop would be late (by up to ADAPT_MAX_S; a later one skips
+        ahead), down a frame once every hop for ADAPT_QUIET_S had two frames to spare.
+        """
+        if 0 < lateness <= ADAPT_MAX_S:
+            self.offset_ns += -(-round(lateness * 1e9) // FRAME_NS) * FRAME_NS
+            self.roomy_since_ns = None
+        elif lateness <= -2 * FRAME_PERIOD:
+            if self.roomy_since_ns is None:
+                self.roomy_since_ns = now_ns
+            elif now_ns - self.roomy_since_ns >= ADAPT_QUIET_S * 1e9:
+                self.offset_ns -= FRAME_NS
+                self.roomy_since_ns = now_ns
+        else:
+            self.roomy_since_ns = None
+
+    def _report_lateness(self, lateness: float, skipped: int) -> None:
+        if lateness > LATE_S:
+            self.counts['late_hops'] += 1
+            self.counts['skipped_frames'] += skipped
+            what = 'its sound' if self.synchronised else 'the stream\'s schedule'
+            self.report.warn('late', f'motion is {1e3 * lateness:.0f} ms behind {what}: skipping the '
+                                     f'frames it can no longer play on time (is the computer too busy?)')
+        else:
+            self.report.clear('late')
+
+    def _frame_ns(self, index: int) -> int:
+        """When frame `index` of the current stream plays."""
+        return self._audio_ns(index) + self.offset_ns
+
+    def _audio_ns(self, index: int) -> int:
+        """The audio stamp of frame `index`'s centre in the current stream."""
+        return self.stream_start_ns + round((index + 0.5) * FRAME_NS)
