@@ -82,6 +82,7 @@ class Graph:
         from cospeech_ros.ros.watch import PipelineWatch
         from cospeech_ros_msgs.msg import SkeletonFrame
 
+        logs.mkdir(parents=True, exist_ok=True)
         env = isolated_ros_env(logs)
         os.environ.update(env)
         self.processes = {name: NodeProcess(name, env, logs, sum((('-p', a) for a in args), ()))

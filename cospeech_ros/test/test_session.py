@@ -193,8 +193,8 @@ def test_a_stalled_pipeline_skips_ahead_instead_of_queueing(bundle):
 
 
 def test_an_unsynchronised_stream_adapts_its_delay_by_whole_frames(bundle):
-    """Latency 0: the first hop sets the delay; a hop that comes later raises it a frame at a
-    time (no frame skipped), and room to spare for ADAPT_QUIET_S lowers it again."""
+    """Latency 0: the first hop sets the delay; each hop that comes later raises it a frame (what
+    it is later still is skipped), and room to spare for ADAPT_QUIET_S lowers it again."""
     from cospeech_ros.streaming.session import ADAPT_QUIET_S
 
     session = GestureSession(bundle, RobotConfig.load('sim'))
@@ -206,7 +206,8 @@ def test_an_unsynchronised_stream_adapts_its_delay_by_whole_frames(bundle):
     assert raised - first == 2 * FRAME_NS
     clock.speak(speech_features(round(ADAPT_QUIET_S / FRAME_PERIOD) + 20, seed=2))  # fast again
     assert first <= session.offset_ns < raised
-    assert session.counts['skipped_frames'] == 0 and clock.audit.violations == []
+    # (70 ms: a frame up and one skipped, then the next frame up)
+    assert session.counts['skipped_frames'] == 1 and clock.audit.violations == []
     delays = sorted({play - audio for audio, (play, _) in frame_times(clock.sent).items()})
     assert delays[0] == first and delays[-1] == raised
     assert all(d % FRAME_NS == first % FRAME_NS for d in delays)
@@ -445,15 +446,16 @@ def test_a_tail_flushed_after_its_lookahead_played_goes_on_along_the_path(bundle
     for frame in extract_prosody(read_wav(wav)).features:
         clock.speak([frame])
         follow()
-    speaking = len(lag)
+    speech_end, speaking = clock.now, len(lag)
     for _ in range(10):
         clock.idle(TICK_FRAMES * FRAME_PERIOD)
         follow()
     # what plays of the tail plays on the stream's schedule; the rest played as predictions
     # (late by design, not reported: speech_node marks its last frame instead)
-    offset = session.offset_ns
     played = frame_times(clock.sent)
-    assert all(play - audio == offset for audio, (play, _) in played.items())
+    tail = [play - audio for audio, (play, at) in played.items() if at > speech_end]
+    assert tail and set(tail) == {session.offset_ns}
+    assert len({(play - audio) % FRAME_NS for audio, (play, _) in played.items()}) == 1
     assert len(played) < session.streamer.frames_emitted and session.counts['skipped_frames'] == 0
     assert clock.audit.violations == []
     # the arm follows the tail as closely as the speech (turning back along its path, seed 2's

@@ -360,13 +360,14 @@ class GestureNode(Node):
             response.success, response.message = False, str(err)
             return response
         start_ns = start_ns or hop.frames[0][1] - FRAME_NS // 2
-        response.frames = self._utterance_frames(poses, start_ns)
         late = f'; its first {hop.skipped} frames skipped: start_stamp was too soon' if hop.skipped else ''
         if self.action_client is not None:
+            response.frames = self._utterance_frames(poses, start_ns)
             response.success, response.message = await self._play_as_goal(hop, response)
             response.message = f'{summary}: {response.message}{late}'
             return response
-        sent = self.publish(hop)
+        sent = self.publish(hop)          # (before the response's messages are built: it has a lead)
+        response.frames = self._utterance_frames(poses, start_ns)
         if sent is None:
             response.success, response.message = False, f'{summary}: not published (see the log)'
             return response

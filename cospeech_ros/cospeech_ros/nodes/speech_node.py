@@ -43,14 +43,20 @@ from cospeech_ros.ros.node_tools import (
 from cospeech_ros.ros.stamps import time_msg, to_ns
 from cospeech_ros.speech.playout import SPEECH_LATENCY, CallbackSink, NullSink, UtterancePlayer, WavSink
 from cospeech_ros.speech.tts import EspeakNG, Speech, SpeechError
-from cospeech_ros.timebase import FRAME_NS
 from cospeech_ros_msgs.action import Say
 from cospeech_ros_msgs.msg import AudioChunk
 from cospeech_ros_msgs.srv import GenerateGesture
 
 PLAYBACKS = ('wav', 'null', 'AudioStamped', 'AudioData')
 GESTURES = ('utterance', 'stream')
-GENERATE_TIMEOUT_S = 5.0     # the most an utterance waits for its gestures before it plays without
+# s from asking gesture_node for an utterance's gestures to its sound: gesture_node's lead_time
+# (0.1 s), and GENERATION_FACTOR x what sending them took lately: GENERATION_FIXED_S and a time
+# per second of speech that follows the computer's load (about 5 ms at idle here; GENERATION_RATE
+# before the first utterance)
+GESTURE_LEAD_S = 0.1
+GENERATION_FACTOR = 1.5
+GENERATION_FIXED_S = 0.05
+GENERATION_RATE = 0.01
 AUDIO_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -87,6 +93,7 @@ class SpeechNode(Node):
         self.gesture_latency: float | None = None
         self.utterances = 0
         self.generate_ms = 0.0                    # how long the last utterance's gestures took
+        self.generation_rate = GENERATION_RATE    # s per s of speech the service took lately
         self.lock = threading.Lock()
         self.current: dict | None = None          # the utterance playing: player, goal, priority
         gesture = p('gesture_node')
@@ -248,73 +255,87 @@ class SpeechNode(Node):
     def play(self, speech: Speech, start_ns: int, goal_handle, priority: int, seed: int) -> dict:
         """Stop what plays (barge-in) and start `speech`; its first sample sounds at start_ns.
 
-        With `gestures: utterance` this waits for gesture_node to have sent the utterance's motion
-        (up to GENERATE_TIMEOUT_S), and the sound starts when that motion does.
+        With `gestures: utterance` the sound starts once gesture_node has had time to generate
+        the utterance's motion and send it stamped to start with it (`generation_budget`).
         """
         with self.lock:
             if self.current is not None:
                 self.interrupt(self.current, 'interrupted')
             self.utterances += 1
-            utterance = {'goal': goal_handle, 'priority': priority, 'player': None,
+            utterance = {'goal': goal_handle, 'priority': priority,
                          'name': f'utterance-{self.utterances:04d}'}
-            self.current = utterance
+        now = self.now_ns()
         if self.gestures == 'utterance':
-            stamp, note = self._gestures_for(speech, start_ns, seed, utterance)
             latency, publish = 0.0, None
+            stamp = max(start_ns, now + round(self.generation_budget(speech.duration) * 1e9))
+            late, why = stamp - start_ns, 'the gestures need'
         else:
             latency = self.latency()
-            now = self.now_ns()
             stamp = max(now, start_ns - round(latency * 1e9)) if start_ns else now
-            note = ''
-            if start_ns and stamp + round(latency * 1e9) > start_ns + 1_000_000:
-                note = (f'started {(stamp + latency * 1e9 - start_ns) / 1e6:.0f} ms after '
-                        f'start_stamp: it was less than the latency ({latency} s) away')
+            late, why = stamp + round(latency * 1e9) - start_ns, f'the latency is {latency} s'
 
             def publish(samples, stamp_ns, last):
                 self._stream(samples, stamp_ns, speech.sample_rate, last)
-        if note:
-            utterance['note'] = note
+        if start_ns and late > 1_000_000:
+            utterance['note'] = f'started {late / 1e6:.0f} ms after start_stamp: {why} more'
         with self.lock:
             utterance['player'] = UtterancePlayer(
                 speech, self.new_sink(), utterance['name'], publish, self.now_ns, stamp, latency,
                 output_latency=self.get_parameter('output_latency').value)
-            if utterance.get('ended'):          # interrupted while its gestures were made
-                utterance['player'].stop()
-                self._stop_gestures(self.now_ns(), utterance['ended'])
+            self.current = utterance
+        if self.gestures == 'utterance':
+            self._ask_for_gestures(speech, stamp, seed, utterance)
         threading.Thread(target=self._run, args=(utterance,), daemon=True).start()
         return utterance
 
-    def _gestures_for(self, speech: Speech, start_ns: int, seed: int, utterance: dict) -> tuple[int, str]:
-        """Ask gesture_node for the utterance's motion; (when its sound starts, a note)."""
+    def generation_budget(self, duration: float) -> float:
+        """Seconds from asking for an utterance's gestures to its sound.
+
+        gesture_node's lead, and GENERATION_FACTOR x the time per second of speech it took lately.
+        """
+        return GESTURE_LEAD_S + GENERATION_FACTOR * (GENERATION_FIXED_S + self.generation_rate * duration)
+
+    def _ask_for_gestures(self, speech: Speech, start_ns: int, seed: int, utterance: dict) -> None:
+        """gesture_node/generate_gesture for the whole utterance, to play from `start_ns`.
+
+        The sound does not wait for the answer: it starts at start_ns (a late answer means
+        gesture_node skipped the frames it could no longer play on time, and says so).
+        """
         client = self.generate_client
         if not client.service_is_ready():
             gesture = self.get_parameter('gesture_node').value
             self.once.warn('no-gestures', f'{gesture}/generate_gesture is not there (is gesture_node '
                                           f'running?): speaking without gestures')
-            return max(start_ns, self.now_ns()), 'spoken without gestures: gesture_node not running'
+            utterance['note'] = 'spoken without gestures: gesture_node is not running'
+            return
         audio = AudioChunk(sample_rate=speech.sample_rate, channels=1, encoding=AudioChunk.ENCODING_S16LE,
                            data=encode_pcm(speech.samples, 'S16LE'))
         request = GenerateGesture.Request(audio=audio, seed=int(seed), publish=True,
                                           start_stamp=time_msg(start_ns))
-        done = threading.Event()
-        future = client.call_async(request)
-        future.add_done_callback(lambda _: done.set())
         asked = self.now_ns()
-        if not done.wait(GENERATE_TIMEOUT_S) or future.result() is None:
-            self._stop_gestures(self.now_ns(), 'gestures too late')
-            self.once.warn('gestures-late', f'gesture_node did not answer within {GENERATE_TIMEOUT_S} s: '
-                                            f'speaking without gestures')
-            return max(start_ns, self.now_ns()), 'spoken without gestures: gesture_node did not answer'
-        response = future.result()
-        self.generate_ms = (self.now_ns() - asked) / 1e6
-        if not response.success:
-            self.once.warn('gestures-failed', f'gesture_node could not make gestures: {response.message}')
-            return max(start_ns, self.now_ns()), f'spoken without gestures: {response.message}'
-        self.once.clear('no-gestures', 'gestures-late', 'gestures-failed')
-        # frame i plays at the centre of its 50 ms of audio: the sound starts half a frame before
-        start = to_ns(response.frames[0].header.stamp) - FRAME_NS // 2
-        skipped = response.message.split('; ', 1)[1] if 'skipped' in response.message else ''
-        return start, f'some gestures skipped: {skipped}' if skipped else ''
+
+        def answered(future) -> None:
+            response = future.result()
+            # (what counts is when the trajectory was planned, its stamp: the sound does not
+            # wait for the answer)
+            planned = to_ns(response.trajectory.header.stamp) if response is not None else 0
+            took = (planned if asked < planned else self.now_ns()) - asked
+            self.generate_ms = took / 1e6
+            # (up at once when it took longer, down a fifth of the way when it was quicker)
+            rate = max(0.0, took / 1e9 - GENERATION_FIXED_S) / max(speech.duration, 0.1)
+            self.generation_rate = max(rate, 0.8 * self.generation_rate + 0.2 * rate)
+            if utterance.get('ended'):        # stopped meanwhile: its motion must stop too
+                self._stop_gestures(self.now_ns(), utterance['ended'])
+            if response is None or not response.success:
+                message = response.message if response is not None else 'no answer'
+                self.once.warn('gestures-failed', f'gesture_node could not make gestures: {message}')
+                utterance['note'] = f'spoken without gestures: {message}'
+                return
+            self.once.clear('no-gestures', 'gestures-failed')
+            if 'skipped' in response.message:
+                utterance['note'] = 'gestures late: ' + response.message.split('; ', 1)[1]
+
+        client.call_async(request).add_done_callback(answered)
 
     def _run(self, utterance: dict) -> None:
         utterance['player'].run()
@@ -325,11 +346,9 @@ class SpeechNode(Node):
     def interrupt(self, utterance: dict, why: str) -> None:
         """Stop `utterance` now and glide the arm to rest (the caller holds self.lock or need not)."""
         player = utterance['player']
-        if utterance.get('ended') or (player is not None and player.done.is_set()):
+        if utterance.get('ended') or player.done.is_set():
             return
         utterance['ended'] = why
-        if player is None:          # still waiting for its gestures: play() stops them
-            return
         player.stop()
         player.silent.wait(1.0)      # not the sink's closing (a WAV written, its first import)
         p = player.playout

@@ -36,6 +36,7 @@ class PipelineWatch:
         self.lock = threading.Lock()
         self.statuses: dict[str, dict[str, str]] = {}
         self.trajectories: list[tuple[int, int]] = []     # (arrival ns, header.stamp ns)
+        self.first_violations: list[dict] = []            # what and when, for the first few
         self.node = node
         node.create_subscription(JointTrajectory, f'/{controller or robot.controller}/joint_trajectory',
                                  self._on_trajectory, 1000)
@@ -54,7 +55,14 @@ class PipelineWatch:
         times = np.array([to_seconds(p.time_from_start) for p in msg.points])
         with self.lock:
             self.trajectories.append((arrival, to_ns(msg.header.stamp)))
-            self.audit.receive(arrival / 1e9, to_seconds(msg.header.stamp), times, positions)
+            found = self.audit.receive(arrival / 1e9, to_seconds(msg.header.stamp), times, positions)
+            if found and len(self.first_violations) < 5:
+                stamp = to_ns(msg.header.stamp) or arrival
+                first = found[0]
+                self.first_violations.append({'kind': first.kind, 'value': round(first.value, 3),
+                                              'joint': self.robot.joint_names[first.joint],
+                                              'arrived_after_stamp_ms': round((arrival - stamp) / 1e6, 1),
+                                              'first_point_ms': round(1e3 * times[0], 1)})
 
     def _on_diagnostics(self, msg) -> None:
         with self.lock:
@@ -72,6 +80,7 @@ class PipelineWatch:
             return {'trajectories_seen': audit['trajectories'],
                     'limit_violations': audit['violations'],
                     'violations_by_kind': audit['by_kind'],
+                    'first_violations': list(self.first_violations),
                     'expired_trajectories': audit['refused'],
                     'controller': self.counts('sim_arm_node', CONTROLLER_COUNTS)
                     if 'sim_arm_node' in self.statuses else None,

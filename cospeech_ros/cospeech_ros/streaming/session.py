@@ -10,10 +10,10 @@ tests drive this class directly (test_safety.py, test_session.py).
 **When a frame plays.** Frame k of a stream plays at its audio stamp + an offset that is fixed
 for the stream: `latency` when the stream is synchronised to a sound played that much after its
 stamps, else (latency 0, or audio not stamped on the ROS clock) the delay of the stream's first
-hop, which adapts by whole frames to how late the pipeline runs (up when a hop would come late,
-down a frame after ADAPT_QUIET_S with room to spare). A hop never queues behind a late one: its
-frames that can no longer play on time are skipped, the rest play at their own times, so the
-motion never drifts behind its sound.
+hop, which adapts by whole frames to how late the pipeline runs (a frame up with each hop that
+would come late, a frame down after ADAPT_QUIET_S with two to spare). A hop never queues behind
+a late one: its frames that can no longer play on time are skipped, the rest play at their own
+times, so the motion never drifts behind its sound.
 
 **What a trajectory is.** Every hop is stamped with the time it is planned (header.stamp, the
 points' times absolute) and starts with the motion the controller is already executing (what it
@@ -55,10 +55,9 @@ LATE_S = 0.01            # a hop whose first frame is later than this behind its
 DELIVERY_MIN_NS = 20_000_000
 SETTLE_FRAMES = 40       # a glide's prediction runs at most 2 s past its ramp, until at rest
 REST_TOLERANCE = 1e-4    # rad: this close to rest is on it
-# an unsynchronised stream's latency adapts by whole frames: up when a hop would be late (by at
-# most ADAPT_MAX_S; later ones skip ahead instead), down a frame once every hop for
-# ADAPT_QUIET_S had two frames to spare
-ADAPT_MAX_S = 0.25
+# an unsynchronised stream's latency adapts by whole frames: a frame up with each hop that would
+# be late (what it is later still is skipped: a stall does not raise it for long), a frame down
+# once every hop for ADAPT_QUIET_S had two frames to spare
 ADAPT_QUIET_S = 2.0
 
 
@@ -341,7 +340,8 @@ class GestureSession:
         are skipped; ValueError when none is left.
         """
         poses = np.asarray(poses, dtype=np.float64)
-        start = start_ns or self._earliest(now_ns) - FRAME_NS // 2
+        # as soon as possible: a frame after the earliest, for the response to reach the sound
+        start = start_ns or self._earliest(now_ns) + FRAME_NS // 2
         centres = start + (np.arange(len(poses)) + 0.5) * FRAME_NS
         step = FRAME_PERIOD / self.settings.transition
         rise = self.activity + step * (1 + np.arange(len(poses)))
@@ -349,7 +349,10 @@ class GestureSession:
         def plan(now: int) -> Hop | None:
             earliest = self._earliest(now)
             running = self.next_ns is not None and self.playback.end_time > now / 1e9
-            first = grid_from(self.next_ns if running else int(centres[0]), max(int(centres[0]), earliest))
+            # (on a running grid the first point may come up to half a frame before frame 0's
+            # centre, holding its pose: never before the sound starts)
+            ref = self.next_ns if running else int(centres[0])
+            first = grid_from(ref, max(int(centres[0]) - (FRAME_NS // 2 if running else 0), earliest))
             if first > centres[-1]:
                 return None
             grid = np.arange(first, centres[-1] + 1, FRAME_NS, dtype=np.float64)
@@ -357,7 +360,7 @@ class GestureSession:
             activity = np.concatenate([smoothstep(np.interp(grid, centres, rise)),
                                        self._ramp_down(1.0), np.zeros(SETTLE_FRAMES)])
             held = np.vstack([sampled, np.tile(sampled[-1], (len(activity) - len(grid), 1))])
-            kept = centres >= first - FRAME_NS // 2
+            kept = centres >= min(first, earliest) - FRAME_NS // 2
             frames = [(round(c), round(c), pose) for c, pose in zip(centres[kept], poses[kept])]
             end_activity = float(min(1.0, np.interp(grid[-1], centres, rise)))
             # (the glide back to rest after its last frame is a prediction: speech that goes on
@@ -403,6 +406,8 @@ class GestureSession:
         self.committed = (hop.committed, hop.final_end_ns)
         self.next_ns = hop.final_end_ns + FRAME_NS
         self.lateness_s = hop.lateness_s
+        if hop.skipped:
+            self._count_late(hop.skipped)
         if hop.kind == 'utterance':
             # the stream waits until its last frame; then it glides back to rest, unless speech
             # goes on
@@ -457,13 +462,14 @@ class GestureSession:
                     for j, (a, pose) in enumerate(zip(audio[skip:], poses[skip:]))]
             return self._anchored(now, start + skip * FRAME_NS, everything[skip:], activity[skip:],
                                   kind='stream', frames=kept, final=max(0, len(poses) - skip),
-                                  lateness=max(0.0, (soon - start) / 1e9),
-                                  skipped=min(skip, len(poses)), replan=plan)
+                                  lateness=max(0.0, (soon - start) / 1e9) if report else 0.0,
+                                  skipped=min(skip, len(poses)) if report else 0, replan=plan)
 
         hop = plan(now_ns)
         if report:
-            self._report_lateness(hop.lateness_s if hop else (earliest - start) / 1e9,
-                                  hop.skipped if hop else len(poses))
+            self._report_lateness(hop.lateness_s if hop else (earliest - start) / 1e9)
+            if hop is None:                   # nothing of it could still play
+                self._count_late(len(poses))
         if hop is None and self.resynced:
             hop = self._hold(now_ns)
         self.resynced = False
@@ -628,11 +634,11 @@ class GestureSession:
     def _adapt(self, lateness: float, now_ns: int) -> None:
         """An unsynchronised stream's latency, adapted to how late its hops come.
 
-        Up by whole frames when this hop would be late (by up to ADAPT_MAX_S; a later one skips
-        ahead), down a frame once every hop for ADAPT_QUIET_S had two frames to spare.
+        A frame up when this hop would be late (the rest of its lateness skips ahead), a frame
+        down once every hop for ADAPT_QUIET_S had two frames to spare.
         """
-        if 0 < lateness <= ADAPT_MAX_S:
-            self.offset_ns += -(-round(lateness * 1e9) // FRAME_NS) * FRAME_NS
+        if lateness > 0:
+            self.offset_ns += FRAME_NS
             self.roomy_since_ns = None
         elif lateness <= -2 * FRAME_PERIOD:
             if self.roomy_since_ns is None:
@@ -643,10 +649,12 @@ class GestureSession:
         else:
             self.roomy_since_ns = None
 
-    def _report_lateness(self, lateness: float, skipped: int) -> None:
+    def _count_late(self, skipped: int) -> None:
+        self.counts['late_hops'] += 1
+        self.counts['skipped_frames'] += skipped
+
+    def _report_lateness(self, lateness: float) -> None:
         if lateness > LATE_S:
-            self.counts['late_hops'] += 1
-            self.counts['skipped_frames'] += skipped
             what = 'its sound' if self.synchronised else 'the stream\'s schedule'
             self.report.warn('late', f'motion is {1e3 * lateness:.0f} ms behind {what}: skipping the '
                                      f'frames it can no longer play on time (is the computer too busy?)')
