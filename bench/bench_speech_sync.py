@@ -6,7 +6,7 @@ playing, and prints the per-word |offset| between a word's sound and the motion 
 it (target: p95 <= 40 ms), and the delays from a barge-in to the end of the old sound and to
 gesture_node's glide (target: <= 100 ms). `make bench` puts its tables in docs/performance.md.
 
-    scripts/env.sh python bench/bench_speech_sync.py [--latency 0.7] [--json out.json]
+    scripts/env.sh python bench/bench_speech_sync.py [--gestures stream --latency 0.7] [--json out.json]
 """
 
 from __future__ import annotations
@@ -27,8 +27,9 @@ SENTENCES = [
 INTERRUPT_AFTER_S = 1.5
 
 
-def say(out: Path, sentences: list[str], latency: float | None, interrupt: float | None) -> dict:
-    command = ['cospeech-say', *sentences, '-o', str(out)]
+def say(out: Path, sentences: list[str], gestures: str, latency: float | None,
+        interrupt: float | None) -> dict:
+    command = ['cospeech-say', *sentences, '-o', str(out), '--gestures', gestures]
     if latency is not None:
         command += ['--latency', str(latency)]
     if interrupt:
@@ -45,14 +46,18 @@ def section(result: dict) -> list[str]:
     sound = [d['sound_ms'] for d in result['barge_ins'] if d['sound_ms'] is not None]
     motion = [d['motion_ms'] for d in result['barge_ins'] if d['motion_ms'] is not None]
     return ['## Speech and gestures in sync', '',
-            '`bench/bench_speech_sync.py`: `cospeech-say` with the nodes as processes, gesture_node\'s '
-            f'`latency` {result["latency_s"]} s, speech_node playing to WAV files with the ROS time of '
+            '`bench/bench_speech_sync.py`: `cospeech-say` with the nodes in one process, speech_node\'s '
+            f'`gestures: {result["gestures"]}`'
+            + (f' (gesture_node\'s `latency` {result["latency_s"]} s)'
+               if result['gestures'] == 'stream' else '')
+            + ', speech_node playing to WAV files with the ROS time of '
             f'every 20 ms block, {result["sentences"]} sentences through the Say action; then the same, '
             f'each next one sent {result["interrupt_after_s"]} s into the one playing (barge-in). A '
             "word's offset is the time its motion plays (the SkeletonFrame of the audio frame holding "
             "its onset, espeak-ng's word timing) minus the time its first sample was played; positive: "
             'the gesture lags. A barge-in is timed from the new goal to the end of the old sound\'s last '
-            "20 ms block, and to gesture_node's glide to rest (its trajectory stamped 0). Targets: "
+            "20 ms block, and to gesture_node's glide to rest (the first trajectory after it that ends at "
+            'rest). Targets: '
             '|offset| p95 <= 40 ms, barge-in <= 100 ms.', '',
             '| sentences | words | abs offset p50 / p95 / max ms | mean offset ms |',
             '| --- | --- | --- | --- |',
@@ -67,15 +72,18 @@ def section(result: dict) -> list[str]:
 
 def main(argv=None) -> dict:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument('--latency', type=float, default=0.7, help="gesture_node's latency (speech:=true's)")
+    p.add_argument('--gestures', choices=('utterance', 'stream'), default='utterance',
+                   help="speech_node's gestures (cospeech-say --gestures)")
+    p.add_argument('--latency', type=float, default=0.7,
+                   help="gesture_node's latency with --gestures stream (speech:=true's)")
     p.add_argument('--sentences', type=int, default=len(SENTENCES), help='how many of the five')
     p.add_argument('--json', help='write the result here (make bench: out/bench/speech_sync.json)')
     args = p.parse_args(argv)
     sentences = SENTENCES[:args.sentences]
     with tempfile.TemporaryDirectory() as tmp:
-        whole = say(Path(tmp) / 'whole', sentences, args.latency, None)
-        barge = say(Path(tmp) / 'barge', sentences, args.latency, INTERRUPT_AFTER_S)
-    result = {'latency_s': args.latency, 'sentences': len(sentences),
+        whole = say(Path(tmp) / 'whole', sentences, args.gestures, args.latency, None)
+        barge = say(Path(tmp) / 'barge', sentences, args.gestures, args.latency, INTERRUPT_AFTER_S)
+    result = {'gestures': args.gestures, 'latency_s': args.latency, 'sentences': len(sentences),
               'interrupt_after_s': INTERRUPT_AFTER_S, 'offsets': whole['all_words'],
               'barge_ins': barge['barge_ins']}
     print('\n'.join(section(result)))

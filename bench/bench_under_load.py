@@ -149,8 +149,9 @@ def speech_path(logs: Path, sentences: list[str]) -> dict:
             result = goal.result().get_result_async()
             graph.wait(result.done, 120, 'the Say result')
             r = result.result().result
+            started = to_ns(r.started)
             return {'error_code': r.error_code, 'total_seconds': round(r.total_seconds, 2),
-                    'first_sound_ms': round((to_ns(r.started) - asked) / 1e6, 1) if to_ns(r.started) else None}
+                    'first_sound_ms': round((started - asked) / 1e6, 1) if started else None}
 
         say('Hello there.')                                    # warm-up: every import and cache
         time.sleep(2.0)
@@ -176,8 +177,9 @@ def speech_path(logs: Path, sentences: list[str]) -> dict:
         if len(values) else offset_summary([])
     long = max(said, key=lambda s: s['total_seconds'])
     return {'sentences': said, 'words': words, 'drift_ms': drift,
-            'first_sound_ms': {'median': float(np.median([s['first_sound_ms'] for s in said])),
-                               'long_sentence': long['first_sound_ms'], 'long_seconds': long['total_seconds']},
+            'first_sound_ms': {'median': round(float(np.median([s['first_sound_ms'] for s in said])), 1),
+                               'long_sentence': long['first_sound_ms'],
+                               'long_seconds': long['total_seconds']},
             'failed': sum(s['error_code'] != 0 for s in said), 'cpu_percent': cpu, 'pipeline': pipeline}
 
 
@@ -245,7 +247,8 @@ def section(result: dict) -> list[str]:
         (sv, sl), (lv, ll) = counts(s['pipeline']), counts(live['pipeline'])
         ml = live['motion_latency_ms']
         cpu = s['cpu_percent']
-        out.append(f'| {r["per_core"]} | {w.get("abs_p50_ms")} / {w.get("abs_p95_ms")} / {w.get("abs_max_ms")} '
+        out.append(f'| {r["per_core"]} | {w.get("abs_p50_ms")} / {w.get("abs_p95_ms")} / '
+                   f'{w.get("abs_max_ms")} '
                    f'| {worst} | {s["first_sound_ms"]["median"]} / {s["first_sound_ms"]["long_sentence"]} '
                    f'| {ml.get("p50")} / {ml.get("p99")} | {sv}; {lv} | {sl}; {ll} | '
                    f'{live["cpu_percent"]["prosody_node"]} / {live["cpu_percent"]["gesture_node"]} / '
@@ -259,9 +262,11 @@ def main(argv=None) -> dict:
     p.add_argument('--loads', type=int, nargs='+', default=[0, 1, 2],
                    help='CPU-bound processes per core, one run each')
     p.add_argument('--live-seconds', type=float, default=60.0, help='audio streamed on the live path')
+    p.add_argument('--sentences', type=int, default=len(SENTENCES),
+                   help='how many of the five short sentences before the long one')
     p.add_argument('--json', help='write the result here (make bench: out/bench/under_load.json)')
     args = p.parse_args(argv)
-    sentences = [*SENTENCES, LONG]
+    sentences = [*SENTENCES[:args.sentences], LONG]
     rows = []
     for per_core in args.loads:
         with tempfile.TemporaryDirectory() as tmp, Load(per_core):

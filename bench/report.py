@@ -154,13 +154,15 @@ def main(argv=None) -> str:
              + (f', {meta["date"]}, in {meta["seconds"]} s' if meta else '') + '. '
              'Every figure below is printed by the script named in its section.', '']
     import bench_speech_sync
+    import bench_under_load
 
     sections = {'latency': latency_section,
                 'lookahead_quality': lambda r: quality_section(r, args.figure),
                 'offline': offline_section,
                 'footprint': lambda r: footprint_section(r, results['latency']),
                 'training': training_section,
-                'speech_sync': bench_speech_sync.section}
+                'speech_sync': bench_speech_sync.section,
+                'under_load': bench_under_load.section}
     results = {name: load(folder, name) for name in sections}
     if results['latency']:      # the extra rows of make bench: both hops at 1, one CPU hog
         results['latency'] += [row for extra in ('latency_hop1', 'latency_load')

@@ -18,6 +18,7 @@ import bench_latency
 import bench_lookahead_quality
 import bench_offline
 import bench_speech_sync
+import bench_under_load
 import report
 
 
@@ -33,6 +34,8 @@ def results(tmp_path_factory):
     bench_footprint.main(['--repeats', '1', '--calls', '2', '--warmup', '1',
                           '--json', str(out / 'footprint.json')])
     bench_speech_sync.main(['--sentences', '2', '--json', str(out / 'speech_sync.json')])
+    bench_under_load.main(['--loads', '0', '--sentences', '2', '--live-seconds', '8',
+                           '--json', str(out / 'under_load.json')])
     return out
 
 
@@ -95,12 +98,30 @@ def test_speech_sync_times_every_word_and_each_barge_in(results):
     assert s['barge_ins'][0]['sound_ms'] is not None and s['barge_ins'][0]['motion_ms'] is not None
 
 
+def test_under_load_measures_both_paths_and_audits_every_trajectory(results):
+    r = read(results, 'under_load')
+    (row,) = r['loads']
+    assert row['per_core'] == 0 and r['sentences'] == 3
+    speech, live = row['speech'], row['live']
+    assert speech['failed'] == 0 and speech['words']['words'] >= 20 and len(speech['drift_ms']) == 3
+    assert speech['first_sound_ms']['long_seconds'] > 10
+    assert live['frames'] > 100 and set(live['motion_latency_ms']) == {'p50', 'p99'}
+    for path in (speech, live):
+        assert set(path['cpu_percent']) >= {'prosody_node', 'gesture_node', 'sim_arm_node'}
+        audit = path['pipeline']
+        assert audit['trajectories_seen'] > 5 and audit['controller']['accepted'] > 5
+        # behaviour, not timing: nothing beyond the limits or refused on an idle machine
+        assert audit['limit_violations'] == 0 and audit['expired_trajectories'] == 0
+        assert audit['controller']['rejected'] == 0 and audit['controller']['limit_violations'] == 0
+
+
 def test_report_has_a_section_per_result(results, tmp_path):
     notes = tmp_path / 'notes.md'
     notes.write_text('## What the numbers say\n\nanalysis')
     text = report.main([str(results), '-o', str(tmp_path / 'performance.md'), '--notes', str(notes),
                         '--figure', 'quality.png'])
     for heading in ('End-to-end streaming latency', 'Quality against lookahead',
-                    'Real-time factor', 'Footprint', 'Speech and gestures in sync', 'What the numbers say'):
+                    'Real-time factor', 'Footprint', 'Speech and gestures in sync', 'Under load',
+                    'What the numbers say'):
         assert f'## {heading}' in text
     assert 'nan' not in text.lower().replace('nanosec', '')

@@ -79,10 +79,11 @@ def run(out: Path, sentences: list[str], latency: float | None, robot: str,
         (to_ns(m.header.stamp), to_ns(m.audio_stamp), [(p.x, p.y, p.z) for p in m.positions])), 1000)
     node.create_subscription(JointState, '/joint_states', lambda m: joints.append(
         (to_ns(m.header.stamp), list(m.position))), 1000)
-    trajectories = []       # (received ns, header.stamp ns): a glide to rest is stamped 0
+    rest = RobotConfig.load(robot).rest
+    trajectories = []       # (received ns, whether it ends at rest: a glide to rest does)
     node.create_subscription(JointTrajectory, f'/{RobotConfig.load(robot).controller}/joint_trajectory',
-                             lambda m: trajectories.append((node.get_clock().now().nanoseconds,
-                                                            to_ns(m.header.stamp))), 1000)
+                             lambda m: trajectories.append((node.get_clock().now().nanoseconds, bool(
+                                 np.abs(np.array(m.points[-1].positions) - rest).max() <= 1e-3))), 1000)
     watch = PipelineWatch(node, RobotConfig.load(robot))
     client = ActionClient(node, Say, '/skill/say')
     results, barge_ins = [], []
@@ -146,13 +147,13 @@ def finish(node, pending) -> dict:
 def barge_in_delays(run_result: dict) -> list[dict]:
     """Per interruption: ms from the new goal to the old sound's end and to the glide to rest.
 
-    The glide is the first trajectory after the new goal stamped 0 (gesture_node's answer to
-    speech_node's stop; the stream's trajectories are stamped when published, with a latency).
+    The glide is the first trajectory after the new goal that ends at rest (gesture_node's answer
+    to speech_node's stop; the stream's trajectories end in a stop wherever their motion is).
     """
     records = [json.loads(p.read_text()) for p in sorted(run_result['speech_dir'].glob('utterance-*.json'))]
     out = []
     for sent, record in zip(run_result['barge_ins'], records):
-        after = [t for t, stamp in run_result['trajectories'] if t > sent and stamp == 0]
+        after = [t for t, at_rest in run_result['trajectories'] if t > sent and at_rest]
         # the end of the last block played: its time plus its length
         block = record['played'][1][0] - record['played'][0][0] if len(record['played']) > 1 else 0
         last = record['played'][-1][1] + round(block * 1e9 / record['sample_rate']) \

@@ -102,6 +102,7 @@ class ProsodyNode(Node):
         # Idle counts from the end of the last chunk's processing, so that our own stall (a long
         # chunk, a busy CPU) with chunks still queued does not cut a stream in two.
         self.last_chunk_wall = 0.0
+        self.idle_ticks = False          # the last idle check found the audio stopped
         self.create_timer(0.1, self._flush_when_idle)     # each wake costs executor time
 
     def _on_parameters(self, params):
@@ -178,9 +179,13 @@ class ProsodyNode(Node):
         self.last_chunk_wall = time.monotonic()
 
     def _flush_when_idle(self) -> None:
+        # On two ticks in a row: after this node itself stalled (a busy computer), the first tick
+        # can come before the chunks queued meanwhile, and the stream goes on.
         idle = max(IDLE_FLUSH_S, 2 * self.get_parameter('lookahead').value)
-        if self.stream is not None and time.monotonic() - self.last_chunk_wall > idle:
+        stopped = self.stream is not None and time.monotonic() - self.last_chunk_wall > idle
+        if stopped and self.idle_ticks:
             self.end_stream('audio stopped')
+        self.idle_ticks = stopped and self.stream is not None
 
     # -- streams -------------------------------------------------------------------------------
     def start_stream(self, chunk: DecodedChunk, frame_id: str) -> None:

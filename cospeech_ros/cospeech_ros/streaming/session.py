@@ -153,6 +153,7 @@ class GestureSession:
         self.stream_start_ns = 0
         self.last_voiced_ns: int | None = None
         self.last_prosody_ns: int | None = None
+        self.idle_tick = False            # the last tick found the stream's tail waiting
         self.last_pose: np.ndarray | None = None
         self.utterance_until_ns = 0       # a service utterance owns the arm until then
         self.measured: tuple[int, np.ndarray] | None = None
@@ -279,7 +280,12 @@ class GestureSession:
     def tick(self, now_ns: int) -> list[Hop]:
         """Every TICK_FRAMES frames: without Prosody, flush the stream's tail, then glide to rest."""
         idle = (now_ns - self.last_prosody_ns) / 1e9 if self.last_prosody_ns is not None else np.inf
-        if self.streamer.frames_received > self.streamer.frames_emitted and idle > self.settings.flush_after:
+        waiting = self.streamer.frames_received > self.streamer.frames_emitted and \
+            idle > self.settings.flush_after
+        # on two ticks in a row: the first after a stall of the node itself may come before the
+        # Prosody queued meanwhile
+        flush, self.idle_tick = waiting and self.idle_tick, waiting
+        if flush:
             # (an unmarked stream's tail: late by design, its predictions played meanwhile)
             return self._emit(self.streamer.flush(), now_ns, report=False)
         if now_ns < self.utterance_until_ns:
