@@ -1,10 +1,12 @@
-"""The ROS tests, run again and again while another process keeps one core busy.
+"""The ROS tests, run again and again while other processes keep the cores busy.
 
 The ROS tests wait on conditions with deadlines, not fixed sleeps; this shows they hold on a
-loaded machine (what a robot's computer running a dialogue manager beside the nodes looks
-like). Not a test itself: it takes minutes and its figures are printed and written with --json.
+loaded machine (what a robot's computer running vision, speech recognition and navigation
+beside the nodes looks like). Not a test itself: it takes minutes and its figures are printed
+and written with --json.
 
     scripts/env.sh python bench/ros_tests_under_load.py                  # 5 runs, one busy core
+    scripts/env.sh python bench/ros_tests_under_load.py --runs 3 --per-core 2   # a busy robot
     scripts/env.sh python bench/ros_tests_under_load.py --runs 2 --busy 0 --json out/ros_load.json
 """
 
@@ -33,9 +35,12 @@ def main(argv=None) -> int:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--runs', type=int, default=5)
     p.add_argument('--busy', type=int, default=1, help='processes that each keep a core busy')
+    p.add_argument('--per-core', type=int, help='instead of --busy: this many such processes per core')
     p.add_argument('--json', help='also write the results here')
     p.add_argument('pytest_args', nargs='*', help='extra pytest arguments (e.g. -k faults)')
     args = p.parse_args(argv)
+    if args.per_core is not None:
+        args.busy = args.per_core * os.cpu_count()
     burners = [multiprocessing.Process(target=spin, daemon=True) for _ in range(args.busy)]
     for b in burners:
         b.start()
