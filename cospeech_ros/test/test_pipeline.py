@@ -475,8 +475,10 @@ def test_torchrun_with_two_processes_trains_what_one_process_does(dataset, tmp_p
     flags = ['--variant', variant, '--iterations', '3', '--batch-size', '4', '--seed', '3',
              '--no-progress', '--checkpoint-every', '1']
     if variant == 'unrolled':
+        # (the cross-covariance term is not a mean over frames: it is reduced over the processes)
         flags += ['--unroll-steps', '1', '--variety-samples', '2', '--noise-chunk-frames', '7',
-                  '--pretrain-iterations', '1', '--ema-decay', '0.5']
+                  '--pretrain-iterations', '1', '--ema-decay', '0.5',
+                  '--cross-covariance-weight', '1.0']
     env = {**os.environ, 'OMP_NUM_THREADS': '1'}
     torchrun = [sys.executable, '-m', 'torch.distributed.run', '--standalone',
                 '--nproc-per-node', '2', '-m', 'cospeech_ros.cli.train']

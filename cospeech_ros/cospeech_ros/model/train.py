@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import torch
 import torch.distributed as dist
+import torch.distributed.nn.functional as dist_nn
 import torch.nn.functional as F
 from torch.nn.parallel import DistributedDataParallel
 from tqdm import tqdm
@@ -343,26 +344,33 @@ def draw_mean_l1(fake: torch.Tensor, real: torch.Tensor, lengths: torch.Tensor,
     return masked_mean((mean - real).abs(), lengths)
 
 
-def masked_cross_covariance(a: torch.Tensor, b: torch.Tensor,
-                            lengths: torch.Tensor) -> torch.Tensor:
-    """Cov(a, b) over the batch's real frames, pooled: a (T, B, I), b (T, B, J) -> (I, J)."""
+def masked_cross_covariance(a: torch.Tensor, b: torch.Tensor, lengths: torch.Tensor,
+                            reduce=None) -> torch.Tensor:
+    """Cov(a, b) over the batch's real frames, pooled: a (T, B, I), b (T, B, J) -> (I, J).
+
+    From the sums over the frames, which `reduce` (a differentiable all_reduce under torchrun)
+    adds up over the processes: the covariance of the global batch, not a mean of the shards'.
+    """
     mask = frame_mask(a.shape[0], lengths).to(a.dtype).unsqueeze(-1)
-    frames = mask.sum()
-    a = (a - (a * mask).sum((0, 1)) / frames) * mask
-    b = b - (b * mask).sum((0, 1)) / frames
-    return torch.einsum('tbi,tbj->ij', a, b) / frames
+    sums = [mask.sum(), (a * mask).sum((0, 1)), (b * mask).sum((0, 1)),
+            torch.einsum('tbi,tbj->ij', a * mask, b)]
+    if reduce is not None:
+        sums = [reduce(s) for s in sums]
+    frames, sum_a, sum_b, sum_ab = sums
+    return sum_ab / frames - torch.outer(sum_a / frames, sum_b / frames)
 
 
 def cross_covariance_l1(fake: torch.Tensor, real: torch.Tensor, speech: torch.Tensor,
-                        lengths: torch.Tensor, draws: int) -> torch.Tensor:
+                        lengths: torch.Tensor, draws: int, reduce=None) -> torch.Tensor:
     """Mean over the draws of mean |Cov(speech, draw) - Cov(speech, real)|.
 
-    fake (T, K*B, D) laid out as for closest_draw_l1, real (T, B, D), speech (T, B, S).
+    fake (T, K*B, D) laid out as for closest_draw_l1, real (T, B, D), speech (T, B, S); `reduce`
+    as for masked_cross_covariance.
     """
     steps, batch = real.shape[0], real.shape[1]
-    target = masked_cross_covariance(speech, real, lengths)
+    target = masked_cross_covariance(speech, real, lengths, reduce)
     per_draw = fake.view(steps, draws, batch, -1)
-    return torch.stack([(masked_cross_covariance(speech, per_draw[:, k], lengths) - target)
+    return torch.stack([(masked_cross_covariance(speech, per_draw[:, k], lengths, reduce) - target)
                         .abs().mean() for k in range(draws)]).mean()
 
 
@@ -494,8 +502,11 @@ class Trainer:
                         fake.float(), real, lengths[:real.shape[1]], draws)
                 if cfg.cross_covariance_weight:
                     batch = real.shape[1]
+                    # (over the global batch: every process then has the same term, and DDP's
+                    # mean of their gradients is its gradient)
+                    reduce = dist_nn.all_reduce if self.world > 1 else None
                     loss = loss + cfg.cross_covariance_weight * cross_covariance_l1(
-                        fake.float(), real, speech[:, :batch].float(), lengths[:batch], draws)
+                        fake.float(), real, speech[:, :batch].float(), lengths[:batch], draws, reduce)
         loss.backward()
         self.opt_g.step()
         if self.G_ema is not None:
