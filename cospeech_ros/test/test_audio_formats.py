@@ -156,3 +156,79 @@ print(json.dumps({'formats': formats, 'seconds': len(samples) / 22050,
     assert 0.5 < got['seconds'] < 2.0 and got['peak'] > 0.1, got
     assert all(f == [PA_INT16, 1, 22050] for f in got['formats'])
     assert 'Traceback' not in speech.output()
+
+
+# Fuzzes decoding either variant's message (on its real type) into the streaming extractor:
+# sample values including NaN, Inf and +-1e6, every array type and format code, any channel
+# count and rate; finite frames or a clear AudioFormatError, never a crash, never NaN analysed.
+FUZZ = r'''
+import numpy as np
+from hypothesis import given, settings, strategies as st
+import audio_common_msgs.msg as msgs
+from cospeech_ros.features.audio import AudioFormatError, encode_pcm
+from cospeech_ros.features.streaming import StreamingProsodyExtractor
+from cospeech_ros.ros.audio import PA_ARRAYS, decode_audio_data, decode_audio_stamped, format_from_audio_info
+KIND = 'KIND'
+KINDS = ['silence', 'tone', 'huge', 'nan', 'inf']
+TYPES = {'float32_data': np.float32, 'int32_data': np.int32, 'int16_data': np.int16,
+         'int8_data': np.int8, 'uint8_data': np.uint8}
+
+def values_of(kind, n, rate, rng):
+    t = np.arange(n) / rate
+    return {'silence': np.zeros(n), 'tone': 0.5 * np.sin(2 * np.pi * 180 * t),
+            'huge': rng.uniform(-1e6, 1e6, n),
+            'nan': np.where(rng.random(n) < 0.05, np.nan, 0.1), 'inf': np.full(n, np.inf)}[kind]
+
+def message(kind, rate, channels, code, n, seed):
+    """(decode(), whether NaN or Inf samples travel in it as floats)."""
+    rng = np.random.default_rng(seed)
+    mono = values_of(kind, n, rate, rng)
+    data = np.repeat(mono[:, None], max(channels, 1), axis=1).reshape(-1)
+    nonfinite = not np.all(np.isfinite(data))
+    if KIND == 'AudioStamped':
+        msg = msgs.AudioStamped()
+        msg.audio.info.format, msg.audio.info.channels, msg.audio.info.rate = code, channels, rate
+        field, scale, offset = PA_ARRAYS.get(code, ('float32_data', 1.0, 0.0))
+        dtype = TYPES[field]
+        if np.issubdtype(dtype, np.integer):        # (integers cannot hold NaN: clipped in range)
+            info = np.iinfo(dtype)
+            data = np.clip(np.nan_to_num(data * scale + offset), info.min, info.max)
+        setattr(msg.audio.audio_data, field, data.astype(dtype).tolist())
+        return (lambda: decode_audio_stamped(msg)), nonfinite and field == 'float32_data'
+    msg = msgs.AudioDataStamped()
+    encoding = ['S16LE', 'F32LE', 'S32LE', 'U8', 'mp3'][code % 5]
+    if encoding == 'F32LE' or encoding == 'mp3':
+        msg.audio.data = data.astype(np.float32).tobytes()
+    else:
+        msg.audio.data = encode_pcm(np.nan_to_num(data), encoding)
+    info = msgs.AudioInfo(channels=channels, sample_rate=rate, sample_format=encoding,
+                          coding_format='wave' if code % 7 else 'mp3')
+    return (lambda: decode_audio_data(msg, format_from_audio_info(info))), nonfinite and encoding == 'F32LE'
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(kind=st.sampled_from(KINDS), rate=st.sampled_from([0, 8000, 16000, 44100]), channels=st.integers(0, 3),
+       code=st.sampled_from([0, 1, 2, 4, 8, 16, 32, 64]), n=st.integers(1, 6000), seed=st.integers(0, 99))
+def fuzz(kind, rate, channels, code, n, seed):
+    decode, nonfinite = message(kind, rate, channels, code, n, seed)
+    try:
+        chunk = decode()
+    except AudioFormatError as err:
+        assert str(err)
+        return
+    assert not nonfinite, 'NaN or Inf samples were accepted'
+    assert np.all(np.isfinite(chunk.samples)) and chunk.format.sample_rate > 0
+    extractor = StreamingProsodyExtractor(chunk.format.sample_rate)
+    frames = [extractor.push(chunk.samples), extractor.flush()]
+    assert all(np.all(np.isfinite(f.features)) for f in frames)
+
+fuzz()
+print('fuzzed')
+'''
+
+
+def test_either_variant_gives_finite_frames_or_a_clear_error_for_any_message(variant, tmp_path):
+    name, built = variant
+    env = {**isolated_ros_env(tmp_path), **built}
+    client = start_python(FUZZ.replace("'KIND'", repr(VARIANTS[name])), env)
+    out, err = client.communicate(timeout=300)
+    assert client.returncode == 0 and 'fuzzed' in out, err[-4000:]

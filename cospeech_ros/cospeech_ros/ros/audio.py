@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cospeech_ros.features.audio import PCM_ENCODINGS, AudioFormatError, decode_pcm
+from cospeech_ros.features.audio import PCM_ENCODINGS, AudioFormatError, decode_pcm, to_mono_float
 from cospeech_ros.ros.stamps import to_ns
 
 
@@ -123,7 +123,8 @@ def decode_audio_stamped(msg) -> DecodedChunk:
     if len(values) % fmt.channels:
         raise AudioFormatError(f'{len(values)} samples is not a whole number of '
                                f'{fmt.channels}-channel frames')
-    samples = ((values - offset) / scale).reshape(-1, fmt.channels).mean(axis=1)
+    # (to_mono_float, as for every other message: the channels averaged, NaN and Inf refused)
+    samples = to_mono_float(((values - offset) / scale).reshape(-1, fmt.channels))
     return DecodedChunk(to_ns(msg.header.stamp), fmt, samples)
 
 
