@@ -220,7 +220,10 @@ def test_streaming_memory_is_bounded():
 
 
 def test_streaming_rejects_bad_settings():
-    for kwargs in ({'lookahead': 0.0}, {'context': -1}, {'hop_frames': 0}):
+    # (context 0 would put each window's peak sample inside its first frames' analysis windows)
+    for kwargs in ({'lookahead': 0.0}, {'context': -1}, {'context': 0.0}, {'context': 0.03},
+                   {'hop_frames': 0}):
         with pytest.raises(ValueError):
             StreamingProsodyExtractor(16000, **kwargs)
+    StreamingProsodyExtractor(16000, context=0.04)
     assert FEATURE_COUNT == 6

@@ -41,6 +41,8 @@ FRAME_SAMPLES_S = SAMPLES_PER_FRAME * STEP   # 50 ms
 DEFAULT_LOOKAHEAD = 0.1
 DEFAULT_CONTEXT = 0.3
 DEFAULT_HOP_FRAMES = 2
+# s: the peak sample must lie beyond half of Praat's 64 ms intensity window from every frame read
+MIN_CONTEXT = 0.04
 
 
 class StreamingProsodyExtractor:
@@ -53,8 +55,9 @@ class StreamingProsodyExtractor:
         if not 0.04 <= lookahead <= 5.0:
             raise ValueError(f'lookahead must be in [0.04, 5] s (Praat needs half its 64 ms '
                              f'intensity window beyond a sample), got {lookahead}')
-        if not 0.0 <= context <= 10.0:
-            raise ValueError(f'context must be in [0, 10] s, got {context}')
+        if not MIN_CONTEXT <= context <= 10.0:
+            raise ValueError(f'context must be in [{MIN_CONTEXT}, 10] s (each window\'s peak sample sits '
+                             f'that far before its frames, outside their analysis windows), got {context}')
         if hop_frames < 1:
             raise ValueError(f'hop_frames must be >= 1, got {hop_frames}')
         self.sample_rate = int(sample_rate)
