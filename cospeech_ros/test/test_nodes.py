@@ -205,6 +205,31 @@ def test_a_marked_end_of_stream_is_flushed_at_once_and_ends_the_stream(pipeline,
         assert np.abs(played - to_seconds(last.header.stamp)).min() < 1e-3, 'a marked tail was not emitted'
 
 
+def test_the_mark_comes_even_when_every_frame_left_before_the_end(pipeline, speech):
+    """With the shortest lookahead and one-frame hops, prosody_node has published every frame of
+    an utterance by the time its marked last chunk arrives, so its final flush is empty: the
+    last frame comes again, marked, and gesture_node emits its tail on it (its timeout is set
+    beyond the test)."""
+    import dataclasses
+
+    from rclpy.parameter import Parameter
+
+    prosody, gesture = pipeline.nodes[0], pipeline.nodes[1]
+    prosody.set_parameters([Parameter('lookahead', value=0.05), Parameter('hop_frames', value=1)])
+    gesture.session.configure(dataclasses.replace(gesture.session.settings, flush_after=1e6))
+    try:
+        pipeline.stream(speech, end_of_stream=True)
+        wait_until(pipeline.back_at_rest, 20, 'the arm back at rest after the speech')
+    finally:
+        prosody.set_parameters([Parameter('lookahead', value=0.1), Parameter('hop_frames', value=2)])
+    frames = [m for _, m in pipeline.snapshot()['prosody']]
+    last = frames[-1]
+    assert last.end_of_stream and [f.seq for f in frames[-2:]] == [last.seq] * 2, \
+        'the flush was not empty (the scenario did not happen) or the mark was lost'
+    played = np.array([to_seconds(s.audio_stamp) for _, s in pipeline.snapshot()['skeleton']])
+    assert np.abs(played - to_seconds(last.header.stamp)).min() < 1e-3, 'the marked tail was not emitted'
+
+
 def test_mute_glides_to_rest_and_unmute_resumes(pipeline, speech):
     pipeline.set_enabled(False)
     pipeline.stream(speech)

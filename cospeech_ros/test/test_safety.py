@@ -122,13 +122,16 @@ def test_every_trajectory_is_within_the_limits_and_accepted(bundles, model, robo
                                      events, measured_every, latency)
     assert sent
     audit = LimitAudit(lim.lower, lim.upper, lim.velocity, lim.acceleration, robot.rest)
-    # each message in flight for as long as its lead-in lasts (at least DELIVERY_MIN_NS)
+    # each message in flight until lead_time less a frame after it was planned (README), or
+    # DELIVERY_MIN_NS after it was sent, whichever is later: within its lead-in
     rng = np.random.default_rng(seed)
     now = 0
     for sent_at, hop in sent:
         margin = hop.time_ns(hop.new_at) - FRAME_NS - sent_at
         assert margin >= DELIVERY_MIN_NS
-        now = max(now, sent_at + int(rng.integers(0, margin)))   # when the controller has it (in order)
+        latest = max(hop.stamp_ns + 100_000_000 - FRAME_NS, sent_at + DELIVERY_MIN_NS)
+        # (when the controller has it, in order)
+        now = max(now, sent_at + int(rng.integers(0, min(margin, latest - sent_at) + 1)))
         positions = hop.positions
         assert np.all(np.isfinite(positions))
         msg = trajectory.make_trajectory(robot.joint_names, positions, FRAME_PERIOD, first=hop.first)
@@ -136,11 +139,11 @@ def test_every_trajectory_is_within_the_limits_and_accepted(bundles, model, robo
         assert trajectory.rejection_reason(msg, robot.joint_names, now / 1e9) is None
         audit.receive(now / 1e9, hop.stamp_ns / 1e9, hop.first + FRAME_PERIOD * np.arange(len(positions)),
                       positions)
-    # within the limits everywhere (where the plan restarted from a measured position, the arm
-    # was elsewhere: the first point is timed for the velocity limit, nothing more can be said)
+    # within the limits everywhere; where the plan restarted from a measured position (the arm
+    # was elsewhere, README "No rush after a rejection") the controller is sent to it within the
+    # velocity limit from where it was commanded, though not within the acceleration limit
     kinds = {v.kind for v in audit.violations}
-    assert 'position' not in kinds and audit.refused == 0
-    if not resyncs:
-        assert audit.violations == [], audit.violations[:3]
+    assert audit.refused == 0
+    assert kinds <= ({'acceleration'} if resyncs else set()), audit.violations[:3]
     # and it ends at rest
     np.testing.assert_allclose(audit.state(end / 1e9 + 5)[0], robot.rest, atol=1e-3)

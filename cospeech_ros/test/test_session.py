@@ -583,3 +583,43 @@ def test_a_hop_planned_from_the_measured_joints_leaves_time_for_either_join(bund
             return
         clock.send(hops)
     pytest.fail('the measured joints never caused a replan')
+
+
+@pytest.mark.parametrize('value', [np.inf, -np.inf, np.nan, 1000.0])
+def test_a_measured_joint_that_cannot_be_is_refused_not_planned_from(bundle, value):
+    """One impossible value for one joint (a driver publishing garbage): refused with its cause,
+    the last good measurement kept; planned from, an infinity or 1000 rad was clipped to the
+    joint's limit and driven there, and a NaN made every later hop NaN for that joint."""
+    robot, session, clock = gesturing(bundle, 'sim')
+    good = clock.at(clock.now)
+    session.joint_states(good, clock.now)
+    bad = good.copy()
+    bad[2] = value
+    before = len(clock.sent)
+    for _ in range(20):          # 1 s of speech, the garbage measured at every frame
+        session.joint_states(bad, clock.now)
+        clock.speak(speech_features(1, seed=clock.seq))
+    causes = [cause for cause, _ in session.report.warnings]
+    assert 'joint_states' in causes and 'desync' not in causes
+    assert session.measured is not None and np.all(np.isfinite(session.measured[1]))
+    hops = [hop for _, hop in clock.sent[before:]]
+    assert hops and all(np.all(np.isfinite(hop.positions)) for hop in hops)
+    # the joint went on gesturing, nowhere near the limit the garbage would have clipped to
+    lim = robot.limits
+    assert max(np.abs(hop.positions[:, 2] - lim.upper[2]).min() for hop in hops) > 0.05
+    assert clock.audit.violations == []
+
+
+def test_the_last_frame_again_marked_emits_the_tail_at_once(bundle):
+    """prosody_node's mark when every frame had left before the stream ended: the last frame
+    once more (same seq) with end_of_stream; not an out-of-order frame."""
+    session = GestureSession(bundle, RobotConfig.load('sim'))
+    clock = Clock(session)
+    features = speech_features(40)
+    clock.speak(features)
+    waiting = session.streamer.frames_received - session.streamer.frames_emitted
+    assert waiting > 0
+    last = clock.stamp0 + round((clock.seq - 0.5) * FRAME_NS)
+    clock.send(session.prosody(features[-1], clock.seq - 1, last, True, clock.now, end_of_stream=True))
+    assert session.streamer.frames_emitted == session.streamer.frames_received
+    assert clock.sent[-1][0] == clock.now and 'order' not in {c for c, _ in session.report.warnings}

@@ -31,6 +31,6 @@ float32[6] features
 
 # True on the stream's last frame: no frame seq + 1 follows, so a consumer emits what it holds
 # back for lookahead at once. prosody_node sets it when the stream ends (the audio's own
-# end_of_stream, audio that stopped, a gap, a format change); a stream whose frames all left
-# before it ended has no marked frame.
+# end_of_stream, audio that stopped, a gap, a format change); when every frame of the stream
+# had left before it ended, the last frame comes again (the same seq) with the mark.
 bool end_of_stream

@@ -34,7 +34,7 @@ from cospeech_ros.model.generate import MODEL_CHUNK_FRAMES, chunk_frames_for, ge
 from cospeech_ros.motion.skeleton import to_rep103_metres
 from cospeech_ros.retarget.robot import RobotConfig
 from cospeech_ros.ros.audio import decode_chunk
-from cospeech_ros.ros.diagnostics import diagnostic_array
+from cospeech_ros.ros.diagnostics import PERIOD_S, diagnostic_array, status_name
 from cospeech_ros.ros.markers import skeleton_frame, skeleton_markers
 from cospeech_ros.ros.node_tools import (
     LATENCY_QOS,
@@ -59,7 +59,8 @@ from cospeech_ros.timebase import FRAME_PERIOD
 from cospeech_ros_msgs.msg import Prosody, SkeletonFrame
 from cospeech_ros_msgs.srv import GenerateGesture
 
-RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+# (Prosody: 10 s of frames queue while the node is held up, as prosody_node's publisher keeps)
+RELIABLE = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
 # causes that mean the robot does not move as it should (ERROR); the others (bad input; 'late',
 # motion some ms behind its sound) are WARN
 ERRORS = frozenset({'slow', 'desync', 'invalid', 'nonfinite'})
@@ -153,7 +154,7 @@ class GestureNode(Node):
         self.add_post_set_parameters_callback(self._on_parameters)
         self._publish_latency()
         self.create_timer(TICK_FRAMES * FRAME_PERIOD, self.on_tick)
-        self.create_timer(1.0, self.publish_diagnostics)
+        self.create_timer(PERIOD_S, self.publish_diagnostics)
         self.get_logger().info(f'model {self.bundle.path} ({self.bundle.description}), robot '
                                f'{self.robot.name}, trajectories on '
                                f'{self.trajectory_pub.topic_name}')
@@ -193,6 +194,8 @@ class GestureNode(Node):
     # -- input ---------------------------------------------------------------------------------
     def on_joint_states(self, msg: JointState) -> None:
         if len(msg.position) != len(msg.name):
+            self.once.warn('joint_states', f'ignoring joint states with {len(msg.position)} positions '
+                                           f'for {len(msg.name)} names')
             return
         position = dict(zip(msg.name, msg.position))
         if all(name in position for name in self.robot.joint_names):
@@ -320,7 +323,7 @@ class GestureNode(Node):
                   'prosody_problems': sum(self.once.counts.values()),
                   **{f'count {cause}': n for cause, n in sorted(self.once.counts.items())}}
         self.diagnostics_pub.publish(diagnostic_array(
-            'gesture_node', self.robot.name, self.once, ERRORS, values, self.get_clock().now().to_msg()))
+            status_name(self), self.robot.name, self.once, ERRORS, values, self.get_clock().now().to_msg()))
 
     def shutdown(self) -> None:
         """Leave the arm gliding to rest: the controller plays it after the node has gone."""

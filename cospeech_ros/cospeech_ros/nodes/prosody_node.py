@@ -29,6 +29,7 @@ from cospeech_ros.features.streaming import (
     DEFAULT_CONTEXT,
     DEFAULT_HOP_FRAMES,
     DEFAULT_LOOKAHEAD,
+    MIN_CONTEXT,
     StreamingProsodyExtractor,
 )
 from cospeech_ros.ros.audio import (
@@ -40,7 +41,7 @@ from cospeech_ros.ros.audio import (
     decode_chunk,
     format_from_audio_info,
 )
-from cospeech_ros.ros.diagnostics import diagnostic_array
+from cospeech_ros.ros.diagnostics import PERIOD_S, diagnostic_array, status_name
 from cospeech_ros.ros.node_tools import OncePerCause, float_param, int_param, plain_param, spin_node
 from cospeech_ros.ros.stamps import time_msg
 from cospeech_ros.timebase import FRAME_PERIOD
@@ -48,8 +49,9 @@ from cospeech_ros_msgs.msg import Prosody
 
 PROSODY_QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
 # SensorData QoS (best effort, volatile) with a deeper queue than its default 5: at 50 chunks/s
-# a busy executor would otherwise drop audio, and every lost chunk is a gap in the prosody.
-AUDIO_QOS = QoSProfile(depth=100, reliability=qos_profile_sensor_data.reliability,
+# a busy executor would otherwise drop audio, and every lost chunk is a gap in the prosody. 500
+# chunks hold 10 s of 20 ms chunks (under 1 MB): a node held up that long catches up instead.
+AUDIO_QOS = QoSProfile(depth=500, reliability=qos_profile_sensor_data.reliability,
                        durability=qos_profile_sensor_data.durability,
                        history=qos_profile_sensor_data.history)
 LONGEST_CHUNK_S = 30.0
@@ -66,7 +68,7 @@ class ProsodyNode(Node):
         self.declare_parameter('lookahead', DEFAULT_LOOKAHEAD, float_param(
             'seconds of audio beyond a frame before it is published (latency vs agreement)', 0.04, 2.0))
         self.declare_parameter('context', DEFAULT_CONTEXT, float_param(
-            'seconds of past audio in every analysis window', 0.0, 5.0))
+            'seconds of past audio in every analysis window', MIN_CONTEXT, 5.0))
         self.declare_parameter('hop_frames', DEFAULT_HOP_FRAMES, int_param(
             '20 fps frames analysed per window', 1, 20))
         self.declare_parameter('max_stamp_jump', 0.05, float_param(
@@ -80,6 +82,7 @@ class ProsodyNode(Node):
         self.once = OncePerCause(self.get_logger())
         self.extractor: StreamingProsodyExtractor | None = None
         self.stream = None              # (format, first stamp ns, next expected stamp ns, frame_id)
+        self.last_frame: Prosody | None = None   # this stream's last published frame
         self.seq = 0
         self.published = 0
         self.streams = 0
@@ -96,7 +99,7 @@ class ProsodyNode(Node):
             self.audio_info = None
             self.create_subscription(AudioInfo, 'robot_speech_info',
                                      lambda msg: setattr(self, 'audio_info', msg), 10)
-        self.create_timer(1.0, self.publish_diagnostics)
+        self.create_timer(PERIOD_S, self.publish_diagnostics)
         self.add_on_set_parameters_callback(self._on_parameters)
         # When the audio stops, the last `lookahead` of it is still waiting for more: flush it.
         # Idle counts from the end of the last chunk's processing, so that our own stall (a long
@@ -145,7 +148,7 @@ class ProsodyNode(Node):
                   'streams': self.streams, 'frames_published': self.published,
                   **{f'count {cause}': n for cause, n in sorted(self.once.counts.items())}}
         self.diagnostics_pub.publish(diagnostic_array(
-            'prosody_node', self.audio_message, self.once, frozenset({'praat'}), values,
+            status_name(self), self.audio_message, self.once, frozenset({'praat'}), values,
             self.get_clock().now().to_msg()))
 
     def feed(self, chunk: DecodedChunk, frame_id: str) -> None:
@@ -194,6 +197,7 @@ class ProsodyNode(Node):
                                                    p('context'), p('hop_frames'))
         self.stream = (chunk.format, chunk.stamp_ns, chunk.stamp_ns, p('frame_id') or frame_id)
         self.seq = 0
+        self.last_frame = None
         self.streams += 1
         self.get_logger().debug(f'new audio stream at {chunk.stamp_ns / 1e9:.3f} s, {chunk.format}')
 
@@ -204,10 +208,15 @@ class ProsodyNode(Node):
         if self.stream is None:
             return
         try:
-            self.publish(self.extractor.flush(), end_of_stream=True)
+            frames = self.extractor.flush()
         except ProsodyError as err:
             self.analysis_failed(err)
             return
+        if len(frames):
+            self.publish(frames, end_of_stream=True)
+        elif self.last_frame is not None:     # every frame had left: the last one again, marked
+            self.last_frame.end_of_stream = True
+            self.publisher.publish(self.last_frame)
         self.get_logger().debug(f'audio stream ended ({reason}) after {self.seq} frames')
         self.stream = None
         self.extractor = None
@@ -236,6 +245,7 @@ class ProsodyNode(Node):
             msg.features = np.asarray(frames.features[i], dtype=np.float32)
             msg.end_of_stream = end_of_stream and i == len(frames) - 1
             self.publisher.publish(msg)
+            self.last_frame = msg
             self.seq += 1
             self.published += 1
 

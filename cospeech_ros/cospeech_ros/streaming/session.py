@@ -48,6 +48,7 @@ from cospeech_ros.timebase import FRAME_NS, FRAME_PERIOD
 
 TICK_FRAMES = 2          # the idle work (flush, glide to rest) runs every 100 ms
 MEASURED_FRESH_S = 0.5   # joint states older than this are not used
+MEASURED_MARGIN = 0.1    # rad: a joint measured further outside its limits is refused
 UNTIL_RELEASED = 2**63 - 1   # ns: an utterance's hold with no end yet (int64's largest stamp)
 LATE_S = 0.01            # a hop whose first frame is later than this behind its schedule is reported
 # ns a trajectory is allowed at least to reach the controller: one sent later than its first new
@@ -196,8 +197,28 @@ class GestureSession:
         self.enabled = bool(enabled)
 
     def joint_states(self, positions: np.ndarray, stamp_ns: int) -> None:
-        """The joints as measured at `stamp_ns` (the message's own stamp: a late message is old)."""
-        self.measured = (stamp_ns, np.asarray(positions, dtype=np.float64))
+        """The joints as measured at `stamp_ns` (the message's own stamp: a late message is old).
+
+        Refused, and the last good measurement kept, when a value is not finite or lies further
+        than MEASURED_MARGIN outside its joint's limits: no arm is there, and planning from it
+        would drive the joint to its limit.
+        """
+        q = np.asarray(positions, dtype=np.float64).reshape(-1)
+        lim = self.robot.limits
+        if q.shape != lim.lower.shape:
+            self.report.warn('joint_states', f'ignoring joint states with {q.size} positions for '
+                                             f'{lim.lower.size} joints')
+            return
+        bad = ~np.isfinite(q) | (q < lim.lower - MEASURED_MARGIN) | (q > lim.upper + MEASURED_MARGIN)
+        if bad.any():
+            i = int(np.argmax(bad))
+            self.report.warn('joint_states', f'ignoring joint states with {self.robot.joint_names[i]} '
+                                             f'at {q[i]} rad, outside [{lim.lower[i]}, {lim.upper[i]}]: '
+                                             f'keeping the last good ones (is the driver publishing '
+                                             f'garbage?)')
+            return
+        self.report.clear('joint_states')
+        self.measured = (stamp_ns, q)
 
     def prosody(self, features, seq: int, stamp_ns: int, voiced: bool, now_ns: int,
                 end_of_stream: bool = False) -> list[Hop]:
@@ -218,6 +239,10 @@ class GestureSession:
             self.report.warn('nan', 'dropping Prosody frames with NaN or Inf features')
             return []
         self.report.clear('count', 'nan')
+        if end_of_stream and self.expected_seq is not None and seq == self.expected_seq - 1:
+            # the stream's last frame again, marked: its end came after the frame had left
+            waiting = self.streamer.frames_received > self.streamer.frames_emitted
+            return self._emit(self.streamer.flush(), now_ns) if waiting else []
         hops = []
         if seq == 0 or self.expected_seq is None:
             hops += self._new_stream(seq, stamp_ns, now_ns)
@@ -611,9 +636,11 @@ class GestureSession:
                     # (while the controller may go on along its old path meanwhile)
                     join = float(np.max(np.abs(commanded - measured) / v)) + \
                         2 * (lead / 1e9 - FRAME_PERIOD)
-                    self.playback = TrajectoryPlayback(measured)
-                    self.committed = None
                     self.no_points_before_ns = now_ns + round(join * 1e9)
+                    # what the next trajectory commands: from where the controller was sent to the
+                    # measured position by then (the arm may be there already)
+                    self.playback.replace(now_ns / 1e9, now_ns / 1e9, np.array([join]), measured[None])
+                    self.committed = None
                     self.measured = None
                     self.resynced = True
                 else:
