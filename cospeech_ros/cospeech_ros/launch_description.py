@@ -91,3 +91,16 @@ def check_arguments(robot: str, model: str, params: str) -> None:
         raise ValueError(f'model:={model}: no such file')
     if params and not Path(params).is_file():
         raise ValueError(f'params:={params}: no such file')
+
+
+def stop_the_launch(event, context):
+    """A launched process's on_exit: its exit ends the launch.
+
+    A failed one makes `ros2 launch` fail too (a plain Shutdown would end it with status 0).
+    """
+    from launch.actions import Shutdown
+
+    if event.returncode:
+        raise RuntimeError(f'{event.action.name} exited with status {event.returncode}: see its '
+                           f'log above; stopping the launch')
+    return [Shutdown(reason=f'{event.action.name} exited')]

@@ -9,7 +9,7 @@ parameters file, a boolean that is not one); a node that exits ends the whole la
 """
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction, Shutdown
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
@@ -19,6 +19,7 @@ from cospeech_ros.launch_description import (
     default_params_file,
     node_specs,
     parse_bool,
+    stop_the_launch,
 )
 
 ARGUMENTS = {
@@ -53,14 +54,6 @@ def nodes(context):
                              {'use_sim_time': use_sim_time}],
                  remappings=list(spec.remappings), output='screen',
                  on_exit=stop_the_launch) for spec in specs]
-
-
-def stop_the_launch(event, context):
-    """A node that exits ends the launch; one that failed makes `ros2 launch` fail too."""
-    if event.returncode:
-        raise RuntimeError(f'{event.action.name} exited with status {event.returncode}: see its '
-                           f'log above; stopping the launch')
-    return [Shutdown(reason=f'{event.action.name} exited')]
 
 
 def generate_launch_description():

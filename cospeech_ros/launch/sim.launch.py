@@ -9,12 +9,12 @@ the launch says so and starts nothing (turn it off with its argument to run the 
 """
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, IncludeLaunchDescription, OpaqueFunction, Shutdown
+from launch.actions import DeclareLaunchArgument, IncludeLaunchDescription, OpaqueFunction
 from launch.launch_description_sources import PythonLaunchDescriptionSource
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from cospeech_ros.launch_description import parse_bool, share_file
+from cospeech_ros.launch_description import parse_bool, share_file, stop_the_launch
 from cospeech_ros.retarget.robot import RobotConfig
 from cospeech_ros.retarget.urdf import urdf_for
 
@@ -51,10 +51,11 @@ def actions(context):
                         namespace=value('namespace'),
                         parameters=[{'robot_description': urdf_for(RobotConfig.load('sim')),
                                      'use_sim_time': use_sim_time}],
-                        on_exit=Shutdown(reason='robot_state_publisher exited')))
+                        on_exit=stop_the_launch))
     if wanted['rviz2']:
+        # (closing RViz's window ends the launch too, as any node's exit does)
         out.append(Node(package='rviz2', executable='rviz2', namespace=value('namespace'),
-                        arguments=['-d', share_file('config', 'cospeech.rviz')]))
+                        arguments=['-d', share_file('config', 'cospeech.rviz')], on_exit=stop_the_launch))
     return out
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
@@ -19,7 +20,7 @@ from pipeline_checks import ROBOT, check_trajectories, play_and_collect, wait_fo
 from rcl_interfaces.srv import SetParameters  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import qos_profile_sensor_data  # noqa: E402
-from ros_env import executable, isolated_ros_env  # noqa: E402
+from ros_env import NodeProcess, executable, isolated_ros_env  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 from waiting import logged_once, settled, steady_publishing, wait_until  # noqa: E402
 
@@ -30,7 +31,7 @@ from cospeech_ros.ros.audio_stream import audio_chunks, publish_paced  # noqa: E
 from cospeech_ros.ros.bag import write_audio_bag  # noqa: E402
 from cospeech_ros.ros.diagnostics import status_values  # noqa: E402
 from cospeech_ros.ros.node_tools import OncePerCause  # noqa: E402
-from cospeech_ros.ros.stamps import time_msg, to_seconds  # noqa: E402
+from cospeech_ros.ros.stamps import time_msg  # noqa: E402
 from cospeech_ros.ros.trajectory import rejection_reason  # noqa: E402
 from cospeech_ros_msgs.msg import AudioChunk, Prosody  # noqa: E402
 
@@ -381,17 +382,44 @@ def test_the_arm_rejecting_trajectories(rig, speech, tmp_path):
     # burst of frames the arm could not follow, less than OncePerCause's quiet spell ago)
     assert int(gesture_status(rig)['count desync']) > desyncs
     assert 'going on from its measured position' in rig.nodes['gesture_node'].output()
-    # the pipeline works again, and its first trajectory starts near where the arm really is
-    # gesture_node done with the earlier speech: no new trajectory for rest_after + transition
+    # the controller comes back mid-speech, with the arm where it stayed (rest) and gesture_node's
+    # plan somewhere in a gesture: the first trajectory it accepts starts near the arm, not on
+    # the plan (a rush), README's bound: velocity x lead_time + resync_threshold
     settled(lambda: len(rig.log.snapshot()['trajectory']), 2.0, 30, 'trajectories of the earlier speech')
+    assert rig.set_parameter('sim_arm_node', 'active', False).successful
+    speaking = threading.Thread(target=rig.send_audio, args=(speech.samples,),
+                                kwargs={'rate': speech.sample_rate})
+    speaking.start()
+    begun = time.monotonic()
+    wait_until(lambda: sum(t > begun for t, _ in rig.log.snapshot()['trajectory']) >= 10, 30,
+               'gesture_node gesturing while the controller refuses')
+    assert rig.set_parameter('sim_arm_node', 'active', True).successful
+    back = time.monotonic()
+    speaking.join(60)
+    got = rig.log.snapshot()
+    arrived, first = next((t, m) for t, m in got['trajectory'] if t > back)
+    arm = np.array([m.position for t, m in got['joints'] if t <= arrived][-1])
+    np.testing.assert_allclose(arm, ROBOT.rest, atol=1e-3)      # it did not move while refusing
+    reach = ROBOT.limits.velocity * 0.1 + 0.1        # lead_time, resync_threshold (config/gesture.yaml)
+    assert np.all(np.abs(np.array(first.points[0].positions) - arm) <= reach)
+    # and the pipeline works again
+    settled(lambda: len(rig.log.snapshot()['trajectory']), 2.0, 30, 'trajectories of that speech')
     bag = tmp_path / 'after_faults'
     write_audio_bag(read_wav(espeak(tmp_path / 'ok.wav', 'And everything works again.')), bag)
     run = play_and_collect(rig.node, rig.log, bag)
     check_trajectories(run, tracking=False)     # (the arm's worst error includes the faults')
-    first_time, first = run.got['trajectory'][0]
-    states = [m for t, m in run.got['joints'] if t <= first_time]
-    arm = np.array(states[-1].position)
-    lead = to_seconds(first.points[0].time_from_start)
-    reach = ROBOT.limits.velocity * lead + 0.1             # resync_threshold in config/gesture.yaml
-    assert np.all(np.abs(np.array(first.points[0].positions) - arm) <= reach)
     rig.alive()
+
+
+def test_speech_node_ends_cleanly_on_every_sigint(tmp_path):
+    """speech_node spins its action on threads of its own; they are joined before the process
+    exits, so a SIGINT never aborts it ('terminate called without an active exception', exit
+    -6, which made `ros2 launch` exit 1)."""
+    env = isolated_ros_env(tmp_path)
+    for k in range(20):
+        (tmp_path / f'{k}').mkdir()
+        node = NodeProcess('speech_node', env, tmp_path / f'{k}', ('-p', 'playback:=null'))
+        wait_until(lambda node=node: 'speech_node: espeak-ng' in node.output(), 30, 'speech_node up')
+        code = node.stop()
+        assert code == 0 and 'Traceback' not in node.output() and 'terminate' not in node.output(), \
+            f'run {k}: exit {code}\n{node.output()[-2000:]}'

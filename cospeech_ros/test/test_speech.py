@@ -124,3 +124,50 @@ def test_the_play_loop_is_over_before_the_sink_closes():
     player.start()
     player.stop()
     assert player.join(1.0) and sink.silent_first
+
+
+def test_stopping_an_utterance_leaves_the_node_free_while_its_player_falls_silent(tmp_path):
+    """A barge-in waits up to a second for the old utterance's player; holding speech_node's
+    lock meanwhile it stalled the diagnostics, the action and every other goal for as long."""
+    import os
+    import threading
+
+    rclpy = pytest.importorskip('rclpy', reason='rclpy is not importable')
+    from ros_env import isolated_ros_env
+    from waiting import wait_until
+
+    from cospeech_ros.nodes.speech_node import SpeechNode
+    from cospeech_ros.speech.playout import CallbackSink
+
+    saved = dict(os.environ)
+    os.environ.update(isolated_ros_env(tmp_path))
+    rclpy.init()
+    node = None
+    try:
+        node = SpeechNode(cli_args=['--ros-args', '-p', 'gestures:=stream', '-p', 'latency:=0.0',
+                                    '-p', 'playback:=null'])
+        writing, release = threading.Event(), threading.Event()
+
+        def stuck_output(samples, rate):         # an audio output that blocks
+            writing.set()
+            release.wait(10)
+
+        node.new_sink = lambda: CallbackSink(stuck_output)
+        utterance = node.play(node.tts.synthesize('Hello there, how are you today?'), 0, None, 128, -1)
+        wait_until(writing.is_set, 10, 'the player writing to its output')
+        newer = node.tts.synthesize('Wait, one more thing.')
+        stopper = threading.Thread(target=node.play, args=(newer, 0, None, 128, -1))   # a barge-in
+        stopper.start()
+        wait_until(lambda: utterance.get('ended'), 5, 'the stop taken')
+        assert node.lock.acquire(timeout=0.5), 'interrupt() held the lock while the player fell silent'
+        node.lock.release()
+        assert stopper.is_alive(), 'the player fell silent before the lock was tried: nothing shown'
+        release.set()
+        stopper.join(5)
+        node.interrupt(node.current, 'stopped')
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+        os.environ.clear()
+        os.environ.update(saved)

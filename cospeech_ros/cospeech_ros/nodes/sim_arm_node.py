@@ -27,6 +27,7 @@ from trajectory_msgs.msg import JointTrajectory
 from cospeech_ros.retarget.limits import RateLimiter
 from cospeech_ros.retarget.playback import SEMANTICS, TrajectoryPlayback
 from cospeech_ros.retarget.robot import RobotConfig
+from cospeech_ros.ros.diagnostics import PERIOD_S, status_name
 from cospeech_ros.ros.node_tools import OncePerCause, float_param, plain_param, spin_node
 from cospeech_ros.ros.stamps import to_seconds
 from cospeech_ros.ros.trajectory import rejection_reason
@@ -75,7 +76,7 @@ class SimArmNode(Node):
         self.goal = None                # (goal handle, future of (error_code, error_string))
         self._action_server(controller)
         self.create_timer(self.dt, self.on_tick)
-        self.create_timer(0.1, self.publish_status)
+        self.create_timer(PERIOD_S, self.publish_status)
 
     def _action_server(self, controller: str) -> None:
         """control_msgs/FollowJointTrajectory on <controller>/follow_joint_trajectory.
@@ -221,7 +222,7 @@ class SimArmNode(Node):
         values = dict(self.counts, last_rejection=self.last_rejection,
                       tracking_error=round(self.tracking_error, 5),
                       tracking_error_max=round(self.tracking_error_max, 5))
-        status = DiagnosticStatus(name='sim_arm_node', hardware_id=self.robot.name,
+        status = DiagnosticStatus(name=status_name(self), hardware_id=self.robot.name,
                                   level=DiagnosticStatus.OK if not self.counts['limit_violations']
                                   else DiagnosticStatus.WARN,
                                   message='ok' if not self.counts['limit_violations'] else

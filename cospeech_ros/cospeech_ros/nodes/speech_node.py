@@ -31,7 +31,7 @@ from std_msgs.msg import Float64, Header, String
 
 from cospeech_ros.features.audio import AudioFormatError, encode_pcm
 from cospeech_ros.ros.audio import audio_message_type, decode_chunk, encode_audio_stamped
-from cospeech_ros.ros.diagnostics import diagnostic_array
+from cospeech_ros.ros.diagnostics import PERIOD_S, diagnostic_array, status_name
 from cospeech_ros.ros.node_tools import (
     LATENCY_QOS,
     OncePerCause,
@@ -109,7 +109,7 @@ class SpeechNode(Node):
         self.action_server = ActionServer(
             self, Say, 'skill/say', execute_callback=self.execute, goal_callback=self.on_goal,
             cancel_callback=self.on_cancel, callback_group=group)
-        self.create_timer(1.0, self.publish_diagnostics)
+        self.create_timer(PERIOD_S, self.publish_diagnostics)
         self.get_logger().info(f'speech_node: espeak-ng {p("voice")}, playback {p("playback")}, '
                                f'text on {self.resolve_topic_name("say")}, action '
                                f'{self.resolve_topic_name("skill/say")}')
@@ -259,8 +259,10 @@ class SpeechNode(Node):
         the utterance's motion and send it stamped to start with it (`generation_budget`).
         """
         with self.lock:
-            if self.current is not None:
-                self.interrupt(self.current, 'interrupted')
+            playing = self.current
+        if playing is not None:
+            self.interrupt(playing, 'interrupted')
+        with self.lock:
             self.utterances += 1
             utterance = {'goal': goal_handle, 'priority': priority,
                          'name': f'utterance-{self.utterances:04d}'}
@@ -344,11 +346,16 @@ class SpeechNode(Node):
                 self.current = None
 
     def interrupt(self, utterance: dict, why: str) -> None:
-        """Stop `utterance` now and glide the arm to rest (the caller holds self.lock or need not)."""
+        """Stop `utterance` now and glide the arm to rest.
+
+        Not with self.lock held: it waits for the player to fall silent, which the diagnostics
+        and the action must not wait for.
+        """
         player = utterance['player']
-        if utterance.get('ended') or player.done.is_set():
-            return
-        utterance['ended'] = why
+        with self.lock:
+            if utterance.get('ended') or player.done.is_set():
+                return
+            utterance['ended'] = why
         player.stop()
         player.silent.wait(1.0)      # not the sink's closing (a WAV written, its first import)
         p = player.playout
@@ -382,7 +389,7 @@ class SpeechNode(Node):
                   **({'latency_s': self.latency()} if self.gestures == 'stream' else {}),
                   **{f'count {cause}': n for cause, n in sorted(self.once.counts.items())}}
         self.diagnostics_pub.publish(diagnostic_array(
-            'speech_node', 'espeak-ng', self.once, frozenset({'tts'}), values,
+            status_name(self), 'espeak-ng', self.once, frozenset({'tts'}), values,
             self.get_clock().now().to_msg()))
 
     def shutdown(self) -> None:

@@ -4,6 +4,16 @@ from __future__ import annotations
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
+PERIOD_S = 1.0      # every node's status on /diagnostics, once a second
+
+
+def status_name(node) -> str:
+    """A node's status name: its full name without the leading slash (robot1/gesture_node).
+
+    Two robots on one /diagnostics can be told apart; at the root it is just the node's name.
+    """
+    return node.get_fully_qualified_name().lstrip('/')
+
 
 def diagnostic_array(name: str, hardware_id: str, once, errors: frozenset, values: dict,
                      stamp) -> DiagnosticArray:

@@ -127,13 +127,14 @@ def spin_nodes(factories, args=None, name: str = 'node') -> None:
     # One thread: with rclpy's multi-threaded executor the threads' hand-offs of the GIL made
     # every callback wait (hops of 700 ms for 2 ms of work on an idle 2-core VM, measured).
     executor = SingleThreadedExecutor()
-    own = []
+    own, spinning = [], []
     try:
         for node in nodes:
             if getattr(node, 'EXECUTOR_THREADS', 0):
                 own.append(MultiThreadedExecutor(num_threads=node.EXECUTOR_THREADS))
                 own[-1].add_node(node)
-                threading.Thread(target=own[-1].spin, daemon=True).start()
+                spinning.append(threading.Thread(target=own[-1].spin, daemon=True))
+                spinning[-1].start()
             else:
                 executor.add_node(node)
         # spin_once with a timeout, not spin(): without rclpy's handler nothing wakes the wait
@@ -163,6 +164,10 @@ def spin_nodes(factories, args=None, name: str = 'node') -> None:
         executor.shutdown(timeout_sec=0.5)
         for other in own:
             other.shutdown(timeout_sec=0.5)
+        # a thread still inside the executor's C++ when the interpreter exits aborts the process
+        # (terminate called without an active exception): joined before the nodes go
+        for thread in spinning:
+            thread.join(timeout=5.0)
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
