@@ -213,7 +213,11 @@ def check_motion_timing(run: Run) -> dict:
 def check_markers(run: Run) -> None:
     """Valid markers (no NaN, an even LINE_LIST, unique ids), the same joints as SkeletonFrame."""
     arrays = [m for _, m in run.got['markers']]
-    skeletons = {(s.header.stamp.sec, s.header.stamp.nanosec): s for _, s in run.got['skeleton']}
+    # (a glide's held pose and the next hop's frame can share a stamp when that hop replaces
+    # the glide before it plays: any frame of that stamp)
+    skeletons: dict[tuple, list] = {}
+    for _, s in run.got['skeleton']:
+        skeletons.setdefault((s.header.stamp.sec, s.header.stamp.nanosec), []).append(s)
     assert arrays and skeletons
     paired = 0
     for array in arrays:
@@ -225,11 +229,12 @@ def check_markers(run: Run) -> None:
         assert len(spheres.points) == JOINT_COUNT and len(lines.points) % 2 == 0
         points = np.array([(p.x, p.y, p.z) for p in spheres.points + lines.points])
         assert np.all(np.isfinite(points))
-        skeleton = skeletons.get((spheres.header.stamp.sec, spheres.header.stamp.nanosec))
-        if skeleton is not None:
-            assert skeleton.header.frame_id == spheres.header.frame_id
-            np.testing.assert_allclose([(p.x, p.y, p.z) for p in skeleton.positions],
-                                       points[:len(spheres.points)], atol=1e-6)
+        same = skeletons.get((spheres.header.stamp.sec, spheres.header.stamp.nanosec), [])
+        if same:
+            assert all(s.header.frame_id == spheres.header.frame_id for s in same)
+            joints = points[:len(spheres.points)]
+            assert any(np.allclose([(p.x, p.y, p.z) for p in s.positions], joints, atol=1e-6)
+                       for s in same), 'markers unlike every SkeletonFrame of their stamp'
             paired += 1
     assert paired >= len(arrays) // 2, 'markers and SkeletonFrame do not come from the same poses'
 

@@ -165,7 +165,7 @@ FUZZ = r'''
 import numpy as np
 from hypothesis import given, settings, strategies as st
 import audio_common_msgs.msg as msgs
-from cospeech_ros.features.audio import AudioFormatError, encode_pcm
+from cospeech_ros.features.audio import PCM_ENCODINGS, AudioFormatError, encode_pcm
 from cospeech_ros.features.streaming import StreamingProsodyExtractor
 from cospeech_ros.ros.audio import PA_ARRAYS, decode_audio_data, decode_audio_stamped, format_from_audio_info
 KIND = 'KIND'
@@ -197,10 +197,10 @@ def message(kind, rate, channels, code, n, seed):
         return (lambda: decode_audio_stamped(msg)), nonfinite and field == 'float32_data'
     msg = msgs.AudioDataStamped()
     encoding = ['S16LE', 'F32LE', 'S32LE', 'U8', 'mp3'][code % 5]
-    if encoding == 'F32LE' or encoding == 'mp3':
-        msg.audio.data = data.astype(np.float32).tobytes()
-    else:
+    if encoding in PCM_ENCODINGS and encoding != 'F32LE':
         msg.audio.data = encode_pcm(np.nan_to_num(data), encoding)
+    else:                       # (floats, and bytes in a format the node must refuse)
+        msg.audio.data = data.astype(np.float32).tobytes()
     info = msgs.AudioInfo(channels=channels, sample_rate=rate, sample_format=encoding,
                           coding_format='wave' if code % 7 else 'mp3')
     return (lambda: decode_audio_data(msg, format_from_audio_info(info))), nonfinite and encoding == 'F32LE'

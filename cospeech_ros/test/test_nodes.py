@@ -205,20 +205,27 @@ def test_a_marked_end_of_stream_is_flushed_at_once_and_ends_the_stream(pipeline,
         assert np.abs(played - to_seconds(last.header.stamp)).min() < 1e-3, 'a marked tail was not emitted'
 
 
-def test_the_mark_comes_even_when_every_frame_left_before_the_end(pipeline, speech):
-    """With the shortest lookahead and one-frame hops, prosody_node has published every frame of
-    an utterance by the time its marked last chunk arrives, so its final flush is empty: the
-    last frame comes again, marked, and gesture_node emits its tail on it (its timeout is set
-    beyond the test)."""
+def test_the_mark_comes_even_when_every_frame_left_before_the_end(pipeline, speech, tmp_path):
+    """With the shortest lookahead, one-frame hops and an utterance 47 ms longer than its last
+    frame, prosody_node has published every frame by the time the marked last chunk arrives, so
+    its final flush is empty: the last frame comes again, marked, and gesture_node emits its
+    tail on it (its timeout is set beyond the test)."""
     import dataclasses
 
     from rclpy.parameter import Parameter
 
+    from cospeech_ros.features.audio import Audio, write_wav
+
+    audio = read_wav(speech)
+    frames_s = int(audio.duration / 0.05) - 1
+    trimmed = tmp_path / 'trimmed.wav'
+    write_wav(trimmed, Audio(audio.samples[:round((frames_s * 0.05 + 0.047) * audio.sample_rate)],
+                             audio.sample_rate))
     prosody, gesture = pipeline.nodes[0], pipeline.nodes[1]
-    prosody.set_parameters([Parameter('lookahead', value=0.05), Parameter('hop_frames', value=1)])
+    prosody.set_parameters([Parameter('lookahead', value=0.04), Parameter('hop_frames', value=1)])
     gesture.session.configure(dataclasses.replace(gesture.session.settings, flush_after=1e6))
     try:
-        pipeline.stream(speech, end_of_stream=True)
+        pipeline.stream(trimmed, end_of_stream=True)
         wait_until(pipeline.back_at_rest, 20, 'the arm back at rest after the speech')
     finally:
         prosody.set_parameters([Parameter('lookahead', value=0.1), Parameter('hop_frames', value=2)])

@@ -59,7 +59,7 @@ LONGEST_CHUNK_S = 30.0
 # a microphone never stops. Shorter cuts streams when the publisher stalls for a moment: with
 # 0.5 s, one of the two cores kept busy split a stream in about one integration run in five
 # (bench/ros_tests_under_load.py); gesture_node's rest_after (1 s of no voice) hides the wait.
-IDLE_FLUSH_S = 1.0
+IDLE_FLUSH_S = 0.9    # (on two ticks 0.1 s apart: about 1 s)
 
 
 class ProsodyNode(Node):

@@ -159,7 +159,7 @@ class GestureSession:
         self.utterance_until_ns = 0       # a service utterance owns the arm until then
         self.measured: tuple[int, np.ndarray] | None = None
         self.no_points_before_ns = 0      # after a resync: time for the controller to join
-        self.resynced = False             # the last planning found the arm elsewhere
+        self.resyncs = 0                  # how often planning found the arm elsewhere
         self.drop_before_ns = 0           # Prosody stamped before this belongs to a stopped utterance
         self.stopping = False             # stopped: gliding to rest until voice comes again
         self.synchronised = False         # this stream's motion is held to audio + latency
@@ -462,6 +462,7 @@ class GestureSession:
         if now_ns < self.utterance_until_ns:
             return []         # an utterance owns the arm
         index0 = frames[0][0]
+        resyncs = self.resyncs
         earliest = self._earliest(now_ns)
         if self.offset_ns is None:
             self.offset_ns = self._first_offset(index0, earliest, now_ns)
@@ -501,9 +502,8 @@ class GestureSession:
             self._report_lateness(hop.lateness_s if hop else (earliest - start) / 1e9)
             if hop is None:                   # nothing of it could still play
                 self._count_late(len(poses))
-        if hop is None and self.resynced:
+        if hop is None and self.resyncs > resyncs:     # found elsewhere now: send it to hold there
             hop = self._hold(now_ns)
-        self.resynced = False
         return [hop] if hop is not None else []
 
     def _hold(self, now_ns: int) -> Hop:
@@ -642,7 +642,7 @@ class GestureSession:
                     self.playback.replace(now_ns / 1e9, now_ns / 1e9, np.array([join]), measured[None])
                     self.committed = None
                     self.measured = None
-                    self.resynced = True
+                    self.resyncs += 1
                 else:
                     self.report.clear('desync')
         return max(now_ns, self.no_points_before_ns) + lead
