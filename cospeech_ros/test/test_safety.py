@@ -22,15 +22,10 @@ from cospeech_ros.model.networks import Generator
 from cospeech_ros.model.scaler import MinMaxScaler
 from cospeech_ros.retarget.audit import LimitAudit
 from cospeech_ros.retarget.robot import RobotConfig
+from cospeech_ros.streaming.arm import DELIVERY_MIN_NS
 from cospeech_ros.streaming.gesture_stream import StreamSettings
-from cospeech_ros.streaming.session import (
-    DELIVERY_MIN_NS,
-    FRAME_NS,
-    TICK_FRAMES,
-    GestureSession,
-    SessionSettings,
-)
-from cospeech_ros.timebase import FRAME_PERIOD
+from cospeech_ros.streaming.session import TICK_FRAMES, GestureSession, SessionSettings
+from cospeech_ros.timebase import FRAME_NS, FRAME_PERIOD
 
 trajectory = pytest.importorskip('cospeech_ros.ros.trajectory', reason='trajectory_msgs is not importable')
 time_msg = pytest.importorskip('cospeech_ros.ros.stamps',
@@ -129,7 +124,8 @@ def test_every_trajectory_is_within_the_limits_and_accepted(bundles, model, robo
     for sent_at, hop in sent:
         margin = hop.time_ns(hop.new_at) - FRAME_NS - sent_at
         assert margin >= DELIVERY_MIN_NS
-        latest = max(hop.stamp_ns + 100_000_000 - FRAME_NS, sent_at + DELIVERY_MIN_NS)
+        lead_ns = round(SessionSettings().lead_time * 1e9)
+        latest = max(hop.stamp_ns + lead_ns - FRAME_NS, sent_at + DELIVERY_MIN_NS)
         # (when the controller has it, in order)
         now = max(now, sent_at + int(rng.integers(0, min(margin, latest - sent_at) + 1)))
         positions = hop.positions

@@ -13,17 +13,17 @@ from cospeech_ros.model.generate import generate_poses, load_model
 from cospeech_ros.retarget.audit import LimitAudit
 from cospeech_ros.retarget.limits import JointLimits, RateLimiter
 from cospeech_ros.retarget.robot import RobotConfig
+from cospeech_ros.streaming.arm import DELIVERY_MIN_NS
 from cospeech_ros.streaming.session import (
-    DELIVERY_MIN_NS,
-    FRAME_NS,
     TICK_FRAMES,
     UNTIL_RELEASED,
     GestureSession,
     SessionSettings,
 )
-from cospeech_ros.timebase import FRAME_PERIOD
+from cospeech_ros.timebase import FRAME_NS, FRAME_PERIOD
 
 UPSTREAM_NS = 150_000_000     # Prosody arrives 150 ms after its stamp (prosody lookahead, hop)
+LEAD_NS = round(SessionSettings().lead_time * 1e9)
 
 
 @pytest.fixture(scope='module')
@@ -115,7 +115,7 @@ def test_a_stream_is_led_in_by_the_path_the_controller_executes_and_ends_in_a_st
     for (_, previous), (at, hop) in zip(clock.sent, clock.sent[1:]):
         # before its new motion, each hop repeats what the one before commanded at those times
         times = np.array([hop.time_ns(i) for i in range(hop.new_at)])
-        assert len(times) and times[0] > at and hop.time_ns(hop.new_at) >= at + 0.1e9
+        assert len(times) and times[0] > at and hop.time_ns(hop.new_at) >= at + LEAD_NS
         before = np.array([previous.positions[(t - previous.time_ns(0)) // FRAME_NS] for t in times
                            if t <= previous.time_ns(len(previous.positions) - 1)])
         np.testing.assert_allclose(hop.positions[:len(before)], before, atol=1e-12)
@@ -132,11 +132,11 @@ def test_every_frame_plays_once_on_its_schedule_and_the_hops_are_always_in_time(
     assert len(delays) == 1, f'the delay changed within the stream: {sorted(delays)}'
     assert session.latency_s == pytest.approx(delays.pop() / 1e9)
     # each frame was sent at least lead_time - one frame - DELIVERY_MIN before it plays
-    assert min(play - at for play, at in played.values()) >= 0.1e9 - FRAME_NS - DELIVERY_MIN_NS
+    assert min(play - at for play, at in played.values()) >= LEAD_NS - FRAME_NS - DELIVERY_MIN_NS
     assert session.counts == {'late_hops': 0, 'skipped_frames': 0}
 
 
-@pytest.mark.parametrize('latency', [0.6, 0.8])
+@pytest.mark.parametrize('latency', [0.75, 0.9])
 def test_with_a_latency_each_frame_plays_at_its_audio_stamp_plus_latency(bundle, latency):
     _, session, clock = gesturing(bundle, 'sim', SessionSettings(latency=latency))
     clock.speak(speech_features(40, seed=1), upstream_ns=UPSTREAM_NS)
@@ -153,7 +153,7 @@ def test_messages_landing_up_to_lead_time_minus_a_frame_late_join_within_every_l
     lead, the controller goes on along that path into the new motion. Later than that, the
     audit sees the jump (so the audit, and this test, can fail)."""
     robot = RobotConfig.load(robot_name)
-    tolerance = 0.1e9 - FRAME_NS - DELIVERY_MIN_NS
+    tolerance = LEAD_NS - FRAME_NS - DELIVERY_MIN_NS
     for latency in (0.0, 0.7):
         rng = np.random.default_rng(1)
         session = GestureSession(bundle, robot, SessionSettings(latency=latency))
@@ -162,7 +162,7 @@ def test_messages_landing_up_to_lead_time_minus_a_frame_late_join_within_every_l
         clock.idle(3.0)
         assert clock.audit.violations == [], clock.audit.summary()
         np.testing.assert_allclose(clock.at(clock.now + 5 * 10**9), robot.rest, atol=1e-9)
-    late = Clock(GestureSession(bundle, robot), lambda k: 0.15e9)
+    late = Clock(GestureSession(bundle, robot), lambda k: LEAD_NS + FRAME_NS)
     late.speak(speech_features(100))
     assert {v.kind for v in late.audit.violations} >= {'jump'}
 
@@ -225,10 +225,10 @@ def test_a_hop_sent_too_late_for_its_lead_is_planned_again_from_then(bundle):
     later = hop.send_by_ns + 5_000_000                  # planning took 5 ms too long
     again = session.ready(hop, later)
     assert again is not hop and again.stamp_ns == later
-    assert again.time_ns(again.new_at) >= later + 0.1e9 - 1
-    # its frames keep their schedule; the first one could no longer be played on time
-    assert [play for _, play, _ in again.frames] == [play for _, play, _ in hop.frames][1:]
-    assert again.skipped == 1 and again.lateness_s > 0
+    assert again.time_ns(again.new_at) >= later + LEAD_NS - 1
+    # its frames keep their schedule; those that can no longer play on time are left out
+    assert again.skipped >= 1 and again.lateness_s > 0
+    assert [play for _, play, _ in again.frames] == [play for _, play, _ in hop.frames][again.skipped:]
     clock.now = later
     clock.send([again])
     assert clock.audit.violations == []
@@ -273,8 +273,8 @@ def test_an_utterance_starting_too_soon_skips_what_it_cannot_play_on_time(bundle
     now = 2_000_000_000
     hop = session.utterance(poses, now - 60_000_000, now)        # its sound started 60 ms ago
     plays = [play for _, play, _ in hop.frames]
-    assert plays[0] >= now + 0.1e9 - FRAME_NS // 2 and hop.skipped == 20 - len(plays)
-    assert hop.lateness_s == pytest.approx(0.1 + 0.06 - 0.025, abs=1e-9)
+    assert plays[0] >= now + LEAD_NS - FRAME_NS // 2 and hop.skipped == 20 - len(plays)
+    assert hop.lateness_s == pytest.approx(LEAD_NS / 1e9 + 0.06 - 0.025, abs=1e-9)
     assert all(p == now - 60_000_000 + round((i + 0.5) * FRAME_NS)
                for i, p in zip(range(hop.skipped, 20), plays))
     with pytest.raises(ValueError, match='in the past'):
@@ -488,9 +488,10 @@ def test_a_last_frame_marked_end_of_stream_emits_the_tail_when_it_comes(bundle, 
     audio = [10 ** 9 + round((k + 0.5) * FRAME_NS) for k in range(len(features))]
     assert all(play - a == round(SPEECH_LATENCY * 1e9) for a, (play, _) in played.items())
     if not marked:
-        # its tail waited for flush_after without Prosody (twice: a tick after a stall may come
-        # before the frames): by then its frames had played as the last hop's predictions
-        assert max(played) < audio[-1] and max(at for _, at in played.values()) <= last_arrived
+        # its tail waited for flush_after without Prosody (on two ticks: the first after a stall
+        # may come before the frames); what of it could no longer play on time is left out
+        if audio[-1] in played:
+            assert played[audio[-1]][1] - last_arrived > session.settings.flush_after * 1e9
         return
     assert sorted(played) == audio
     assert played[audio[-1]][1] == last_arrived
@@ -517,7 +518,7 @@ def test_stop_glides_to_rest_from_where_the_controller_is_and_drops_the_rest(bun
     assert np.abs(clock.at(clock.now) - robot.rest).max() > 0.05, 'not gesturing: nothing to stop'
     hops = session.stop(clock.now, clock.now)
     assert len(hops) == 1 and hops[0].kind == 'glide'
-    assert hops[0].time_ns(hops[0].new_at) < clock.now + 0.1e9 + FRAME_NS   # at once
+    assert hops[0].time_ns(hops[0].new_at) < clock.now + LEAD_NS + FRAME_NS   # at once
     clock.send(hops)
     # the stopped utterance's Prosody, still arriving, is dropped
     assert session.prosody(speech_features(1)[0], 999, clock.now - FRAME_NS, True, clock.now) == []
@@ -563,7 +564,7 @@ def test_a_hop_planned_from_the_measured_joints_leaves_time_for_either_join(bund
     robot = RobotConfig.load('sim')
     session = GestureSession(bundle, robot, SessionSettings(latency=latency))
     clock = Clock(session)
-    tolerance = 0.1 - FRAME_PERIOD - DELIVERY_MIN_NS / 1e9
+    tolerance = (LEAD_NS - FRAME_NS - DELIVERY_MIN_NS) / 1e9
     for seq, frame in enumerate(speech_features(80)):
         stamp = 10 ** 9 + round((seq + 0.5) * FRAME_NS)
         clock.now = stamp + UPSTREAM_NS
@@ -601,7 +602,7 @@ def test_a_measured_joint_that_cannot_be_is_refused_not_planned_from(bundle, val
         clock.speak(speech_features(1, seed=clock.seq))
     causes = [cause for cause, _ in session.report.warnings]
     assert 'joint_states' in causes and 'desync' not in causes
-    assert session.measured is not None and np.all(np.isfinite(session.measured[1]))
+    assert session.arm.measured is not None and np.all(np.isfinite(session.arm.measured[1]))
     hops = [hop for _, hop in clock.sent[before:]]
     assert hops and all(np.all(np.isfinite(hop.positions)) for hop in hops)
     # the joint went on gesturing, nowhere near the limit the garbage would have clipped to

@@ -46,16 +46,10 @@ from cospeech_ros.ros.node_tools import (
 )
 from cospeech_ros.ros.stamps import time_msg, to_ns
 from cospeech_ros.ros.trajectory import make_trajectory, rejection_reason
+from cospeech_ros.streaming.arm import Hop
 from cospeech_ros.streaming.gesture_stream import StreamSettings
-from cospeech_ros.streaming.session import (
-    FRAME_NS,
-    TICK_FRAMES,
-    UNTIL_RELEASED,
-    GestureSession,
-    Hop,
-    SessionSettings,
-)
-from cospeech_ros.timebase import FRAME_PERIOD
+from cospeech_ros.streaming.session import TICK_FRAMES, UNTIL_RELEASED, GestureSession, SessionSettings
+from cospeech_ros.timebase import FRAME_NS, FRAME_PERIOD
 from cospeech_ros_msgs.msg import Prosody, SkeletonFrame
 from cospeech_ros_msgs.srv import GenerateGesture
 
@@ -97,13 +91,13 @@ class GestureNode(Node):
         declare('seed', 0, int_param('noise seed', 0, 2**31 - 1))
         declare('rest_after', 1.0, float_param('seconds without voice before returning to rest', 0.1, 30.0))
         declare('transition', 0.6, float_param('seconds to glide to or from rest', 0.05, 5.0))
-        declare('lead_time', 0.1, float_param(
+        declare('lead_time', SessionSettings.lead_time, float_param(
             's from planning a hop to its first new point; the hop leads in with the motion the '
             'controller executes until then, so it may reach the controller up to lead_time - 50 ms '
             'late and still join it seamlessly', 0.06, 2.0))
         declare('latency', 0.0, float_param(
             's from a frame\'s audio stamp to when its motion plays (published on ~/latency for '
-            'speech_node to delay its sound by; speech:=true sets 0.7); 0 = as soon as possible, '
+            'speech_node to delay its sound by; speech:=true sets 0.8); 0 = as soon as possible, '
             'lead_time after each hop is computed (a microphone: the sound is out already)', 0.0, 5.0))
         declare('joint_states_topic', 'joint_states', plain_param(
             'measured joint states, to notice trajectories the arm did not execute', read_only=True))

@@ -15,47 +15,29 @@ would come late, a frame down after ADAPT_QUIET_S with two to spare). A hop neve
 a late one: its frames that can no longer play on time are skipped, the rest play at their own
 times, so the motion never drifts behind its sound.
 
-**What a trajectory is.** Every hop is stamped with the time it is planned (header.stamp, the
-points' times absolute) and starts with the motion the controller is already executing (what it
-was sent, played by the released controller's rules, retarget/playback.py) until its first new
-point, which lies at least `lead_time` ahead: the message may reach the controller up to
-`lead_time` minus a frame late and the controller simply goes on along its path into the new
-motion, which is planned from the controller's position and velocity there, within the velocity
-and acceleration limits. Every trajectory ends by braking to a stop within the limits, so one
-that is never followed (a stalled computer) leaves the arm still, not lurching; and one that
-would be sent too late for its lead (`ready`) is planned again from the time it is sent, or not
-sent. All points of a moving arm lie on one 50 ms grid, so a new trajectory's points coincide
-with the running one's.
+**What a trajectory is**: streaming/arm.py (ArmPlan), which plans every hop from what the
+controller executes; `ready` plans one again when it would be sent too late for its lead.
 
 Every time is a ROS-clock time in integer nanoseconds, passed in (so simulated time works).
 """
 
 from __future__ import annotations
 
-import copy
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from cospeech_ros.features.prosody import FEATURE_COUNT
 from cospeech_ros.model.bundle import ModelBundle
-from cospeech_ros.retarget.limits import RateLimiter
-from cospeech_ros.retarget.playback import TrajectoryPlayback
 from cospeech_ros.retarget.robot import Retargeter, RobotConfig
+from cospeech_ros.streaming.arm import REST_TOLERANCE, ArmPlan, Hop, grid_from
 from cospeech_ros.streaming.gesture_stream import GestureStreamer, StreamSettings
 from cospeech_ros.timebase import FRAME_NS, FRAME_PERIOD
 
 TICK_FRAMES = 2          # the idle work (flush, glide to rest) runs every 100 ms
-MEASURED_FRESH_S = 0.5   # joint states older than this are not used
-MEASURED_MARGIN = 0.1    # rad: a joint measured further outside its limits is refused
 UNTIL_RELEASED = 2**63 - 1   # ns: an utterance's hold with no end yet (int64's largest stamp)
 LATE_S = 0.01            # a hop whose first frame is later than this behind its schedule is reported
-# ns a trajectory is allowed at least to reach the controller: one sent later than its first new
-# point minus a frame minus this (planning took long on a busy computer) is planned again
-DELIVERY_MIN_NS = 20_000_000
 SETTLE_FRAMES = 40       # a glide's prediction runs at most 2 s past its ramp, until at rest
-REST_TOLERANCE = 1e-4    # rad: this close to rest is on it
 # an unsynchronised stream's latency adapts by whole frames: a frame up with each hop that would
 # be late (what it is later still is skipped: a stall does not raise it for long), a frame down
 # once every hop for ADAPT_QUIET_S had two frames to spare
@@ -78,40 +60,6 @@ class SessionSettings:
     acceleration_scale: float = 0.7
 
 
-@dataclass
-class Hop:
-    """One trajectory to publish: header.stamp `stamp_ns`, a point every frame from `first` s.
-
-    Points before `new_at` are the controller's own path (the running trajectory); the frames of
-    the hop follow, then the frames only predicted so far and a stop. `frames`: the hop's final
-    frames, (audio stamp ns, index of their point, pose cm), for the skeleton topic; `pose` the
-    last of them. `lateness_s`: how far behind its schedule the hop's first frame came;
-    `skipped`: its frames left out for it.
-    """
-
-    positions: np.ndarray
-    first: float
-    stamp_ns: int
-    pose: np.ndarray | None = None
-    frames: list = field(default_factory=list)
-    new_at: int = 0
-    kind: str = 'stream'          # stream, glide, rest or utterance
-    lateness_s: float = 0.0
-    skipped: int = 0
-    final_end_ns: int = 0         # when its last final point plays
-    end_activity: float = 0.0     # the activity (before smoothstep) there, for an utterance
-    committed: RateLimiter | None = field(default=None, repr=False)   # the limiter there
-    replan: Callable[[int], Hop | None] | None = field(default=None, repr=False)
-
-    def time_ns(self, point: int) -> int:
-        return self.stamp_ns + round(self.first * 1e9) + point * FRAME_NS
-
-    @property
-    def send_by_ns(self) -> int:
-        """Sent later than this, it may reach the controller after its own path has ended."""
-        return self.time_ns(self.new_at) - FRAME_NS - DELIVERY_MIN_NS
-
-
 class Reporter:
     """Where the session reports problems: `warn(cause, message)` and `clear(*causes)`.
 
@@ -129,11 +77,6 @@ class Reporter:
         self.cleared.extend(causes)
 
 
-def grid_from(ref_ns: int, t_ns: int) -> int:
-    """The first time at or after `t_ns` on the 50 ms grid through `ref_ns`."""
-    return int(ref_ns + -(-(int(t_ns) - int(ref_ns)) // FRAME_NS) * FRAME_NS)
-
-
 def smoothstep(x: np.ndarray | float) -> np.ndarray:
     x = np.clip(x, 0.0, 1.0)
     return x * x * (3 - 2 * x)
@@ -145,9 +88,8 @@ class GestureSession:
         self.bundle, self.settings = bundle, settings
         self.robot = robot.with_acceleration_scale(settings.acceleration_scale)
         self.report = reporter or Reporter()
-        self.retargeter = Retargeter(self.robot, FRAME_PERIOD)
+        self.arm = ArmPlan(self.robot, self.report)      # what the controller executes
         self.streamer = GestureStreamer(bundle, settings.stream)
-        self.playback = TrajectoryPlayback(robot.rest)    # what the controller executes
         self.enabled = True
         self.activity = 0.0
         self.expected_seq: int | None = None
@@ -157,16 +99,11 @@ class GestureSession:
         self.idle_tick = False            # the last tick found the stream's tail waiting
         self.last_pose: np.ndarray | None = None
         self.utterance_until_ns = 0       # a service utterance owns the arm until then
-        self.measured: tuple[int, np.ndarray] | None = None
-        self.no_points_before_ns = 0      # after a resync: time for the controller to join
-        self.resyncs = 0                  # how often planning found the arm elsewhere
         self.drop_before_ns = 0           # Prosody stamped before this belongs to a stopped utterance
         self.stopping = False             # stopped: gliding to rest until voice comes again
         self.synchronised = False         # this stream's motion is held to audio + latency
         self.offset_ns: int | None = None   # this stream's frame k plays at its audio stamp + this
         self.roomy_since_ns: int | None = None   # adapting: every hop since then had room to spare
-        self.committed: tuple[RateLimiter, int] | None = None   # the last sent hop's final state
-        self.next_ns: int | None = None   # the frame after the last sent hop's final ones
         self.lateness_s = 0.0             # how late the last hop's first frame was (0 = on time)
         self.fell_back = False            # this stream could not be held to its latency
         self.counts = {'late_hops': 0, 'skipped_frames': 0}
@@ -197,28 +134,13 @@ class GestureSession:
         self.enabled = bool(enabled)
 
     def joint_states(self, positions: np.ndarray, stamp_ns: int) -> None:
-        """The joints as measured at `stamp_ns` (the message's own stamp: a late message is old).
+        """The joints as measured at `stamp_ns` (ArmPlan.joint_states: refused when impossible)."""
+        self.arm.joint_states(positions, stamp_ns)
 
-        Refused, and the last good measurement kept, when a value is not finite or lies further
-        than MEASURED_MARGIN outside its joint's limits: no arm is there, and planning from it
-        would drive the joint to its limit.
-        """
-        q = np.asarray(positions, dtype=np.float64).reshape(-1)
-        lim = self.robot.limits
-        if q.shape != lim.lower.shape:
-            self.report.warn('joint_states', f'ignoring joint states with {q.size} positions for '
-                                             f'{lim.lower.size} joints')
-            return
-        bad = ~np.isfinite(q) | (q < lim.lower - MEASURED_MARGIN) | (q > lim.upper + MEASURED_MARGIN)
-        if bad.any():
-            i = int(np.argmax(bad))
-            self.report.warn('joint_states', f'ignoring joint states with {self.robot.joint_names[i]} '
-                                             f'at {q[i]} rad, outside [{lim.lower[i]}, {lim.upper[i]}]: '
-                                             f'keeping the last good ones (is the driver publishing '
-                                             f'garbage?)')
-            return
-        self.report.clear('joint_states')
-        self.measured = (stamp_ns, q)
+    @property
+    def playback(self):
+        """What the controller executes (retarget/playback.TrajectoryPlayback)."""
+        return self.arm.playback
 
     def prosody(self, features, seq: int, stamp_ns: int, voiced: bool, now_ns: int,
                 end_of_stream: bool = False) -> list[Hop]:
@@ -315,7 +237,7 @@ class GestureSession:
             return self._emit(self.streamer.flush(), now_ns, report=False)
         if now_ns < self.utterance_until_ns:
             return []
-        away = np.any(np.abs(self.playback.positions[-1] - self.robot.rest) > REST_TOLERANCE)
+        away = not self.arm.ends_at_rest()
         if (idle > self.settings.rest_after or self.stopping) and self.last_pose is not None and \
                 (self.activity > 0 or away):
             return self._glide(now_ns)
@@ -352,7 +274,7 @@ class GestureSession:
         poses = np.tile(pose, (len(activity), 1))
 
         def plan(now: int) -> Hop | None:
-            return self._anchored(now, self._on_grid(self._earliest(now), now), poses, activity,
+            return self.arm.anchored(now, self.arm.on_grid(self._earliest(now), now), poses, activity,
                                   kind='rest', replan=plan)
 
         return plan(now_ns)
@@ -379,10 +301,10 @@ class GestureSession:
 
         def plan(now: int) -> Hop | None:
             earliest = self._earliest(now)
-            running = self.next_ns is not None and self.playback.end_time > now / 1e9
+            running = self.arm.running(now)
             # (on a running grid the first point may come up to half a frame before frame 0's
             # centre, holding its pose: never before the sound starts)
-            ref = self.next_ns if running else int(centres[0])
+            ref = self.arm.next_ns if running else int(centres[0])
             first = grid_from(ref, max(int(centres[0]) - (FRAME_NS // 2 if running else 0), earliest))
             if first > centres[-1]:
                 return None
@@ -396,7 +318,7 @@ class GestureSession:
             end_activity = float(min(1.0, np.interp(grid[-1], centres, rise)))
             # (the glide back to rest after its last frame is a prediction: speech that goes on
             # takes over from there)
-            hop = self._anchored(now, first, held, activity, kind='utterance', frames=frames,
+            hop = self.arm.anchored(now, first, held, activity, kind='utterance', frames=frames,
                                  final=len(grid), lateness=max(0.0, (earliest - centres[0]) / 1e9),
                                  skipped=int(np.sum(~kept)), replan=plan)
             if hop is not None:
@@ -432,10 +354,7 @@ class GestureSession:
 
     def sent(self, hop: Hop, now_ns: int) -> None:
         """`hop` was published at `now_ns`: the controller now executes it."""
-        times = hop.first + FRAME_PERIOD * np.arange(len(hop.positions))
-        self.playback.replace(now_ns / 1e9, hop.stamp_ns / 1e9, times, hop.positions)
-        self.committed = (hop.committed, hop.final_end_ns)
-        self.next_ns = hop.final_end_ns + FRAME_NS
+        self.arm.sent(hop, now_ns)
         self.lateness_s = hop.lateness_s
         if hop.skipped:
             self._count_late(hop.skipped)
@@ -462,7 +381,7 @@ class GestureSession:
         if now_ns < self.utterance_until_ns:
             return []         # an utterance owns the arm
         index0 = frames[0][0]
-        resyncs = self.resyncs
+        resyncs = self.arm.resyncs
         earliest = self._earliest(now_ns)
         if self.offset_ns is None:
             self.offset_ns = self._first_offset(index0, earliest, now_ns)
@@ -492,7 +411,7 @@ class GestureSession:
                 return None
             kept = [(a, start + (skip + j) * FRAME_NS, pose)
                     for j, (a, pose) in enumerate(zip(audio[skip:], poses[skip:]))]
-            return self._anchored(now, start + skip * FRAME_NS, everything[skip:], activity[skip:],
+            return self.arm.anchored(now, start + skip * FRAME_NS, everything[skip:], activity[skip:],
                                   kind='stream', frames=kept, final=max(0, len(poses) - skip),
                                   lateness=max(0.0, (soon - start) / 1e9) if report else 0.0,
                                   skipped=min(skip, len(poses)) if report else 0, replan=plan)
@@ -502,16 +421,9 @@ class GestureSession:
             self._report_lateness(hop.lateness_s if hop else (earliest - start) / 1e9)
             if hop is None:                   # nothing of it could still play
                 self._count_late(len(poses))
-        if hop is None and self.resyncs > resyncs:     # found elsewhere now: send it to hold there
-            hop = self._hold(now_ns)
+        if hop is None and self.arm.resyncs > resyncs:     # found elsewhere now: send it to hold there
+            hop = self.arm.hold(now_ns, self.last_pose)
         return [hop] if hop is not None else []
-
-    def _hold(self, now_ns: int) -> Hop:
-        """Hold where the arm was measured, reached in time from where the controller may be."""
-        at = max(self.no_points_before_ns, now_ns + FRAME_NS)
-        position = self.playback.positions[-1]
-        return Hop(position[None].copy(), (at - now_ns) / 1e9, now_ns, self.last_pose, [], 0, 'hold',
-                   final_end_ns=at, committed=RateLimiter(self.robot.limits, FRAME_PERIOD, position))
 
     def _ramp(self, indices: list, voiced_recently: bool | None) -> np.ndarray:
         """The activity (smoothstepped) at each frame: towards 1 while speaking, else towards 0."""
@@ -538,131 +450,28 @@ class GestureSession:
         activity = np.concatenate([self._ramp([None] * TICK_FRAMES, False),
                                    self._ramp_down(self.activity), np.zeros(SETTLE_FRAMES)])
         poses = np.tile(self.last_pose, (len(activity), 1))
-        follow_on = None if at_once else self.next_ns
+        follow_on = None if at_once else self.arm.next_ns
 
         def plan(now: int) -> Hop | None:
             earliest = self._earliest(now)
             start = follow_on if follow_on is not None and follow_on >= earliest else \
-                self._on_grid(earliest, now)
-            return self._anchored(now, start, poses, activity, kind='glide', final=TICK_FRAMES,
+                self.arm.on_grid(earliest, now)
+            return self.arm.anchored(now, start, poses, activity, kind='glide', final=TICK_FRAMES,
                                   replan=plan)
 
         hop = plan(now_ns)
         return [hop] if hop is not None else []
 
     # -- planning --------------------------------------------------------------------------------
-    def _anchored(self, now_ns: int, start_ns: int, poses: np.ndarray, activity: np.ndarray,
-                  kind: str, frames: list = (), final: int | None = None, lateness: float = 0.0,
-                  skipped: int = 0, replan=None) -> Hop | None:
-        """The trajectory whose new motion starts at `start_ns`, led in by the controller's path.
-
-        `poses`: the first `final` of them final, the rest predicted. `frames`: (audio ns, play
-        ns, pose) of the final frames, for the skeleton topic.
-        """
-        final = len(poses) if final is None else final
-        after = max(now_ns, self.no_points_before_ns)
-        lead_in = max(0, (start_ns - after - 1) // FRAME_NS)
-        times = start_ns - FRAME_NS * np.arange(lead_in, 0, -1)
-        path = self.playback.sample(times / 1e9).reshape(len(times), len(self.robot.rest))
-        limiter = self._limiter_at(start_ns - FRAME_NS)
-        goals = self.retargeter.goals(poses, activity)
-        before = limiter.nonfinite_targets
-        points = limiter.follow(goals[:final])
-        committed = copy.deepcopy(limiter)
-        points = np.vstack([points, limiter.follow(goals[final:])])
-        if limiter.nonfinite_targets > before:
-            self.report.warn('nonfinite', 'the retargeted pose has NaN or Inf angles (a degenerate '
-                                          'skeleton): those joints hold their last target')
-        if kind != 'stream':
-            points, final, committed = self._settle(points, final, committed, activity)
-        stop = limiter.brake() if len(points) == len(poses) else np.zeros((0, points.shape[1]))
-        first_ns = int(times[0]) if len(times) else start_ns
-        last = max(final, 1) - 1
-        return Hop(np.vstack([path, points, stop]), (first_ns - now_ns) / 1e9, now_ns,
-                   poses[min(last, len(poses) - 1)], list(frames), new_at=lead_in, kind=kind,
-                   lateness_s=lateness, skipped=skipped, final_end_ns=start_ns + (final - 1) * FRAME_NS,
-                   committed=committed, replan=replan)
-
-    def _settle(self, points: np.ndarray, final: int, committed: RateLimiter, activity: np.ndarray):
-        """On the way to rest: once within REST_TOLERANCE of it with the activity 0, on it.
-
-        (The limiter approaches a target without reaching it; such a step is far below every
-        limit.) The points up to there, how many of them are final, and the limiter after those.
-        """
-        rest = self.robot.rest
-        done = np.all(np.abs(points - rest) <= REST_TOLERANCE, axis=1) & (activity[:len(points)] == 0)
-        if not done.any():
-            return points, final, committed
-        at = int(np.argmax(done))
-        if at < final:
-            final, committed = at + 1, RateLimiter(self.robot.limits, FRAME_PERIOD, rest)
-        return np.vstack([points[:at], rest[None]]), final, committed
-
-    def _limiter_at(self, t_ns: int) -> RateLimiter:
-        """A limiter in the controller's state at `t_ns` (its position and velocity there).
-
-        The last sent hop's own limiter when the plan goes on from its last final point (the same
-        state, and its memory of the target's motion).
-        """
-        position = self.playback.sample(t_ns / 1e9)
-        if self.committed is not None:
-            limiter, at_ns = self.committed
-            if at_ns == t_ns and np.allclose(limiter.position, position, rtol=0, atol=1e-9):
-                return copy.deepcopy(limiter)
-        v = self.robot.limits.velocity
-        velocity = np.clip(self.playback.velocity(t_ns / 1e9 - 1e-6), -v, v)
-        return RateLimiter(self.robot.limits, FRAME_PERIOD, position, velocity)
-
     def _earliest(self, now_ns: int) -> int:
-        """The first time new motion planned at `now_ns` may start, after a resync check.
-
-        When the measured joints show that the arm is not where the controller should have put it
-        (it rejected trajectories, or was inactive), the plan goes on from the measured position,
-        and its first point leaves the controller time to join it from either state.
-        """
-        lead = max(round(self.settings.lead_time * 1e9), FRAME_NS + 1_000_000)
-        if self.measured is not None and self.settings.resync_threshold > 0:
-            stamp, measured = self.measured
-            age = (now_ns - stamp) / 1e9
-            if 0 <= age < MEASURED_FRESH_S:
-                v = self.robot.limits.velocity
-                commanded = self.playback.sample(now_ns / 1e9)
-                gap = np.abs(self.playback.sample(stamp / 1e9) - measured)
-                if np.any(gap > v * (self.settings.lead_time + age) + self.settings.resync_threshold):
-                    self.report.warn('desync', f'the arm is {gap.max():.2f} rad from where the last '
-                                               f'trajectories should have put it (did the controller '
-                                               f'reject them?): going on from its measured position')
-                    # time to join from either, for a message landing as late as its lead allows
-                    # (while the controller may go on along its old path meanwhile)
-                    join = float(np.max(np.abs(commanded - measured) / v)) + \
-                        2 * (lead / 1e9 - FRAME_PERIOD)
-                    self.no_points_before_ns = now_ns + round(join * 1e9)
-                    # what the next trajectory commands: from where the controller was sent to the
-                    # measured position by then (the arm may be there already)
-                    self.playback.replace(now_ns / 1e9, now_ns / 1e9, np.array([join]), measured[None])
-                    self.committed = None
-                    self.measured = None
-                    self.resyncs += 1
-                else:
-                    self.report.clear('desync')
-        return max(now_ns, self.no_points_before_ns) + lead
-
-    def _on_grid(self, t_ns: int, now_ns: int, nearest: bool = False) -> int:
-        """`t_ns`, moved onto the running trajectory's 50 ms grid while the controller executes one.
-
-        The first grid time from `t_ns` on (`nearest`: the nearest): the new points then coincide
-        with the running trajectory's.
-        """
-        if self.next_ns is None or self.playback.end_time <= now_ns / 1e9:
-            return int(t_ns)
-        return grid_from(self.next_ns, t_ns - FRAME_NS // 2 if nearest else t_ns)
+        return self.arm.earliest(now_ns, self.settings.lead_time, self.settings.resync_threshold)
 
     def _first_offset(self, index0: int, earliest: int, now_ns: int) -> int:
         """The stream's offset from audio stamp to play time, set by its first hop."""
         audio = self._audio_ns(index0)
         if self.synchronised:
-            return self._on_grid(audio + round(self.settings.latency * 1e9), now_ns, nearest=True) - audio
-        return self._on_grid(earliest, now_ns) - audio
+            return self.arm.on_grid(audio + round(self.settings.latency * 1e9), now_ns, nearest=True) - audio
+        return self.arm.on_grid(earliest, now_ns) - audio
 
     def _adapt(self, lateness: float, now_ns: int) -> None:
         """An unsynchronised stream's latency, adapted to how late its hops come.
