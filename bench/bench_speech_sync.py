@@ -6,7 +6,7 @@ playing, and prints the per-word |offset| between a word's sound and the motion 
 it (target: p95 <= 40 ms), and the delays from a barge-in to the end of the old sound and to
 gesture_node's glide (target: <= 100 ms). `make bench` puts its tables in docs/performance.md.
 
-    scripts/env.sh python bench/bench_speech_sync.py [--gestures stream --latency 0.7] [--json out.json]
+    scripts/env.sh python bench/bench_speech_sync.py [--gestures stream --latency 0.8] [--json out.json]
 """
 
 from __future__ import annotations
@@ -16,6 +16,8 @@ import json
 import subprocess
 import tempfile
 from pathlib import Path
+
+from cospeech_ros.speech.playout import SPEECH_LATENCY
 
 SENTENCES = [
     'Hello! I am a robot, and my arms move with the rhythm of my voice when I speak.',
@@ -74,7 +76,7 @@ def main(argv=None) -> dict:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--gestures', choices=('utterance', 'stream'), default='utterance',
                    help="speech_node's gestures (cospeech-say --gestures)")
-    p.add_argument('--latency', type=float, default=0.7,
+    p.add_argument('--latency', type=float, default=SPEECH_LATENCY,
                    help="gesture_node's latency with --gestures stream (speech:=true's)")
     p.add_argument('--sentences', type=int, default=len(SENTENCES), help='how many of the five')
     p.add_argument('--json', help='write the result here (make bench: out/bench/speech_sync.json)')

@@ -24,7 +24,7 @@ gesture_node:
     seed: 0
     rest_after: 1.0         # s without voice before gliding to rest
     transition: 0.6         # s to glide to or from rest
-    lead_time: 0.1          # s from planning a trajectory to its first new point: it may reach the
+    lead_time: 0.15         # s from planning a trajectory to its first new point: it may reach the
                             # controller up to lead_time - 50 ms late and still join seamlessly
     latency: 0.0            # s from audio stamp to motion (speech_node plays its sound as late;
                             # speech:=true sets 0.7); 0 = as soon as possible (a microphone)

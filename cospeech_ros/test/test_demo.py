@@ -75,7 +75,7 @@ def test_say_goes_from_text_to_speech_and_motion_in_sync(tmp_path):
     [sentence] = summary['sentences']
     assert sentence['error_code'] == 0 and sentence['words'] >= 7
     # in sync: the typical word's motion within half a frame of its sound (as soon as possible
-    # it would trail by most of the 0.7 s latency); one word late on a busy machine is the
+    # it would trail by most of the 0.8 s latency); one word late on a busy machine is the
     # benchmark's to count (bench/bench_speech_sync.py), not a test's
     assert sentence['abs_p50_ms'] < 25, sentence['offsets_ms']
     assert (out / 'speech' / 'utterance-0001.wav').stat().st_size > 40_000

@@ -400,7 +400,7 @@ def test_the_arm_rejecting_trajectories(rig, speech, tmp_path):
     arrived, first = next((t, m) for t, m in got['trajectory'] if t > back)
     arm = np.array([m.position for t, m in got['joints'] if t <= arrived][-1])
     np.testing.assert_allclose(arm, ROBOT.rest, atol=1e-3)      # it did not move while refusing
-    reach = ROBOT.limits.velocity * 0.1 + 0.1        # lead_time, resync_threshold (config/gesture.yaml)
+    reach = ROBOT.limits.velocity * 0.15 + 0.1       # lead_time, resync_threshold (config/gesture.yaml)
     assert np.all(np.abs(np.array(first.points[0].positions) - arm) <= reach)
     # and the pipeline works again
     settled(lambda: len(rig.log.snapshot()['trajectory']), 2.0, 30, 'trajectories of that speech')

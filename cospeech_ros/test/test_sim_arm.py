@@ -32,6 +32,7 @@ from cospeech_ros.retarget.robot import RobotConfig  # noqa: E402
 from cospeech_ros.ros.diagnostics import status_values  # noqa: E402
 from cospeech_ros.ros.stamps import time_msg, to_ns  # noqa: E402
 from cospeech_ros.ros.trajectory import make_trajectory  # noqa: E402
+from cospeech_ros.speech.playout import SPEECH_LATENCY  # noqa: E402
 
 
 @pytest.fixture
@@ -136,7 +137,7 @@ def test_launch_description_matches_the_yaml():
     specs = node_specs(use_sim_arm=True, output='naoqi', speech=True)
     assert [s.executable for s in specs] == ['prosody_node', 'gesture_node', 'naoqi_bridge_node',
                                              'speech_node', 'sim_arm_node']
-    assert specs[1].parameters['latency'] == 0.7          # speech_node's sound waits as long
+    assert specs[1].parameters['latency'] == SPEECH_LATENCY     # speech_node's sound waits as long
     assert set(config) == {s.executable for s in specs}
     for spec in specs:
         for key in spec.parameters:

@@ -268,7 +268,7 @@ def main(argv=None) -> None:
                    help="speech_node's gestures: each utterance's generated whole before it plays, or "
                         'streamed as it plays (gesture_node held to --latency)')
     p.add_argument('--latency', type=float,
-                   help="gesture_node's latency in s for --gestures stream (default 0.7, as speech:=true)")
+                   help="gesture_node's latency in s for --gestures stream (default 0.8, as speech:=true)")
     p.add_argument('--robot', default='sim')
     p.add_argument('--interrupt-after', type=float, metavar='S',
                    help='barge-in: send each next sentence S seconds into the one playing')

@@ -50,10 +50,10 @@ from cospeech_ros_msgs.srv import GenerateGesture
 PLAYBACKS = ('wav', 'null', 'AudioStamped', 'AudioData')
 GESTURES = ('utterance', 'stream')
 # s from asking gesture_node for an utterance's gestures to its sound: gesture_node's lead_time
-# (0.1 s), and GENERATION_FACTOR x what sending them took lately: GENERATION_FIXED_S and a time
-# per second of speech that follows the computer's load (about 5 ms at idle here; GENERATION_RATE
-# before the first utterance)
-GESTURE_LEAD_S = 0.1
+# (0.15 s by default), and GENERATION_FACTOR x what sending them took lately: GENERATION_FIXED_S
+# and a time per second of speech that follows the computer's load (about 5 ms at idle here;
+# GENERATION_RATE before the first utterance)
+GESTURE_LEAD_S = 0.15
 GENERATION_FACTOR = 1.5
 GENERATION_FIXED_S = 0.05
 GENERATION_RATE = 0.01

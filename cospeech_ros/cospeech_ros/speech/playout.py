@@ -24,10 +24,10 @@ import numpy as np
 from cospeech_ros.speech.tts import Speech
 
 NS = 1_000_000_000
-# s: gesture_node's latency when speech_node runs beside it (launch speech:=true), above the
-# pipeline's p99 publication latency (docs/performance.md); speech_node assumes it until
-# gesture_node/latency arrives
-SPEECH_LATENCY = 0.7
+# s: gesture_node's latency when speech_node streams beside it (launch speech:=true): the
+# pipeline's p99 publication latency (docs/performance.md) and gesture_node's lead_time, with
+# room to spare; speech_node assumes it until gesture_node/latency arrives
+SPEECH_LATENCY = 0.8
 
 
 @dataclass

@@ -35,7 +35,7 @@ MEASURED_FRESH_S = 0.5   # joint states older than this are not used
 MEASURED_MARGIN = 0.1    # rad: a joint measured further outside its limits is refused
 # ns a trajectory is allowed at least to reach the controller: one sent later than its first new
 # point minus a frame minus this (planning took long on a busy computer) is planned again
-DELIVERY_MIN_NS = 20_000_000
+DELIVERY_MIN_NS = 40_000_000
 REST_TOLERANCE = 1e-4    # rad: this close to rest is on it
 
 

@@ -49,7 +49,7 @@ class SessionSettings:
     stream: StreamSettings = field(default_factory=StreamSettings)
     rest_after: float = 1.0       # s without voice before returning to rest
     transition: float = 0.6       # s to glide to or from rest
-    lead_time: float = 0.1        # s from planning a hop to its first new point (>= 50 ms)
+    lead_time: float = 0.15       # s from planning a hop to its first new point (>= 50 ms)
     resync_threshold: float = 0.1  # rad beyond velocity x lead_time; 0 = never
     flush_after: float = 0.3      # s without Prosody before the tail of a stream is emitted
                                   # (when its last frame came without end_of_stream)
