@@ -3,6 +3,7 @@ what to do), the node keeps running, and nothing invalid reaches the arm."""
 
 from __future__ import annotations
 
+import random
 import subprocess
 import sys
 import threading
@@ -337,8 +338,8 @@ spin_node(Failing, None, 'failing')
 
 @pytest.mark.parametrize(('case', 'clean'), [('signal', True), ('error', False)])
 def test_spin_node_tells_a_signal_inside_rclpy_from_a_real_error(tmp_path, case, clean):
-    """SIGINT inside rclpy's C++ can surface as RuntimeError (seen in a CI run: a traceback
-    from prosody_node stopped mid-stream); after the context shut down it is a clean exit."""
+    """A call into a context shut down under it surfaces from rclpy's C++ as RuntimeError;
+    after the context shut down it is a clean exit, with the context up a real error."""
     result = subprocess.run([sys.executable, '-c', SPIN_NODE_CHILD, case], env=isolated_ros_env(tmp_path),
                             capture_output=True, text=True, timeout=60)
     if clean:
@@ -413,13 +414,18 @@ def test_the_arm_rejecting_trajectories(rig, speech, tmp_path):
 
 def test_speech_node_ends_cleanly_on_every_sigint(tmp_path):
     """speech_node spins its action on threads of its own; they are joined before the process
-    exits, so a SIGINT never aborts it ('terminate called without an active exception', exit
+    exits, and a signal while it starts (the node built, the executor not yet) ends it as
+    cleanly, so a SIGINT never aborts it ('terminate called without an active exception', exit
     -6, which made `ros2 launch` exit 1)."""
     env = isolated_ros_env(tmp_path)
+    delays = random.Random(7).choices(range(0, 40, 2), k=20)
     for k in range(20):
         (tmp_path / f'{k}').mkdir()
         node = NodeProcess('speech_node', env, tmp_path / f'{k}', ('-p', 'playback:=null'))
         wait_until(lambda node=node: 'speech_node: espeak-ng' in node.output(), 30, 'speech_node up')
+        # the node logs that line at the end of its constructor: within a few ms of it the
+        # signal lands while the executor is being built (seen once in CI)
+        time.sleep(delays[k] / 1000)
         code = node.stop()
         assert code == 0 and 'Traceback' not in node.output() and 'terminate' not in node.output(), \
             f'run {k}: exit {code}\n{node.output()[-2000:]}'

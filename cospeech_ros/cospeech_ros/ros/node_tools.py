@@ -101,9 +101,12 @@ def spin_nodes(factories, args=None, name: str = 'node') -> None:
 
     stopping = []
 
+    # The handler only records the signal: an exception raised from it could land anywhere,
+    # between two statements of the setup below or inside rclpy's C++ (a pybind11
+    # RuntimeError), and leave a traceback or a half-built executor behind. The spin loop
+    # looks at the record at least every 0.2 s.
     def stop(signum, frame):
         stopping.append(signum)
-        raise KeyboardInterrupt
 
     signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGTERM, stop)
@@ -119,11 +122,6 @@ def spin_nodes(factories, args=None, name: str = 'node') -> None:
             node.destroy_node()
         rclpy.try_shutdown()
         raise SystemExit(1) from err
-    except KeyboardInterrupt:       # stopped while starting: nothing to clean up but the nodes
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown()
-        return
     # One thread: with rclpy's multi-threaded executor the threads' hand-offs of the GIL made
     # every callback wait (hops of 700 ms for 2 ms of work on an idle 2-core VM, measured).
     executor = SingleThreadedExecutor()
@@ -140,7 +138,7 @@ def spin_nodes(factories, args=None, name: str = 'node') -> None:
         # spin_once with a timeout, not spin(): without rclpy's handler nothing wakes the wait
         # set on a signal, and with use_sim_time and no /clock no timer would ever wake it
         # either, so the signal would wait for the next message
-        while True:
+        while not stopping:
             if executor.get_nodes():
                 executor.spin_once(timeout_sec=0.2)
             else:
@@ -148,9 +146,9 @@ def spin_nodes(factories, args=None, name: str = 'node') -> None:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError:
-        # A signal that lands while rclpy converts arguments in C++ (take_message) comes out as
-        # pybind11's RuntimeError instead of KeyboardInterrupt: a stop, not an error, when a
-        # stop signal came or the context was shut down.
+        # rclpy's C++ reports a call into a context shut down under it (rclpy.shutdown() from
+        # a callback, or from a handler of the user's own) as pybind11's RuntimeError: a stop,
+        # not an error, once a stop signal came or the context is down
         if not stopping and all(node.context.ok() for node in nodes):
             raise
     finally:
