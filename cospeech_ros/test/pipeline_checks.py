@@ -14,6 +14,7 @@ from typing import ClassVar
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
+from limit_oracle import audit
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import Marker, MarkerArray
@@ -57,29 +58,40 @@ class TopicLog:
         self.node = node
         self.lock = threading.Lock()
         self.got: dict[str, list] = {k: [] for k in self.TOPICS}
-        for key, (cls, topic) in self.TOPICS.items():
-            node.create_subscription(cls, topic, self._keep(key), 1000)
+        self.delivered: dict[str, list[float]] = {k: [] for k in self.TOPICS}
+        self.subscriptions = [node.create_subscription(cls, topic, self._keep(key), 1000)
+                              for key, (cls, topic) in self.TOPICS.items()]
 
     def _keep(self, key):
-        def keep(msg):
+        def keep(msg, info):
             if key == 'status' and status_values(msg, 'sim_arm_node') is None:
                 return              # another node's diagnostics
+            # when the middleware took it (the system clock, as the stamps): what the
+            # controller's callback would see, not when this test's executor got to it
+            now = time.time()
+            delivered = info['received_timestamp'] / 1e9
             with self.lock:
                 self.got[key].append((time.monotonic(), msg))
+                self.delivered[key].append(delivered if now - 1.0 <= delivered <= now else now)
         return keep
 
     def wait_for_publishers(self, timeout: float = 60.0) -> None:
-        """Until every output topic has a publisher this node has discovered (what is published
+        """Until each of this node's subscriptions has matched a publisher (what is published
         before a reliable subscription matches is not delivered to it)."""
-        missing = lambda: [t for _, t in self.TOPICS.values() if not self.node.count_publishers(t)]  # noqa: E731
-        wait_until(lambda: not missing(), timeout, f'a publisher on each of {missing()} (did a node '
-                   f'fail to start?)')
-        time.sleep(0.5)
+        missing = lambda: [sub.topic_name for sub in self.subscriptions  # noqa: E731
+                           if not sub.get_publisher_count()]
+        wait_until(lambda: not missing(), timeout, f'a publisher matched on each of {missing()} (did '
+                   f'a node fail to start?)')
 
     def clear(self) -> None:
         with self.lock:
-            for v in self.got.values():
+            for v in (*self.got.values(), *self.delivered.values()):
                 v.clear()
+
+    def delivered_trajectories(self) -> list[tuple[float, JointTrajectory]]:
+        """(delivery time s, message) of every trajectory, as limit_oracle.audit takes them."""
+        with self.lock:
+            return list(zip(self.delivered['trajectory'], (m for _, m in self.got['trajectory'])))
 
     def snapshot(self) -> dict[str, list]:
         with self.lock:
@@ -99,6 +111,7 @@ class Run:
     status_after: dict
     played: int
     started: float               # monotonic time the first chunk was published
+    delivered: list              # (delivery time s, JointTrajectory) of got['trajectory']
 
 
 def wait_for_arm_status(log: TopicLog, timeout: float = 20.0) -> dict:
@@ -132,7 +145,7 @@ def play_and_collect(node, log: TopicLog, bag, settle: float = 3.5, rate: float 
     player = BagPlayer(node, bag, rate)
     try:
         assert player.wait_for_subscribers(20), 'prosody_node does not subscribe to /robot_speech'
-        time.sleep(1.0)            # the subscriber's side of discovery may still be settling
+        wait_for_audio_matched(node)
         log.clear()
         started = time.monotonic()
         with steady_publishing():
@@ -142,7 +155,35 @@ def play_and_collect(node, log: TopicLog, bag, settle: float = 3.5, rate: float 
     finished = time.monotonic()
     wait_until(lambda: settled_after_speech(log, finished), settle + 20,
                'the last Prosody frames, the arm back at rest and a status after it')
-    return Run(log.snapshot(), before, log.arm_status(), played, started)
+    return Run(log.snapshot(), before, log.arm_status(), played, started, log.delivered_trajectories())
+
+
+def wait_for_status(node, name: str, condition, what: str, timeout: float = 30.0) -> dict:
+    """The values of the first status of node `name` on /diagnostics, stamped after the call,
+    that meet `condition` (the nodes publish theirs once a second)."""
+    since = time.time()
+    statuses = []
+    sub = node.create_subscription(DiagnosticArray, '/diagnostics', statuses.append, 10)
+
+    def met():
+        for array in list(statuses):
+            values = status_values(array, name)
+            if values and to_seconds(array.header.stamp) >= since and condition(values):
+                return values
+        return None
+    try:
+        return wait_until(met, timeout, what)
+    finally:
+        node.destroy_subscription(sub)
+
+
+def wait_for_audio_matched(node, timeout: float = 30.0) -> None:
+    """Until prosody_node says its audio subscription has matched every publisher this test
+    node sees on /robot_speech: then the subscriber's side of discovery is done too, and the
+    first chunk is not lost to it."""
+    publishers = max(node.count_publishers('/robot_speech'), 1)
+    wait_for_status(node, 'prosody_node', lambda v: int(v.get('audio_publishers', 0)) >= publishers,
+                    'prosody_node matched to the audio publishers (is it running?)', timeout)
 
 
 def _delta(run: Run, key: str) -> int:
@@ -179,8 +220,10 @@ def check_prosody(run: Run, expected_frames: int, audio_start_ns: int, chunk_s: 
 
 
 def check_trajectories(run: Run, tracking: bool = True) -> dict:
-    """Every trajectory valid for the controller and accepted by the arm, within its limits;
-    `tracking`: and the arm's worst tracking error since it started within the bound."""
+    """Every trajectory valid for the controller and accepted by the arm, and within the limits
+    twice over: by sim_arm_node's count and by the test's own (limit_oracle, from the delivered
+    points and the measured joint states); `tracking`: the measured arm within the bound of
+    the command."""
     trajectories = [m for _, m in run.got['trajectory']]
     assert trajectories, 'gesture_node published no trajectory'
     for t in trajectories:
@@ -188,9 +231,11 @@ def check_trajectories(run: Run, tracking: bool = True) -> dict:
     assert _delta(run, 'rejected') == 0, run.status_after.get('last_rejection')
     assert _delta(run, 'limit_violations') == 0
     assert _delta(run, 'accepted') == len(trajectories), (run.status_before, run.status_after)
-    value = float(run.status_after['tracking_error_max'])
-    assert not tracking or value <= TRACKING_ERROR_BOUND, f'sim arm tracking error {value:.3f} rad'
-    return {'trajectories': len(trajectories), 'tracking_error_max_rad': value}
+    joints = [(to_seconds(m.header.stamp), m) for _, m in run.got['joints']]
+    oracle, error = audit(ROBOT, run.delivered, joints)
+    assert not oracle.found, f'{len(oracle.found)} violations of the limits: {oracle.found[:5]}'
+    assert not tracking or error <= TRACKING_ERROR_BOUND, f'the arm {error:.3f} rad from its command'
+    return {'trajectories': len(trajectories), 'tracking_error_max_rad': round(error, 4)}
 
 
 def check_motion_timing(run: Run) -> dict:

@@ -17,7 +17,14 @@ rclpy = pytest.importorskip('rclpy', reason='rclpy is not importable: run the te
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from inputs import espeak  # noqa: E402
 from node_processes import running_pipeline  # noqa: E402
-from pipeline_checks import ROBOT, check_trajectories, play_and_collect, wait_for_arm_status  # noqa: E402
+from pipeline_checks import (  # noqa: E402
+    ROBOT,
+    check_trajectories,
+    play_and_collect,
+    wait_for_arm_status,
+    wait_for_audio_matched,
+    wait_for_status,
+)
 from rcl_interfaces.srv import SetParameters  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import qos_profile_sensor_data  # noqa: E402
@@ -95,7 +102,7 @@ def rig(tmp_path_factory):
     with running_pipeline(tmp, 'faults_test') as (node, log, nodes):
         rig = Rig(node, log, nodes, tmp)
         wait_until(rig.audio.get_subscription_count, 30, 'prosody_node subscribed to /robot_speech')
-        time.sleep(1.0)                      # the subscriber's side of discovery settling
+        wait_for_audio_matched(node)
         yield rig
         rig.alive()
 
@@ -252,7 +259,9 @@ def test_an_empty_chunk_marked_end_of_stream_ends_the_stream_without_a_warning(r
         rig.audio.publish(mark)
         rig.send_audio(speech.samples, speech.sample_rate)   # its stamps go on where the first's end
 
-    time.sleep(IDLE_FLUSH_S + 0.5)     # an earlier test's stream ended (its stamps go on into ours)
+    # an earlier test's stream ended (its stamps would go on into ours)
+    wait_for_status(rig.node, 'prosody_node', lambda v: v['streaming'] == 'False',
+                    "prosody_node's earlier stream ended")
     frames = frames_after(rig, speak_twice)
     starts = [i for i, f in enumerate(frames) if f.seq == 0]
     assert len(starts) == 2, f'streams started at frames {starts}: the mark did not end the first'

@@ -78,7 +78,8 @@ class Pipeline:
         self.thread = threading.Thread(target=self.executor.spin, daemon=True)
         self.thread.start()
         wait_until(self.audio.get_subscription_count, 30, 'prosody_node subscribed to audio')
-        time.sleep(0.5)                  # the subscriber's side of discovery settling
+        prosody = next(n for n in self.nodes if n.get_name() == 'prosody_node')
+        wait_until(prosody.audio_sub.get_publisher_count, 30, "prosody_node's side matched too")
 
     def _keep(self, key):
         def keep(msg):

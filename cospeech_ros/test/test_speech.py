@@ -80,7 +80,8 @@ def test_stop_silences_the_speaker_at_once():
     now = lambda: time.monotonic_ns()  # noqa: E731
     player = UtterancePlayer(speech, NullSink(), 'u', lambda s, stamp, last: None, now, now(), latency=0.1)
     player.start()
-    time.sleep(0.5)
+    from waiting import wait_until
+    wait_until(lambda: player.playout.played_seconds >= 0.3, 10, 'a part of the sound played')
     stopped = time.monotonic_ns()
     player.stop()
     assert player.join(1.0)

@@ -88,8 +88,19 @@ def start_pipeline(tmp_path_factory, gestures: str):
 
 
 def warm_up(pipeline) -> None:
-    """One short utterance through the whole graph, until its motion reaches this node."""
-    handle, _ = send(pipeline, text='Hello there.')
+    """One short utterance through the whole graph, until its motion reaches this node.
+
+    The first goal is sent again if it is not answered: wait_for_server sees the server from
+    the client's side, and a goal response sent before the server's side has matched the
+    client is lost (a full test run saw it once). Once one is answered, both sides know each
+    other for the tests."""
+    for attempt in range(3):
+        try:
+            handle, _ = send(pipeline, text='Hello there.')
+            break
+        except AssertionError:
+            if attempt == 2:
+                raise
     assert handle.accepted and result_of(handle).error_code == pipeline['Say'].Result.ROS_ENOERR
     wait_until(lambda: any(audio for _, audio in pipeline['got']['skeleton']), 10,
                "the warm-up utterance's motion on /skeleton")
@@ -103,6 +114,12 @@ def send(pipeline, **goal):
         Say.Goal(**goal), feedback_callback=lambda f: feedback.append(f.feedback))
     wait_until(future.done, 10, 'the goal was answered')
     return future.result(), feedback
+
+
+def playing_for(feedback, seconds: float) -> None:
+    """Until the goal's feedback says `seconds` of its sound have played (mid-utterance)."""
+    wait_until(lambda: feedback and feedback[-1].played_seconds >= seconds, 30,
+               f'feedback of {seconds} s played')
 
 
 def result_of(handle, timeout=60):
@@ -152,8 +169,8 @@ def test_a_goal_plays_with_feedback_and_its_motion_lines_up_with_its_words(pipel
 
 def test_cancel_stops_the_sound_and_glides_the_arm_to_rest(pipeline):
     Say = pipeline['Say']
-    handle, _ = send(pipeline, text=SENTENCE)
-    time.sleep(2.0)
+    handle, feedback = send(pipeline, text=SENTENCE)
+    playing_for(feedback, 1.0)
     cancelled = time.monotonic()
     handle.cancel_goal_async()
     result = result_of(handle)
@@ -167,8 +184,8 @@ def test_cancel_stops_the_sound_and_glides_the_arm_to_rest(pipeline):
 
 def test_a_newer_goal_interrupts_and_a_lower_priority_one_is_rejected(pipeline):
     Say = pipeline['Say']
-    first, _ = send(pipeline, text=SENTENCE)
-    time.sleep(1.5)
+    first, feedback = send(pipeline, text=SENTENCE)
+    playing_for(feedback, 0.5)
     low, _ = send(pipeline, text='Not now.', priority=Say.Goal.LOWEST_PRIORITY)
     assert not low.accepted
     second, _ = send(pipeline, text='Wait, one more thing.')

@@ -92,8 +92,9 @@ class ProsodyNode(Node):
         message_type = audio_message_type(self.audio_message)     # ValueError: what to install
         callback = {'AudioChunk': self.on_chunk, 'AudioDataStamped': self.on_audio_data_stamped,
                     'AudioStamped': self.on_audio_stamped}[self.audio_message]
-        self.create_subscription(message_type, 'robot_speech', callback, AUDIO_QOS,
-                                 qos_overriding_options=QoSOverridingOptions.with_default_policies())
+        self.audio_sub = self.create_subscription(
+            message_type, 'robot_speech', callback, AUDIO_QOS,
+            qos_overriding_options=QoSOverridingOptions.with_default_policies())
         if self.audio_message == 'AudioDataStamped':
             from audio_common_msgs.msg import AudioInfo
             self.audio_info = None
@@ -144,7 +145,11 @@ class ProsodyNode(Node):
         self.feed(chunk, msg.header.frame_id)
 
     def publish_diagnostics(self) -> None:
-        values = {'audio_message': self.audio_message, 'streaming': self.stream is not None,
+        # audio_publishers: the publishers this subscription has matched (0: nothing can reach
+        # it yet, e.g. a QoS or type mismatch, or a source that has not started)
+        values = {'audio_message': self.audio_message,
+                  'audio_publishers': self.audio_sub.get_publisher_count(),
+                  'streaming': self.stream is not None,
                   'streams': self.streams, 'frames_published': self.published,
                   **{f'count {cause}': n for cause, n in sorted(self.once.counts.items())}}
         self.diagnostics_pub.publish(diagnostic_array(
