@@ -235,6 +235,22 @@ def test_a_hop_sent_too_late_for_its_lead_is_planned_again_from_then(bundle):
     assert session.ready(hop, hop.time_ns(len(hop.positions) - 1) + 1) is None
 
 
+def test_a_hop_sent_at_its_deadline_may_still_take_the_delivery_margin_to_arrive(bundle):
+    # sent as late as ready() lets it go out unchanged, and delivered up to 40 ms after that
+    # (a loaded machine's middleware): the controller is still on the path the hop starts with
+    _, session, clock = gesturing(bundle, 'sim')
+    hops = []
+    for frame in speech_features(4, seed=3):
+        clock.now += FRAME_NS
+        hops += session.prosody(frame, clock.seq, clock.now - FRAME_NS, True, clock.now)
+        clock.seq += 1
+    hop = hops[-1]
+    clock.now = hop.send_by_ns
+    clock.delay_ns = lambda k: 40_000_000
+    clock.send([hop])
+    assert clock.sent[-1][1] is hop and clock.audit.violations == []
+
+
 def test_a_trajectory_never_followed_stops_the_arm_within_the_limits(bundle):
     # the last hop of a stream that then stalls for good: the arm brakes to a stop
     _, _, clock = gesturing(bundle, 'pepper')
