@@ -13,7 +13,7 @@ from cospeech_ros.model.generate import generate_poses, load_model
 from cospeech_ros.retarget.audit import LimitAudit
 from cospeech_ros.retarget.limits import JointLimits, RateLimiter
 from cospeech_ros.retarget.robot import RobotConfig
-from cospeech_ros.streaming.arm import DELIVERY_MIN_NS
+from cospeech_ros.streaming.arm import DELIVERY_MIN_NS, Hop
 from cospeech_ros.streaming.session import (
     TICK_FRAMES,
     UNTIL_RELEASED,
@@ -213,14 +213,19 @@ def test_an_unsynchronised_stream_adapts_its_delay_by_whole_frames(bundle):
     assert all(d % FRAME_NS == first % FRAME_NS for d in delays)
 
 
-def test_a_hop_sent_too_late_for_its_lead_is_planned_again_from_then(bundle):
-    _, session, clock = gesturing(bundle, 'sim')
+def planned_not_sent(session, clock) -> Hop:
+    """The last of the hops 4 more frames of speech bring, planned but not sent yet."""
     hops = []
     for frame in speech_features(4, seed=3):
         clock.now += FRAME_NS
         hops += session.prosody(frame, clock.seq, clock.now - FRAME_NS, True, clock.now)
         clock.seq += 1
-    hop = hops[-1]
+    return hops[-1]
+
+
+def test_a_hop_sent_too_late_for_its_lead_is_planned_again_from_then(bundle):
+    _, session, clock = gesturing(bundle, 'sim')
+    hop = planned_not_sent(session, clock)
     assert session.ready(hop, hop.send_by_ns) is hop
     later = hop.send_by_ns + 5_000_000                  # planning took 5 ms too long
     again = session.ready(hop, later)
@@ -239,12 +244,7 @@ def test_a_hop_sent_at_its_deadline_may_still_take_the_delivery_margin_to_arrive
     # sent as late as ready() lets it go out unchanged, and delivered up to 40 ms after that
     # (a loaded machine's middleware): the controller is still on the path the hop starts with
     _, session, clock = gesturing(bundle, 'sim')
-    hops = []
-    for frame in speech_features(4, seed=3):
-        clock.now += FRAME_NS
-        hops += session.prosody(frame, clock.seq, clock.now - FRAME_NS, True, clock.now)
-        clock.seq += 1
-    hop = hops[-1]
+    hop = planned_not_sent(session, clock)
     clock.now = hop.send_by_ns
     clock.delay_ns = lambda k: 40_000_000
     clock.send([hop])
