@@ -14,7 +14,6 @@ import pytest
 
 rclpy = pytest.importorskip('rclpy', reason='rclpy is not importable: run the tests through make test')
 
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from inputs import espeak  # noqa: E402
 from node_processes import running_pipeline  # noqa: E402
 from pipeline_checks import (  # noqa: E402
@@ -37,7 +36,6 @@ from cospeech_ros.launch_description import default_params_file  # noqa: E402
 from cospeech_ros.nodes.prosody_node import IDLE_FLUSH_S  # noqa: E402
 from cospeech_ros.ros.audio_stream import audio_chunks, publish_paced  # noqa: E402
 from cospeech_ros.ros.bag import write_audio_bag  # noqa: E402
-from cospeech_ros.ros.diagnostics import status_values  # noqa: E402
 from cospeech_ros.ros.node_tools import OncePerCause  # noqa: E402
 from cospeech_ros.ros.stamps import time_msg  # noqa: E402
 from cospeech_ros.ros.trajectory import rejection_reason  # noqa: E402
@@ -359,13 +357,7 @@ def test_spin_node_tells_a_signal_inside_rclpy_from_a_real_error(tmp_path, case,
 
 def gesture_status(rig) -> dict[str, str]:
     """gesture_node's latest diagnostics (it publishes them once a second)."""
-    got = []
-    sub = rig.node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: got.append(
-        status_values(m, 'gesture_node')) if status_values(m, 'gesture_node') else None, 10)
-    try:
-        return wait_until(lambda: got[-1] if got else None, 10, 'diagnostics from gesture_node')
-    finally:
-        rig.node.destroy_subscription(sub)
+    return wait_for_status(rig.node, 'gesture_node', lambda values: True, 'diagnostics from gesture_node', 10)
 
 
 def test_the_arm_rejecting_trajectories(rig, speech, tmp_path):
