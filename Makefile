@@ -1,10 +1,12 @@
-# cospeech_ros: every target bootstraps through `setup` (idempotent, seconds when ready).
+# cospeech_ros: every target sets up the stack it needs first (idempotent, seconds when ready):
+# the demos the runtime and the simulated arm, training and evaluation PyTorch too, tests all.
 SHELL := /bin/bash
 RUN := scripts/env.sh
 
-.PHONY: setup test lint demo demo-speech model eval bench clean help
+.PHONY: setup setup-sim setup-training test lint demo demo-speech model eval bench clean help
 help:
 	@echo "make setup   install everything (venv, ROS wheels or your ROS install, apt packages) and colcon build"
+	@echo "             (a robot needs only the runtime: scripts/setup.sh runtime; README, Install)"
 	@echo "make test    all tests, lint included (what CI runs)"
 	@echo "make demo    the main job on the bundled default"
 	@echo "make demo-speech  text -> the robot's speech (WAV) and its gestures, in sync, with the offsets"
@@ -14,26 +16,32 @@ help:
 	@echo "make bench   latency, quality vs lookahead, RTF, footprint, training speed -> docs/performance.md"
 
 setup:
-	@scripts/setup.sh
+	@scripts/setup.sh test
+
+setup-sim:
+	@scripts/setup.sh sim
+
+setup-training:
+	@scripts/setup.sh training
 
 lint: setup
 	@$(RUN) scripts/lint.sh
 
 test: setup
 	@$(RUN) scripts/lint.sh
-	@$(RUN) python -m pytest cospeech_ros/test bench/test
+	@$(RUN) python -m pytest
 
-demo: setup
+demo: setup-sim
 	@$(RUN) cospeech-demo $(if $(MODEL),--model $(MODEL))
 
-demo-speech: setup
+demo-speech: setup-sim
 	@$(RUN) cospeech-say
 
-model: setup
+model: setup-training
 	@$(RUN) scripts/make_model.sh
-	@scripts/setup.sh
+	@scripts/setup.sh training
 
-eval: setup
+eval: setup-training
 	@$(RUN) scripts/make_eval.sh
 
 bench: setup

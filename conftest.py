@@ -1,3 +1,4 @@
-# The suite-wide pytest plugin (CI skip policy, what-ran summary); pytest.ini puts its folder on
-# sys.path. A plugin here rather than in a test folder's conftest so both folders share one copy.
-pytest_plugins = ['suite_policy']
+# The suite-wide pytest plugins (CI skip policy and what-ran summary; the shared fixtures), from
+# cospeech_ros/test, which pytest.ini puts on sys.path. Plugins here rather than in a test
+# folder's conftest so that every package's tests share one copy.
+pytest_plugins = ['suite_policy', 'shared_fixtures']

@@ -27,17 +27,17 @@ from pathlib import Path
 
 import numpy as np
 import report
+from cospeech_ros_sim.plotting import pyplot
+from cospeech_ros_training.data.prepare import find_corpus_takes, prepare_dataset
+from cospeech_ros_training.evaluation.metrics import JOINT_GROUPS, kde_log_likelihood
 from live import write_json
 from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
-from cospeech_ros.data.prepare import find_corpus_takes, prepare_dataset
-from cospeech_ros.evaluation.metrics import JOINT_GROUPS, kde_log_likelihood
 from cospeech_ros.features.audio import read_wav
 from cospeech_ros.features.streaming import DEFAULT_LOOKAHEAD, StreamingProsodyExtractor
 from cospeech_ros.model.generate import generate_poses, load_model
 from cospeech_ros.motion.skeleton import as_joints
-from cospeech_ros.plotting import pyplot
 from cospeech_ros.streaming.gesture_stream import GestureStreamer, StreamSettings
 from cospeech_ros.timebase import FRAME_PERIOD
 
@@ -48,8 +48,8 @@ CHUNK_FRAMES = 40
 
 
 def build_corpus(root: Path, utterances: int, seed: int) -> Path:
-    from cospeech_ros.synth.corpus import CorpusSettings
-    from cospeech_ros.synth.corpus import build_corpus as synth
+    from cospeech_ros_training.synth.corpus import CorpusSettings
+    from cospeech_ros_training.synth.corpus import build_corpus as synth
 
     if not (root / 'truth' / 'meta.json').is_file():
         synth(root, CorpusSettings(utterances, 1, seed), progress=True)

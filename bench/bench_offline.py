@@ -19,13 +19,13 @@ import time
 import numpy as np
 import report
 import torch
+from cospeech_ros_training.model.networks import generator_of_bundle
 from live import RATE_HZ, speech, write_json
 from threadpoolctl import threadpool_info, threadpool_limits
 
 from cospeech_ros.features.audio import Audio
 from cospeech_ros.features.prosody import extract_prosody
 from cospeech_ros.model.generate import generate_poses, load_model
-from cospeech_ros.model.networks import generator_of_bundle
 from cospeech_ros.model.noise import noise_sequence
 from cospeech_ros.retarget.robot import Retargeter, RobotConfig
 

@@ -1,5 +1,5 @@
 """Seconds per iteration of Algorithm 2: one sequence at a time (the authors' train.py loop) vs
-batched with padding and masks (cospeech_ros.model.train), fp32 and bf16 autocast.
+batched with padding and masks (cospeech_ros_training.model.train), fp32 and bf16 autocast.
 
 Prints a table, the achieved GFLOP/s (analytic LSTM/FC FLOP count) and the top operators of a
 profiled batched iteration. Data: random sequences with the paper's shapes (6 features, 33 pose
@@ -29,9 +29,8 @@ from pathlib import Path
 import numpy as np
 import torch
 import torch.nn.functional as F
-
-from cospeech_ros.data.dataset import Dataset
-from cospeech_ros.model.train import TrainConfig, Trainer, native_bf16
+from cospeech_ros_training.data.dataset import Dataset
+from cospeech_ros_training.model.train import TrainConfig, Trainer, native_bf16
 
 
 def lstm_flops_per_frame(hidden=128, inputs=(128, 256)) -> float:

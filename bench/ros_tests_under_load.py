@@ -49,7 +49,7 @@ def main(argv=None) -> int:
         for k in range(args.runs):
             started = time.monotonic()
             command = [sys.executable, '-m', 'pytest', '--ros-only', '-q', '-rf', '-p', 'no:cacheprovider',
-                       'cospeech_ros/test', *args.pytest_args]
+                       'cospeech_ros/test', 'cospeech_ros_sim/test', *args.pytest_args]
             # wide enough that pytest's summary keeps each failure's message whole
             result = subprocess.run(command, cwd=REPO, capture_output=True, text=True,
                                     env=dict(os.environ, COLUMNS='400'))

@@ -1,7 +1,7 @@
 # Written by scripts/rosdistro_keys.py; do not edit. The keys of our package.xml
 # files that ros/rosdistro defines (rosdep/base.yaml, rosdep/python.yaml, <distro>/distribution.yaml).
 source: ros/rosdistro 8468e88ccd523427f9131e39d2af0938f1c298b2 2026-08-22
-refreshed: '2026-12-16'
+refreshed: '2026-12-21'
 system_keys:
   ffmpeg: [arch, debian, fedora, freebsd, gentoo, macports, nixos, openembedded, opensuse, rhel, slackware,
     ubuntu]
@@ -12,6 +12,7 @@ system_keys:
     rhel, slackware, ubuntu]
   python3-numpy: [alpine, arch, debian, fedora, freebsd, gentoo, nixos, openembedded, opensuse, rhel,
     ubuntu]
+  python3-packaging: [alpine, arch, debian, fedora, freebsd, gentoo, nixos, openembedded, rhel, ubuntu]
   python3-pytest: [alpine, arch, debian, fedora, freebsd, gentoo, nixos, openembedded, opensuse, osx,
     rhel, ubuntu]
   python3-pytest-timeout: [arch, debian, fedora, freebsd, gentoo, nixos, openembedded, opensuse, rhel,
@@ -28,11 +29,11 @@ system_keys:
     ubuntu]
   python3-yourdfpy-pip: ['*']
 ros_packages:
-  jazzy: [action_msgs, ament_cmake, ament_cmake_test, ament_index_python, builtin_interfaces, diagnostic_msgs,
-    geometry_msgs, launch, launch_ros, launch_testing, launch_testing_ros, rcl_interfaces, rclpy, robot_state_publisher,
-    rosidl_default_generators, rosidl_default_runtime, rviz2, sensor_msgs, std_msgs, trajectory_msgs,
-    visualization_msgs]
-  kilted: [action_msgs, ament_cmake, ament_cmake_test, ament_index_python, builtin_interfaces, diagnostic_msgs,
-    geometry_msgs, launch, launch_ros, launch_testing, launch_testing_ros, rcl_interfaces, rclpy, robot_state_publisher,
-    rosidl_default_generators, rosidl_default_runtime, rviz2, sensor_msgs, std_msgs, trajectory_msgs,
-    visualization_msgs]
+  jazzy: [action_msgs, ament_cmake, ament_cmake_test, ament_index_python, builtin_interfaces, control_msgs,
+    diagnostic_msgs, geometry_msgs, launch, launch_ros, launch_testing, launch_testing_ros, naoqi_bridge_msgs,
+    rcl_interfaces, rclpy, robot_state_publisher, rosidl_default_generators, rosidl_default_runtime, rviz2,
+    sensor_msgs, std_msgs, trajectory_msgs, visualization_msgs]
+  kilted: [action_msgs, ament_cmake, ament_cmake_test, ament_index_python, builtin_interfaces, control_msgs,
+    diagnostic_msgs, geometry_msgs, launch, launch_ros, launch_testing, launch_testing_ros, naoqi_bridge_msgs,
+    rcl_interfaces, rclpy, robot_state_publisher, rosidl_default_generators, rosidl_default_runtime, rviz2,
+    sensor_msgs, std_msgs, trajectory_msgs, visualization_msgs]

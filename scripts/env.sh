@@ -16,6 +16,9 @@ if [[ -z "${ROS_DISTRO:-}" ]]; then
   # Wheels: ament looks for packages in the venv too.
   export AMENT_PREFIX_PATH="${AMENT_PREFIX_PATH:+$AMENT_PREFIX_PATH:}$VIRTUAL_ENV"
 fi
-# The package's console scripts (ros2 run cospeech_ros <tool> on a ROS install).
-export PATH="$ROOT/install/cospeech_ros/lib/cospeech_ros:$PATH"
+# The packages' console scripts (ros2 run <package> <tool> on a ROS install).
+for package in cospeech_ros_training cospeech_ros_sim cospeech_ros; do
+  [[ -d $ROOT/install/$package/lib/$package ]] && PATH="$ROOT/install/$package/lib/$package:$PATH"
+done
+export PATH
 exec "$@"

@@ -7,7 +7,7 @@ mapfile -t xml < <(git ls-files '*.xml' '*.urdf' '*.xacro' 2>/dev/null || true)
 ((${#xml[@]})) && xmllint --noout "${xml[@]}"
 python - <<'PY'
 from catkin_pkg.package import parse_package
-for path in ('cospeech_ros', 'cospeech_ros_msgs'):
+for path in ('cospeech_ros_msgs', 'cospeech_ros', 'cospeech_ros_sim', 'cospeech_ros_training'):
     parse_package(path)  # raises with the reason on an invalid package.xml
 PY
 echo "lint: ruff, xmllint and package.xml checks passed"

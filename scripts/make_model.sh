@@ -39,7 +39,7 @@ SNAPSHOT_EVERY=${SNAPSHOT_EVERY:-50}
 # it. A run resumes only with the precision it started with.
 BF16=${BF16:-auto}
 if [[ "$BF16" == auto ]]; then
-  BF16=$(python -c "from cospeech_ros.model.train import native_bf16, resolve_device
+  BF16=$(python -c "from cospeech_ros_training.model.train import native_bf16, resolve_device
 print(int(native_bf16(resolve_device('auto'))))")
 fi
 GAN_FLAGS=(--variety-samples "$VARIETY" --variety-weight "$VARIETY_WEIGHT"

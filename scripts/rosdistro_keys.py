@@ -24,7 +24,8 @@ import yaml
 from catkin_pkg.package import parse_package
 
 REPO = Path(__file__).resolve().parents[1]
-PACKAGES = ('cospeech_ros', 'cospeech_ros_msgs')
+# every package of the workspace (a folder of the repository with a package.xml)
+PACKAGES = tuple(sorted(p.parent.name for p in REPO.glob('*/package.xml')))
 RULE_FILES = ('rosdep/base.yaml', 'rosdep/python.yaml')
 DEFAULT_SOURCE = 'https://raw.githubusercontent.com/ros/rosdistro/master'
 DEPENDENCY_KINDS = ('build_depends', 'buildtool_depends', 'build_export_depends',

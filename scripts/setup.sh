@@ -9,6 +9,13 @@
 # Then Debian packages the tools need (apt-get when missing) and `colcon build`.
 # Idempotent: a second run on a ready machine skips every install and only rebuilds what changed.
 #
+# Usage: scripts/setup.sh [STACK], STACK one of (each includes the ones before it):
+#   runtime   what a robot runs: the nodes and launch files (requirements/runtime.txt; packages
+#             cospeech_ros_msgs, cospeech_ros)
+#   sim       + the simulated arm, videos, figures and demos (sim.txt; cospeech_ros_sim): make demo
+#   training  + PyTorch and scikit-learn (training.txt; cospeech_ros_training): make model/eval/bench
+#   test      + the tests and lint (test.txt), the default: make setup, make test
+#
 # Environment knobs:
 #   COSPEECH_PYTHON=/path/python3.11   interpreter for the venv (default: python3.11, else python3)
 #   COSPEECH_SYMLINK_INSTALL=1         colcon build --symlink-install
@@ -18,9 +25,18 @@ set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 VENV="$ROOT/.venv"
 REQ="$ROOT/requirements"
-STAMP="$VENV/.cospeech-setup-stamp"
-APT_PACKAGES=(espeak-ng ffmpeg libxml2-utils)   # espeak-ng: speech; ffmpeg: preview videos; xmllint: lint
-APT_COMMANDS=(espeak-ng ffmpeg xmllint)
+STACKS=(runtime sim training test)
+# the workspace package each stack builds up to (colcon --packages-up-to)
+declare -A TOP_PACKAGE=([runtime]=cospeech_ros [sim]=cospeech_ros_sim
+                        [training]=cospeech_ros_training [test]=cospeech_ros_training)
+STACK=${1:-test}
+[[ -n ${TOP_PACKAGE[$STACK]:-} ]] || { printf '[setup] ERROR: unknown stack %s: use one of %s\n' \
+  "$STACK" "${STACKS[*]}" >&2; exit 2; }
+stamp() { echo "$VENV/.cospeech-setup-$1"; }
+# espeak-ng: the robot's speech; ffmpeg: videos (sim); xmllint: lint (test)
+APT_PACKAGES=(espeak-ng); APT_COMMANDS=(espeak-ng)
+[[ $STACK != runtime ]] && APT_PACKAGES+=(ffmpeg) && APT_COMMANDS+=(ffmpeg)
+[[ $STACK == test ]] && APT_PACKAGES+=(libxml2-utils) && APT_COMMANDS+=(xmllint)
 
 log() { printf '[setup] %s\n' "$*"; }
 die() { printf '[setup] ERROR: %s\n' "$*" >&2; exit 1; }
@@ -87,13 +103,21 @@ fi
 VPY="$VENV/bin/python"
 touch "$VENV/COLCON_IGNORE"   # the wheels put package.xml files under .venv/share
 
-reqs=("$REQ/python.txt")
+# A stack's stamp holds the hash of what it installed; installing one stamps those it includes.
+stack_hash() {
+  local files=("$REQ/constraints.txt") s
+  [[ $MODE == wheels ]] && files+=("$REQ/ros-wheels.txt")
+  for s in "${STACKS[@]}"; do files+=("$REQ/$s.txt"); [[ $s == "$1" ]] && break; done
+  echo "$(cat "${files[@]}" | sha256sum | cut -c1-16)-$MODE-$PYVER"
+}
+reqs=("$REQ/$STACK.txt")
 [[ $MODE == wheels ]] && reqs=("$REQ/ros-wheels.txt" "${reqs[@]}")
-want=$(cat "${reqs[@]}" "$REQ/runtime.txt" "$REQ/constraints.txt" | sha256sum | cut -c1-16)-$MODE-$PYVER
-if [[ -f $STAMP && $(cat "$STAMP") == "$want" ]]; then
-  log "Python dependencies up to date ($MODE)"
+declare -A DOWNLOAD=([runtime]='about 250 MB' [sim]='about 300 MB' [training]='about 5 GB (torch)'
+                     [test]='about 5 GB (torch)')
+if [[ -f $(stamp "$STACK") && $(cat "$(stamp "$STACK")") == "$(stack_hash "$STACK")" ]]; then
+  log "Python dependencies up to date ($STACK, $MODE)"
 else
-  log "installing Python dependencies ($MODE); the first time this downloads about 3 GB (torch)"
+  log "installing Python dependencies ($STACK, $MODE); the first time this downloads ${DOWNLOAD[$STACK]}"
   constraints="$REQ/constraints.txt"
   if [[ $MODE != wheels ]]; then
     # A ROS install's own numpy and yaml are what its compiled message code was built against.
@@ -105,7 +129,7 @@ else
   for r in "${reqs[@]}"; do pip_reqs+=(-r "$r"); done
   "$VPY" -m pip install -q --disable-pip-version-check "${pip_reqs[@]}" -c "$constraints" \
     || die "pip install failed (see above). Check network access to PyPI, then rerun 'make setup'."
-  echo "$want" >"$STAMP"
+  for s in "${STACKS[@]}"; do stack_hash "$s" >"$(stamp "$s")"; [[ $s == "$STACK" ]] && break; done
 fi
 
 # --- the include-path fix the wheels need, then the build -----------------------------------
@@ -117,7 +141,7 @@ else
 fi
 
 colcon_args=(build --base-paths "$ROOT" --build-base "$ROOT/build" --install-base "$ROOT/install" \
-  --event-handlers console_cohesion- summary+)
+  --packages-up-to "${TOP_PACKAGE[$STACK]}" --event-handlers console_cohesion- summary+)
 [[ -n "${COSPEECH_SYMLINK_INSTALL:-}" ]] && colcon_args+=(--symlink-install)
 # colcon cannot switch an existing build between copy and symlink installs: rebuild from clean.
 mode_file="$ROOT/build/.cospeech-install-mode"
@@ -126,8 +150,8 @@ if [[ -f $mode_file && $(cat "$mode_file") != "$install_mode" ]]; then
   log "switching to a $install_mode install: cleaning build/ and install/"
   rm -rf "$ROOT/build" "$ROOT/install"
 fi
-log "colcon build ($install_mode install)"
+log "colcon build up to ${TOP_PACKAGE[$STACK]} ($install_mode install)"
 (cd "$ROOT" && colcon "${colcon_args[@]}") || die "colcon build failed (see the output above). \
 Fix the error, or remove build/ and install/ and rerun 'make setup'."
 echo "$install_mode" >"$mode_file"
-log "ready in $(($(date +%s) - start)) s. Run anything in the environment with: scripts/env.sh COMMAND"
+log "$STACK ready in $(($(date +%s) - start)) s ($(du -sh "$VENV" | cut -f1) in .venv). Run anything in the environment with: scripts/env.sh COMMAND"

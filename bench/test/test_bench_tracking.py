@@ -4,7 +4,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / 'cospeech_ros' / 'test'))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / 'cospeech_ros_sim' / 'test'))
 
 import bench_tracking
 from pipeline_checks import TRACKING_ERROR_BOUND

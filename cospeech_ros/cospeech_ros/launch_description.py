@@ -13,16 +13,29 @@ from pathlib import Path
 from cospeech_ros.speech.playout import SPEECH_LATENCY
 
 PACKAGE = 'cospeech_ros'
+# The simulated arm, RViz and the demos: the desktop's package, not on a robot.
+SIM_PACKAGE = 'cospeech_ros_sim'
 
 
-def share_file(*parts: str) -> str:
-    """A file of the installed package's share folder (or of the source tree)."""
+def share_file(*parts: str, package: str = PACKAGE) -> str:
+    """A file of an installed package's share folder (or of the source tree beside this one)."""
     try:
         from ament_index_python.packages import get_package_share_directory
 
-        return str(Path(get_package_share_directory(PACKAGE), *parts))
+        return str(Path(get_package_share_directory(package), *parts))
     except (ImportError, LookupError, ValueError):
-        return str(Path(__file__).resolve().parents[1].joinpath(*parts))
+        return str(Path(__file__).resolve().parents[2].joinpath(package, *parts))
+
+
+def installed(package: str) -> bool:
+    """Whether ament knows `package` (on the PyPI wheels: whether colcon built it here)."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
+    try:
+        get_package_prefix(package)
+        return True
+    except PackageNotFoundError:
+        return False
 
 
 def default_params_file() -> Path:
@@ -35,6 +48,7 @@ class NodeSpec:
     executable: str         # console script, also the node name
     parameters: dict = field(default_factory=dict)     # overrides on top of the YAML
     remappings: tuple[tuple[str, str], ...] = ()
+    package: str = PACKAGE
 
 
 OUTPUTS = ('trajectory', 'naoqi')
@@ -75,18 +89,23 @@ def node_specs(robot: str = 'sim', controller: str = '', model: str = '',
         specs.append(NodeSpec('speech_node', remappings=(('robot_speech', audio_topic),)))
     if use_sim_arm:
         specs.append(NodeSpec('sim_arm_node', {'robot': robot, 'controller': controller,
-                                               'allow_partial_joints_goal': not head}))
+                                               'allow_partial_joints_goal': not head},
+                              package=SIM_PACKAGE))
     return specs
 
 
-def check_arguments(robot: str, model: str, params: str) -> None:
+def check_arguments(robot: str, model: str, params: str, use_sim_arm: bool = False) -> None:
     """Refuse, before anything starts, what would leave a launch half up.
 
-    An unknown robot, a model or parameters file that does not exist.
+    An unknown robot, a model or parameters file that does not exist, the simulated arm where
+    its package is not installed.
     """
     from cospeech_ros.retarget.robot import RobotConfig
 
     RobotConfig.load(robot)
+    if use_sim_arm and not installed(SIM_PACKAGE):
+        raise ValueError(f'the simulated arm is in {SIM_PACKAGE}, which is not installed: build it '
+                         f'beside cospeech_ros (`make demo` does), or run without the simulated arm')
     if model and not Path(model).is_file():
         raise ValueError(f'model:={model}: no such file')
     if params and not Path(params).is_file():

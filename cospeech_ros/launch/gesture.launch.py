@@ -14,7 +14,6 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from cospeech_ros.launch_description import (
-    PACKAGE,
     check_arguments,
     default_params_file,
     node_specs,
@@ -29,7 +28,7 @@ ARGUMENTS = {
     'output': ('trajectory', 'trajectory (joint_trajectory_controller) or naoqi (naoqi_driver2\'s '
                              'joint_angles, through naoqi_bridge_node)'),
     'head': ('true', 'move the head joints too (false: a gaze system owns them)'),
-    'use_sim_arm': ('false', 'also start the simulated arm'),
+    'use_sim_arm': ('false', 'also start the simulated arm (cospeech_ros_sim)'),
     'speech': ('false', 'also start speech_node: text on /say or the /skill/say action -> speech and '
                         'gestures in sync'),
     'audio_topic': ('robot_speech', 'the robot\'s own speech (prosody_node\'s audio_message type)'),
@@ -41,14 +40,15 @@ ARGUMENTS = {
 
 def nodes(context):
     value = lambda name: LaunchConfiguration(name).perform(context)  # noqa: E731
-    check_arguments(value('robot'), value('model'), value('params'))
+    check_arguments(value('robot'), value('model'), value('params'),
+                    parse_bool('use_sim_arm', value('use_sim_arm')))
     use_sim_time = parse_bool('use_sim_time', value('use_sim_time'))
     specs = node_specs(value('robot'), value('controller'), value('model'),
                        parse_bool('use_sim_arm', value('use_sim_arm')), value('audio_topic'),
                        value('output'), parse_bool('head', value('head')),
                        parse_bool('speech', value('speech')))
     params = value('params') or str(default_params_file())
-    return [Node(package=PACKAGE, executable=spec.executable, name=spec.executable,
+    return [Node(package=spec.package, executable=spec.executable, name=spec.executable,
                  namespace=value('namespace'),
                  parameters=[params, {k: v for k, v in spec.parameters.items() if v != ''},
                              {'use_sim_time': use_sim_time}],

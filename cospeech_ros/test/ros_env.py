@@ -12,7 +12,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from ament_index_python.packages import get_package_prefix
+from ament_index_python.packages import PackageNotFoundError, get_package_prefix
 
 from cospeech_ros.launch_description import default_params_file
 
@@ -82,9 +82,19 @@ def stop(proc: subprocess.Popen, timeout: float = 10.0) -> tuple[str, str]:
     return proc.communicate()
 
 
+EXECUTABLE_PACKAGES = ('cospeech_ros', 'cospeech_ros_sim', 'cospeech_ros_training')
+
+
 def executable(name: str) -> Path:
-    """lib/cospeech_ros/<name>, where `ros2 run` and launch find it."""
-    return Path(get_package_prefix('cospeech_ros')) / 'lib' / 'cospeech_ros' / name
+    """lib/<package>/<name> of the package that installs it, where `ros2 run` and launch find it."""
+    for package in EXECUTABLE_PACKAGES:
+        try:
+            path = Path(get_package_prefix(package)) / 'lib' / package / name
+        except PackageNotFoundError:
+            continue
+        if path.is_file():
+            return path
+    raise FileNotFoundError(f'no package of {EXECUTABLE_PACKAGES} installs {name}: make setup')
 
 
 def tear_down(executor, node, processes) -> None:

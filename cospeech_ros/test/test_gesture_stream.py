@@ -4,19 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import torch
+from untrained import UntrainedGenerator
 
 from cospeech_ros.model.bundle import build_meta, load_bundle, save_bundle
 from cospeech_ros.model.generate import generate_poses
-from cospeech_ros.model.networks import Generator
 from cospeech_ros.model.scaler import MinMaxScaler
 from cospeech_ros.streaming.gesture_stream import GestureStreamer, StreamSettings
 
 
 @pytest.fixture(scope='module')
 def bundle(tmp_path_factory):
-    torch.manual_seed(0)
-    G = Generator()
+    G = UntrainedGenerator(seed=0)
     path = tmp_path_factory.mktemp('b') / 'm.safetensors'
     save_bundle(path, G, MinMaxScaler(np.zeros(6), np.ones(6)),
                 MinMaxScaler(np.full(33, -40.0), np.full(33, 140.0)),

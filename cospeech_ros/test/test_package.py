@@ -5,7 +5,6 @@ from __future__ import annotations
 import ast
 import os
 import re
-import shutil
 import subprocess
 import sys
 import sysconfig
@@ -14,9 +13,13 @@ from pathlib import Path
 
 import pytest
 from catkin_pkg.package import parse_package
+from inputs import copy_of_repository
 
 REPO = Path(__file__).resolve().parents[2]
 PACKAGE = REPO / 'cospeech_ros'
+# the workspace's Python packages: the robot's runtime, the simulated arm and views, the lab
+PYTHON_PACKAGES = ('cospeech_ros', 'cospeech_ros_sim', 'cospeech_ros_training')
+WORKSPACE = ('cospeech_ros_msgs', *PYTHON_PACKAGES)
 
 # Python import name -> the package.xml key that provides it.
 IMPORT_KEYS = {
@@ -26,22 +29,26 @@ IMPORT_KEYS = {
     'safetensors': 'python3-safetensors-pip', 'rosbags': 'python3-rosbags-pip',
     'pytest': 'python3-pytest', 'hypothesis': 'python3-hypothesis', 'catkin_pkg': 'python3-catkin-pkg',
     'threadpoolctl': 'python3-threadpoolctl', 'rosdep2': 'python3-rosdep',
+    'packaging': 'python3-packaging',
 }
 # ROS packages are imported under their own names.
 ROS_PACKAGES = {'rclpy', 'std_msgs', 'sensor_msgs', 'geometry_msgs', 'trajectory_msgs',
-                'visualization_msgs', 'builtin_interfaces', 'cospeech_ros_msgs',
-                'ament_index_python', 'launch', 'launch_ros', 'launch_testing',
-                'launch_testing_ros', 'rcl_interfaces', 'diagnostic_msgs'}
-# this package and the test folder's own modules (helpers the tests share)
-LOCAL = {'cospeech_ros'} | {p.stem for p in (PACKAGE / 'test').glob('*.py')}
-# Used when present, never required: prosody_node listens to audio_common only if installed;
-# naoqi_bridge_node (output:=naoqi) needs naoqi_bridge_msgs, and utterance_output:=action (and
-# sim_arm_node's action server) control_msgs: each says how to install it when it is missing.
-OPTIONAL = {'audio_common_msgs', 'naoqi_bridge_msgs', 'control_msgs'}
+                'visualization_msgs', 'builtin_interfaces', 'ament_index_python', 'launch',
+                'launch_ros', 'launch_testing', 'launch_testing_ros', 'rcl_interfaces',
+                'diagnostic_msgs', 'control_msgs', 'naoqi_bridge_msgs', *WORKSPACE}
+# the test folders' own modules (helpers the tests share: pytest.ini puts them on sys.path)
+TEST_HELPERS = {p.stem for name in PYTHON_PACKAGES for p in (REPO / name / 'test').glob('*.py')}
+# Used when present, never required: prosody_node listens to audio_common only if installed.
+OPTIONAL = {'audio_common_msgs'}
+# What a robot's install must never bring (the lab's and the desktop's), as rosdep keys and as
+# pip distribution names.
+NOT_ON_A_ROBOT_KEYS = {'python3-torch', 'python3-sklearn', 'python3-matplotlib', 'rviz2',
+                       'robot_state_publisher', 'cospeech_ros_sim', 'cospeech_ros_training'}
+NOT_ON_A_ROBOT_DISTRIBUTIONS = {'torch', 'scikit-learn', 'matplotlib'}
 
-
-# the command-line tools setup.py installs (the three nodes aside)
-TOOLS = re.findall(r"'(cospeech-[a-z-]+) = ", (PACKAGE / 'setup.py').read_text())
+# the command-line tools the packages' setup.py install (the nodes aside)
+TOOLS = [tool for name in PYTHON_PACKAGES
+         for tool in re.findall(r"'(cospeech-[a-z-]+) = ", (REPO / name / 'setup.py').read_text())]
 
 
 def imported_modules(folder: Path) -> set[str]:
@@ -52,7 +59,7 @@ def imported_modules(folder: Path) -> set[str]:
                 found |= {a.name.split('.')[0] for a in node.names}
             elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
                 found.add(node.module.split('.')[0])
-    return found - set(sys.stdlib_module_names) - LOCAL - OPTIONAL - {'__future__', 'setuptools'}
+    return found - set(sys.stdlib_module_names) - TEST_HELPERS - OPTIONAL - {'__future__', 'setuptools'}
 
 
 def key_of(module: str) -> str:
@@ -62,22 +69,102 @@ def key_of(module: str) -> str:
     return IMPORT_KEYS[module]
 
 
-def declared(kind: str) -> set[str]:
-    package = parse_package(str(PACKAGE))
-    return {d.name for d in getattr(package, kind)}
+def declared(kind: str, package: str = 'cospeech_ros') -> set[str]:
+    return {d.name for d in getattr(parse_package(str(REPO / package)), kind)}
 
 
-def test_package_xml_declares_every_runtime_import():
-    runtime = {key_of(m) for folder in ('cospeech_ros', 'launch') if (PACKAGE / folder).is_dir()
-               for m in imported_modules(PACKAGE / folder)}
-    missing = runtime - declared('exec_depends')
-    assert not missing, f'imported but not <exec_depend>ed in package.xml: {sorted(missing)}'
+@pytest.mark.parametrize('package', PYTHON_PACKAGES)
+def test_package_xml_declares_every_runtime_import(package):
+    code = {key_of(m) for folder in (package, 'launch') if (REPO / package / folder).is_dir()
+            for m in imported_modules(REPO / package / folder)} - {package}
+    missing = code - declared('exec_depends', package)
+    assert not missing, f'{package} imports but does not <exec_depend> on {sorted(missing)}'
 
 
-def test_package_xml_declares_every_test_import():
-    tests = {key_of(m) for m in imported_modules(PACKAGE / 'test')}
-    missing = tests - declared('exec_depends') - declared('test_depends')
-    assert not missing, f'imported by tests but not declared in package.xml: {sorted(missing)}'
+@pytest.mark.parametrize('package', PYTHON_PACKAGES)
+def test_package_xml_declares_every_test_import(package):
+    tests = {key_of(m) for m in imported_modules(REPO / package / 'test')} - {package}
+    missing = tests - declared('exec_depends', package) - declared('test_depends', package)
+    assert not missing, f'{package}\'s tests import but it does not declare {sorted(missing)}'
+
+
+def workspace_keys(package: str, seen: set[str] | None = None) -> set[str]:
+    """Every rosdep key `rosdep install --from-paths <package>` resolves (all dependency kinds,
+    test included, as rosdep's default), following the workspace packages it depends on."""
+    seen = set() if seen is None else seen
+    seen.add(package)
+    manifest = parse_package(str(REPO / package))
+    keys = {d.name for kind in ('build_depends', 'buildtool_depends', 'build_export_depends',
+                                'buildtool_export_depends', 'exec_depends', 'test_depends')
+            for d in getattr(manifest, kind) if d.evaluated_condition is not False}
+    for key in keys & set(WORKSPACE) - seen:
+        keys |= workspace_keys(key, seen)
+    return keys
+
+
+def test_the_robots_rosdep_install_brings_no_training_and_no_views():
+    keys = workspace_keys('cospeech_ros')
+    assert 'cospeech_ros_msgs' in keys and 'python3-praat-parselmouth-pip' in keys   # it reads them
+    assert not keys & NOT_ON_A_ROBOT_KEYS, sorted(keys & NOT_ON_A_ROBOT_KEYS)
+    sim = workspace_keys('cospeech_ros_sim')
+    assert {'rviz2', 'robot_state_publisher', 'python3-matplotlib'} <= sim
+    assert 'python3-torch' not in sim and 'python3-sklearn' not in sim
+    assert {'python3-torch', 'python3-sklearn'} <= workspace_keys('cospeech_ros_training')
+
+
+def requirement_names(path: Path) -> set[str]:
+    """The distributions a requirements file names, its -r includes followed."""
+    names = set()
+    for line in path.read_text().splitlines():
+        line = line.split('#', 1)[0].strip()
+        if line.startswith('-r '):
+            names |= requirement_names(path.parent / line[3:].strip())
+        elif line:
+            names.add(re.split(r'[<>=!~ ;\[]', line, maxsplit=1)[0])
+    return names
+
+
+def distribution_closure(names: set[str]) -> set[str]:
+    """`names` and everything pip installs for them (read from the installed metadata; extras
+    and requirements whose markers do not hold here left out)."""
+    from importlib.metadata import PackageNotFoundError, distribution
+
+    from packaging.requirements import Requirement
+
+    canonical = lambda n: re.sub(r'[-_.]+', '-', n).lower()  # noqa: E731
+    todo, done = [canonical(n) for n in names], set()
+    while todo:
+        name = todo.pop()
+        if name in done:
+            continue
+        done.add(name)
+        try:
+            requires = distribution(name).requires or []
+        except PackageNotFoundError:
+            pytest.fail(f'{name} (from requirements/runtime.txt) is not installed here: run make setup')
+        for text in requires:
+            req = Requirement(text)
+            if req.marker is None or req.marker.evaluate({'extra': ''}):
+                todo.append(canonical(req.name))
+    return done
+
+
+def test_the_robots_pip_requirements_bring_no_training_and_no_views():
+    runtime = requirement_names(REPO / 'requirements' / 'runtime.txt')
+    assert {'numpy', 'praat-parselmouth', 'safetensors'} <= runtime
+    reached = distribution_closure(runtime)
+    assert not reached & NOT_ON_A_ROBOT_DISTRIBUTIONS, sorted(reached & NOT_ON_A_ROBOT_DISTRIBUTIONS)
+    assert 'matplotlib' in requirement_names(REPO / 'requirements' / 'sim.txt')
+    assert {'torch', 'scikit-learn'} <= requirement_names(REPO / 'requirements' / 'training.txt')
+
+
+def test_the_runtime_code_imports_neither_the_lab_nor_the_views():
+    """cospeech_ros's modules and launch files import nothing of cospeech_ros_sim or
+    cospeech_ros_training (cli/common.desktop_module loads a view by name, and says what to
+    install where it is missing)."""
+    reached = {m for folder in ('cospeech_ros', 'launch') for m in imported_modules(PACKAGE / folder)}
+    assert not reached & {'cospeech_ros_sim', 'cospeech_ros_training', 'torch', 'sklearn',
+                          'matplotlib'}, sorted(reached)
 
 
 def test_interface_package_is_an_interface_package():
@@ -99,7 +186,7 @@ def _setup(env_changes: dict, timeout: float = 600) -> subprocess.CompletedProce
 
 
 def test_setup_is_idempotent_on_a_ready_machine():
-    if not (REPO / '.venv' / '.cospeech-setup-stamp').is_file():
+    if not (REPO / '.venv' / '.cospeech-setup-test').is_file():
         # e.g. `colcon test` in a ROS workspace: rerunning setup.sh would build inside src/
         pytest.skip('this checkout was not set up with scripts/setup.sh (make setup)')
     start = time.monotonic()
@@ -164,13 +251,7 @@ def sourced_ros_environment(tmp_path: Path) -> dict:
 def test_setup_uses_a_sourced_ros_install(tmp_path):
     """setup.sh's ROS branch on a copy of the repository: it uses the sourced ROS, installs no
     second copy of it, builds against it, and a second run has nothing to do."""
-    checkout = tmp_path / 'cospeech_ros'
-    files = subprocess.run(['git', 'ls-files', '-co', '--exclude-standard', '-z'], cwd=REPO,
-                           capture_output=True, check=True).stdout.decode().split('\0')
-    for name in filter(None, files):
-        if (REPO / name).is_file():
-            (checkout / name).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(REPO / name, checkout / name)
+    checkout = copy_of_repository(tmp_path / 'cospeech_ros')
     env = sourced_ros_environment(tmp_path)
     distro = env['ROS_DISTRO']
     setup = ['bash', str(checkout / 'scripts' / 'setup.sh')]
@@ -184,7 +265,7 @@ def test_setup_uses_a_sourced_ros_install(tmp_path):
     assert not reinstalled, f'setup installed a second copy of what the ROS install has: {reinstalled}'
     second = subprocess.run(setup, env=env, capture_output=True, text=True, timeout=300)
     assert second.returncode == 0, second.stdout + second.stderr
-    assert f'Python dependencies up to date (ros-{distro})' in second.stdout
+    assert f'Python dependencies up to date (test, ros-{distro})' in second.stdout
     where = subprocess.run(
         [str(checkout / 'scripts' / 'env.sh'), 'python', '-c',
          'import cospeech_ros, cospeech_ros_msgs.msg as m; print(cospeech_ros.__file__, m.__file__)'],

@@ -1,4 +1,4 @@
-"""rosdep: every key of both package.xml files resolves, so `rosdep install --from-paths src` works.
+"""rosdep: every key of every package.xml resolves, so `rosdep install --from-paths src` works.
 
 Keys are resolved against the project's own rosdep source (rosdep/cospeech.yaml) and the
 committed extract of ros/rosdistro (rosdep/rosdistro-keys.yaml, written by
@@ -17,7 +17,8 @@ from catkin_pkg.package import parse_package
 from rosdep2.lookup import RosdepDefinition
 
 REPO = Path(__file__).resolve().parents[2]
-WORKSPACE_PACKAGES = ('cospeech_ros', 'cospeech_ros_msgs')
+# every package of the workspace (a folder of the repository with a package.xml)
+WORKSPACE_PACKAGES = tuple(sorted(p.parent.name for p in REPO.glob('*/package.xml')))
 OWN = yaml.safe_load((REPO / 'rosdep' / 'cospeech.yaml').read_text())
 ROSDISTRO = yaml.safe_load((REPO / 'rosdep' / 'rosdistro-keys.yaml').read_text())
 DISTROS = ('jazzy', 'kilted')
@@ -38,6 +39,8 @@ def package_keys() -> dict[str, set[str]]:
 
 
 def test_every_package_xml_key_resolves():
+    assert {'cospeech_ros', 'cospeech_ros_msgs', 'cospeech_ros_sim', 'cospeech_ros_training'} <= \
+        set(WORKSPACE_PACKAGES)
     ros_everywhere = set.intersection(*(set(ROSDISTRO['ros_packages'][d]) for d in DISTROS))
     known = ros_everywhere | set(ROSDISTRO['system_keys']) | set(OWN)
     for package, keys in package_keys().items():

@@ -10,15 +10,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import torch
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
+from untrained import UntrainedGenerator
 
 from cospeech_ros.features.prosody import FEATURE_COUNT
 from cospeech_ros.model.bundle import ModelBundle, build_meta, load_bundle, save_bundle
 from cospeech_ros.model.generate import generate_poses, load_model
-from cospeech_ros.model.networks import Generator
 from cospeech_ros.model.scaler import MinMaxScaler
 from cospeech_ros.retarget.audit import LimitAudit
 from cospeech_ros.retarget.robot import RobotConfig
@@ -37,8 +36,7 @@ extreme = st.one_of(st.floats(-1e6, 1e6, allow_nan=False), st.sampled_from([0.0,
 @pytest.fixture(scope='module')
 def bundles(tmp_path_factory) -> dict[str, ModelBundle]:
     """The shipped model and an untrained CGAN (wild, noise-driven motion)."""
-    torch.manual_seed(1)
-    G = Generator()
+    G = UntrainedGenerator(seed=1)
     path = tmp_path_factory.mktemp('safety') / 'random.safetensors'
     save_bundle(path, G, MinMaxScaler(np.zeros(6), np.array([1.5, .03, .004, 2.2, .02, .004])),
                 MinMaxScaler(np.tile([-40.0, 40.0, -60.0], 11), np.tile([40.0, 160.0, 40.0], 11)),

@@ -18,7 +18,7 @@ import pytest
 from cospeech_ros.motion.skeleton import _TO_REP103, HIPS_POSITION_CM, JOINT_NAMES
 from cospeech_ros.retarget.robot import Retargeter, RobotConfig
 
-yourdfpy = pytest.importorskip('yourdfpy', reason='yourdfpy is a test dependency (requirements/python.txt)')
+yourdfpy = pytest.importorskip('yourdfpy', reason='yourdfpy is a test dependency (requirements/test.txt)')
 
 URDF = Path(__file__).parent / 'urdf'
 J = {n: i for i, n in enumerate(JOINT_NAMES)}

@@ -1,1 +1,1 @@
-"""Command-line tools (console_scripts)."""
+"""Command-line tools of the runtime: cospeech-features, cospeech-generate, cospeech-bag."""

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
-from cospeech_ros.cli.common import fail, parser, save_table
+from cospeech_ros.cli.common import desktop_module, fail, parser, save_table
 from cospeech_ros.features.audio import AudioFormatError, read_wav
-from cospeech_ros.features.compare import agreement, plot_prosody
+from cospeech_ros.features.compare import agreement
 from cospeech_ros.features.prosody import FEATURE_NAMES, extract_prosody
 from cospeech_ros.features.streaming import (
     DEFAULT_CONTEXT,
@@ -45,6 +45,7 @@ def main(argv=None) -> None:
     p.add_argument('--hop-frames', type=int, default=DEFAULT_HOP_FRAMES,
                    help='streaming frames per analysis')
     args = p.parse_args(argv)
+    plot_prosody = desktop_module('prosody_plot', '--plot').plot_prosody if args.plot else None
     try:
         audio = read_wav(args.wav)
         if args.streaming:

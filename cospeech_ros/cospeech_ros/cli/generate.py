@@ -6,11 +6,10 @@ from pathlib import Path
 
 import numpy as np
 
-from cospeech_ros.cli.common import fail, parser, save_table
+from cospeech_ros.cli.common import desktop_module, fail, parser, save_table
 from cospeech_ros.features.audio import AudioFormatError, read_wav
 from cospeech_ros.model.bundle import BundleError
 from cospeech_ros.model.generate import MODEL_CHUNK_FRAMES, chunk_frames_for, generate_from_audio, load_model
-from cospeech_ros.motion.preview import render_preview
 from cospeech_ros.motion.skeleton import JOINT_NAMES
 from cospeech_ros.timebase import FRAME_RATE
 
@@ -42,6 +41,7 @@ def main(argv=None) -> None:
     args = p.parse_args(argv)
     if args.samples < 1 or args.chunk_frames == 0 or args.chunk_frames < -1:
         fail('--samples must be >= 1 and --chunk-frames -1 or >= 1 (--replicated for one vector)')
+    render_preview = desktop_module('preview', '--preview').render_preview if args.preview else None
     try:
         bundle = load_model(args.model)
         audio = read_wav(args.wav)

@@ -1,1 +1,1 @@
-"""The conditional GAN of Wu et al. 2021: networks, noise scheduler, bundle, training, generation."""
+"""The conditional GAN of Wu et al. 2021 at run time: bundle, NumPy forward pass, noise, generation."""

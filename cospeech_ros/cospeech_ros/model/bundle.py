@@ -104,9 +104,14 @@ def build_meta(kind: str, generator, training: dict, provenance: dict) -> dict:
 
 def save_bundle(path: str | Path, generator, speech_scaler: MinMaxScaler,
                 pose_scaler: MinMaxScaler, meta: dict) -> None:
-    """`generator` is a trained networks.Generator (torch); its weights are stored as float32."""
-    tensors = {f'generator.{k}': np.ascontiguousarray(v.detach().cpu().float().numpy())
-               for k, v in generator.state_dict().items()}
+    """Write a bundle; its weights are stored as float32.
+
+    `generator` is a trained networks.Generator (torch), or anything with its sizes and a
+    state_dict of NumPy arrays.
+    """
+    tensors = {f'generator.{k}': np.ascontiguousarray(
+        v.detach().cpu().float().numpy() if hasattr(v, 'detach') else v, dtype=np.float32)
+        for k, v in generator.state_dict().items()}
     for key, values in zip(_SCALER_KEYS, (speech_scaler.data_min, speech_scaler.data_max,
                                           pose_scaler.data_min, pose_scaler.data_max)):
         tensors[key] = np.asarray(values, dtype=np.float64)

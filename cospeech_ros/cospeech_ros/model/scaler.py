@@ -1,5 +1,6 @@
-"""Min-max scaling to [-1, 1] (Eqs. 2-3), fitted on the training split only.
+"""Min-max scaling to [-1, 1] (Eqs. 2-3).
 
+Training fits it on the training split only (cospeech_ros_training.data.dataset.fit_scalers).
 The same arithmetic as sklearn's MinMaxScaler(feature_range=(-1, 1)) (tested against it), kept
 as two arrays so that a bundle stores plain tensors and loading never unpickles an object.
 """
@@ -7,12 +8,8 @@ as two arrays so that a bundle stores plain tensors and loading never unpickles 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
-
-if TYPE_CHECKING:
-    from cospeech_ros.data.dataset import Dataset
 
 
 @dataclass(frozen=True)
@@ -39,11 +36,3 @@ class MinMaxScaler:
     def inverse_transform(self, scaled: np.ndarray) -> np.ndarray:
         return (np.asarray(scaled, dtype=np.float64) + 1.0) / self._scale + self.data_min
 
-
-def fit_scalers(dataset: Dataset) -> tuple[MinMaxScaler, MinMaxScaler]:
-    """(speech, pose) scalers fitted on the dataset's train split only, as the authors do."""
-    train = dataset.indices('train')
-    if not train:
-        raise ValueError('the dataset has no training takes')
-    return (MinMaxScaler.fit(np.concatenate([dataset.features[i] for i in train])),
-            MinMaxScaler.fit(np.concatenate([dataset.poses[i] for i in train])))

@@ -1,1 +1,1 @@
-"""Motion: the model's 11-joint skeleton, BVH reading, forward kinematics and joint maps."""
+"""The model's 11-joint upper-body skeleton."""

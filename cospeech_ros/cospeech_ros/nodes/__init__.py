@@ -1,1 +1,1 @@
-"""The ROS 2 nodes: prosody_node, gesture_node, sim_arm_node (and the in-process bringup)."""
+"""The ROS 2 nodes a robot runs: prosody, gesture, speech, the NAOqi bridge (and the bringup)."""

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import functools
 
-from cospeech_ros.cli.common import parser
-from cospeech_ros.launch_description import default_params_file, node_specs
+from cospeech_ros.cli.common import fail, parser
+from cospeech_ros.launch_description import check_arguments, default_params_file, node_specs
 from cospeech_ros.ros.node_tools import spin_nodes
 
 EXAMPLES = '''\
@@ -21,9 +21,12 @@ EXAMPLES = '''\
 '''
 
 
-NODE_CLASSES = {'prosody_node': 'ProsodyNode', 'gesture_node': 'GestureNode',
-                'sim_arm_node': 'SimArmNode', 'naoqi_bridge_node': 'NaoqiBridgeNode',
-                'speech_node': 'SpeechNode'}
+# executable -> module:class
+NODE_CLASSES = {'prosody_node': 'cospeech_ros.nodes.prosody_node:ProsodyNode',
+                'gesture_node': 'cospeech_ros.nodes.gesture_node:GestureNode',
+                'naoqi_bridge_node': 'cospeech_ros.nodes.naoqi_bridge_node:NaoqiBridgeNode',
+                'speech_node': 'cospeech_ros.nodes.speech_node:SpeechNode',
+                'sim_arm_node': 'cospeech_ros_sim.sim_arm_node:SimArmNode'}
 
 
 def node_class(executable: str):
@@ -31,7 +34,8 @@ def node_class(executable: str):
         raise ValueError(f'unknown node {executable}')
     import importlib
 
-    return getattr(importlib.import_module(f'cospeech_ros.nodes.{executable}'), NODE_CLASSES[executable])
+    module, name = NODE_CLASSES[executable].split(':')
+    return getattr(importlib.import_module(module), name)
 
 
 def ros_arguments(spec, params_file) -> list[str]:
@@ -67,6 +71,10 @@ def main(argv=None) -> None:
                    help='also run speech_node (text on /say or the /skill/say action)')
     p.add_argument('--audio-topic', default='robot_speech')
     args, ros_args = p.parse_known_args(argv)
+    try:
+        check_arguments(args.robot, args.model, args.params or '', args.sim_arm)
+    except ValueError as err:
+        fail(str(err))
     spin_nodes(node_factories(args.params, robot=args.robot, controller=args.controller,
                               model=args.model, use_sim_arm=args.sim_arm,
                               audio_topic=args.audio_topic, speech=args.speech), ros_args, 'cospeech_bringup')

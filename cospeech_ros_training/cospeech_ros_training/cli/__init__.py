@@ -1,0 +1,1 @@
+"""Command-line tools of the lab: prepare, train, select, evaluate, synth-corpus, import-authors-model."""

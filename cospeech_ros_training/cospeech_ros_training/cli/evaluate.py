@@ -1,0 +1,58 @@
+"""cospeech-evaluate: the paper's evaluation (+ known-answer metrics) on a prepared dataset."""
+
+from __future__ import annotations
+
+import shlex
+import sys
+
+from cospeech_ros.cli.common import fail, parser
+from cospeech_ros.model.bundle import BundleError, load_bundle
+from cospeech_ros_training.data.dataset import Dataset
+from cospeech_ros_training.evaluation.report import CHUNK_FRAMES, EvaluationSettings, evaluate, write_markdown
+
+EXAMPLES = """\
+  cospeech-evaluate data.npz -o docs/ --corpus corpus/ \\
+      --deterministic runs/det/model.safetensors --cgan runs/cgan/model.safetensors \\
+      --unrolled runs/unrolled/model.safetensors
+  cospeech-evaluate beat.npz -o eval/ --unrolled my.safetensors      # a real corpus: no truth
+"""
+
+
+def main(argv=None) -> None:
+    p = parser('cospeech-evaluate', 'Table 3 (KDE log-likelihood), Fig. 2 (velocity histograms '
+               'and Hellinger distances), Figs. 6, 8, 9 (noise, f0, intensity), and, for a '
+               'synthetic corpus, the known-answer metrics; writes evaluation.md, table3.csv, '
+               'evaluation.json and figures/ into the output folder.', EXAMPLES)
+    p.add_argument('dataset', help='dataset from cospeech-prepare (its test split is used)')
+    p.add_argument('-o', '--output', required=True, help='output folder (e.g. docs/)')
+    p.add_argument('--corpus', help='the cospeech-synth-corpus folder, for known-answer metrics')
+    p.add_argument('--deterministic', help='bundle of the deterministic baseline')
+    p.add_argument('--cgan', help='bundle of the plain CGAN')
+    p.add_argument('--unrolled', help='bundle of the unrolled CGAN (the proposed model)')
+    p.add_argument('--chunk-frames', type=int, nargs='+', default=list(CHUNK_FRAMES))
+    defaults = EvaluationSettings()
+    p.add_argument('--runs', type=int, default=defaults.runs)
+    p.add_argument('--samples', type=int, default=defaults.samples)
+    p.add_argument('--seed', type=int, default=defaults.seed)
+    p.add_argument('--notes-file', help='Markdown to put at the top of evaluation.md')
+    p.add_argument('--no-progress', action='store_true')
+    args = p.parse_args(argv)
+    try:
+        models = {k: load_bundle(getattr(args, k)) for k in ('deterministic', 'cgan', 'unrolled')
+                  if getattr(args, k)}
+        dataset = Dataset.load(args.dataset)
+        settings = EvaluationSettings(runs=args.runs, samples=args.samples, seed=args.seed)
+        result = evaluate(dataset, models, args.output, args.corpus, settings,
+                          tuple(args.chunk_frames), progress=not args.no_progress)
+    except (BundleError, ValueError) as err:
+        fail(str(err))
+    command = 'cospeech-evaluate ' + ' '.join(shlex.quote(a) for a in (argv or sys.argv[1:]))
+    notes = open(args.notes_file).read() if args.notes_file else ''
+    path = write_markdown(result, f'{args.output}/evaluation.md', command, notes)
+    for row in result['table3']:
+        print(f'{row["model"]:<28} {row["log_likelihood"]:10.2f}  +- {row["standard_error"]:.2f}')
+    print(f'{path}: written in {result["seconds"]:.0f} s')
+
+
+if __name__ == '__main__':
+    main()
