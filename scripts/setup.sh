@@ -143,6 +143,9 @@ fi
 colcon_args=(build --base-paths "$ROOT" --build-base "$ROOT/build" --install-base "$ROOT/install" \
   --packages-up-to "${TOP_PACKAGE[$STACK]}" --event-handlers console_cohesion- summary+)
 [[ -n "${COSPEECH_SYMLINK_INSTALL:-}" ]] && colcon_args+=(--symlink-install)
+# The msgs package's own tests need xmllint, which only the test stack installs; set both ways
+# because CMake keeps the last value in its cache.
+colcon_args+=(--cmake-args "-DBUILD_TESTING=$([[ $STACK == test ]] && echo ON || echo OFF)")
 # colcon cannot switch an existing build between copy and symlink installs: rebuild from clean.
 mode_file="$ROOT/build/.cospeech-install-mode"
 install_mode=${COSPEECH_SYMLINK_INSTALL:+symlink}; install_mode=${install_mode:-copy}
