@@ -198,7 +198,7 @@ def allocator_times(dataset_args: list[str], iterations: int) -> dict:
 def allocator_child(dataset: Dataset, mode: str, iterations: int) -> dict:
     import resource
 
-    from cospeech_ros.model import train
+    from cospeech_ros_training.model import train
 
     if mode == 'default':
         train.keep_freed_memory = lambda: False
