@@ -106,8 +106,10 @@ def check_arguments(robot: str, model: str, params: str, use_sim_arm: bool = Fal
     if use_sim_arm and not installed(SIM_PACKAGE):
         raise ValueError(f'the simulated arm is in {SIM_PACKAGE}, which is not installed: build it '
                          f'beside cospeech_ros (`make demo` does), or run without the simulated arm')
-    if model and not Path(model).is_file():
-        raise ValueError(f'model:={model}: no such file')
+    from cospeech_ros.model.generate import SHIPPED
+
+    if model and model not in SHIPPED and not Path(model).is_file():
+        raise ValueError(f'model:={model}: no such file (or a shipped model: {", ".join(SHIPPED)})')
     if params and not Path(params).is_file():
         raise ValueError(f'params:={params}: no such file')
 

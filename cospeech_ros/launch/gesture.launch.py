@@ -24,7 +24,7 @@ from cospeech_ros.launch_description import (
 ARGUMENTS = {
     'robot': ('sim', 'robot config: sim, nao, pepper or a YAML file'),
     'controller': ('', 'controller name (empty = the robot config\'s)'),
-    'model': ('', 'model bundle (empty = the shipped default)'),
+    'model': ('', 'model bundle, or a shipped one: default, baseline (empty = default)'),
     'output': ('trajectory', 'trajectory (joint_trajectory_controller) or naoqi (naoqi_driver2\'s '
                              'joint_angles, through naoqi_bridge_node)'),
     'head': ('true', 'move the head joints too (false: a gaze system owns them)'),

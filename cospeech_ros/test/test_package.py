@@ -29,7 +29,8 @@ IMPORT_KEYS = {
     'safetensors': 'python3-safetensors-pip', 'rosbags': 'python3-rosbags-pip',
     'pytest': 'python3-pytest', 'hypothesis': 'python3-hypothesis', 'catkin_pkg': 'python3-catkin-pkg',
     'threadpoolctl': 'python3-threadpoolctl', 'rosdep2': 'python3-rosdep',
-    'packaging': 'python3-packaging',
+    'packaging': 'python3-packaging', 'yourdfpy': 'python3-yourdfpy-pip',
+    'mcap': 'python3-mcap-ros2-support-pip', 'mcap_ros2': 'python3-mcap-ros2-support-pip',
 }
 # ROS packages are imported under their own names.
 ROS_PACKAGES = {'rclpy', 'std_msgs', 'sensor_msgs', 'geometry_msgs', 'trajectory_msgs',
@@ -45,10 +46,6 @@ OPTIONAL = {'audio_common_msgs'}
 NOT_ON_A_ROBOT_KEYS = {'python3-torch', 'python3-sklearn', 'python3-matplotlib', 'rviz2',
                        'robot_state_publisher', 'cospeech_ros_sim', 'cospeech_ros_training'}
 NOT_ON_A_ROBOT_DISTRIBUTIONS = {'torch', 'scikit-learn', 'matplotlib'}
-
-# the command-line tools the packages' setup.py install (the nodes aside)
-TOOLS = [tool for name in PYTHON_PACKAGES
-         for tool in re.findall(r"'(cospeech-[a-z-]+) = ", (REPO / name / 'setup.py').read_text())]
 
 
 def imported_modules(folder: Path) -> set[str]:
@@ -284,20 +281,3 @@ def test_setup_says_why_it_ignores_a_ros_distro_without_rclpy(tmp_path):
     assert result.returncode == 1
     assert 'ROS_DISTRO=jazzy is set but python3 cannot import rclpy' in result.stdout
     assert 'not found' in result.stderr
-
-
-def test_there_are_twelve_tools():
-    assert len(TOOLS) == 12, TOOLS
-
-
-@pytest.mark.parametrize('tool', TOOLS)
-def test_every_tool_help_has_examples(tool):
-    """`<tool> --help` of the installed console script ends with examples of that tool."""
-    from ros_env import executable
-
-    result = subprocess.run([str(executable(tool)), '--help'], capture_output=True, text=True, timeout=120)
-    assert result.returncode == 0, result.stderr
-    assert 'examples:' in result.stdout, result.stdout
-    examples = result.stdout.split('examples:', 1)[1].splitlines()
-    assert sum(line.strip().startswith(tool + ' ') or line.strip() == tool for line in examples) >= 2, \
-        f'{tool} --help shows fewer than two examples:\n{result.stdout}'

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cospeech_ros.cli.common import parser
+from cospeech_ros.cli.common import fail, output_folder, parser
 
 EXAMPLES = '''\
   cospeech-say                                       # the demo sentence, out/say
@@ -260,19 +260,32 @@ def plot(run_result: dict, out: Path) -> Path | None:
     return path
 
 
-def main(argv=None) -> None:
+def build_parser():
     p = parser('cospeech-say', __doc__, EXAMPLES)
     p.add_argument('sentences', nargs='*', help='what to say (default: the demo sentence)')
-    p.add_argument('-o', '--output', default='out/say')
+    p.add_argument('-o', '--output', default='out/say', type=output_folder,
+                   help='folder for the speech, video, figure and summary (created)')
     p.add_argument('--gestures', choices=('utterance', 'stream'), default='utterance',
                    help="speech_node's gestures: each utterance's generated whole before it plays, or "
                         'streamed as it plays (gesture_node held to --latency)')
     p.add_argument('--latency', type=float,
                    help="gesture_node's latency in s for --gestures stream (default 0.8, as speech:=true)")
-    p.add_argument('--robot', default='sim')
+    p.add_argument('--robot', default='sim', help='robot config: sim, nao, pepper or a YAML file')
     p.add_argument('--interrupt-after', type=float, metavar='S',
                    help='barge-in: send each next sentence S seconds into the one playing')
-    args = p.parse_args(argv)
+    return p
+
+
+def main(argv=None) -> None:
+    args = build_parser().parse_args(argv)
+    if args.latency is not None and args.latency <= 0:
+        fail('--latency must be > 0')
+    try:
+        from cospeech_ros.retarget.robot import RobotConfig
+
+        RobotConfig.load(args.robot)
+    except ValueError as err:
+        fail(str(err))
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
     result = run(out, args.sentences or [TEXT], args.latency, args.robot, args.interrupt_after,

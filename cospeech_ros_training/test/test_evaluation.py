@@ -400,6 +400,7 @@ def test_the_snapshots_of_several_seeds_compete_as_one_pool(synth, tmp_path):
     from cospeech_ros_training.cli.select import main as select_main
 
     def select(*folders, output):
+        (tmp_path / output).mkdir()
         select_main([*map(str, folders), '--dataset', str(tmp_path / 'data.npz'), '--corpus',
                      str(synth), '-o', str(tmp_path / output / 'chosen.safetensors'),
                      '--runs', '1'])

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cospeech_ros.cli.common import desktop_module, fail, parser, save_table
+from cospeech_ros.cli.common import desktop_module, fail, input_file, output_file, parser, save_table
 from cospeech_ros.features.audio import AudioFormatError, read_wav
 from cospeech_ros.features.compare import agreement
 from cospeech_ros.features.prosody import FEATURE_NAMES, extract_prosody
@@ -26,12 +26,14 @@ EXAMPLES = """\
 """
 
 
-def main(argv=None) -> None:
+def build_parser():
     p = parser('cospeech-features', 'Prosodic features (20 fps) of a WAV file: energy, '
                'd_energy, dd_energy, pitch, d_pitch, dd_pitch (the authors\' definition).',
                EXAMPLES)
-    p.add_argument('wav', help='input WAV (any rate, channels, 16/32-bit int or float)')
-    p.add_argument('-o', '--output', required=True, help='output .npy or .csv')
+    p.add_argument('wav', type=input_file,
+                   help='input WAV (any rate, channels, 16/32-bit int or float)')
+    p.add_argument('-o', '--output', required=True, type=output_file('.npy', '.csv'),
+                   help='output: .npy (frames x features) or .csv with a header row')
     p.add_argument('--raw', action='store_true',
                    help='append raw f0 (Hz), intensity (dB) and voiced columns')
     p.add_argument('--streaming', action='store_true', help='use the streaming extractor')
@@ -40,11 +42,16 @@ def main(argv=None) -> None:
                    help='streaming lookahead beyond a frame (s)')
     p.add_argument('--context', type=float, default=DEFAULT_CONTEXT,
                    help='streaming past context (s)')
-    p.add_argument('--plot', help='PNG of f0, intensity and features over time; with '
-                   '--streaming also the offline result and their agreement')
+    p.add_argument('--plot', type=output_file('.png'),
+                   help='PNG of f0, intensity and features over time; with --streaming also the '
+                        'offline result and their agreement')
     p.add_argument('--hop-frames', type=int, default=DEFAULT_HOP_FRAMES,
                    help='streaming frames per analysis')
-    args = p.parse_args(argv)
+    return p
+
+
+def main(argv=None) -> None:
+    args = build_parser().parse_args(argv)
     plot_prosody = desktop_module('prosody_plot', '--plot').plot_prosody if args.plot else None
     try:
         audio = read_wav(args.wav)

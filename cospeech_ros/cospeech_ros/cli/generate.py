@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cospeech_ros.cli.common import desktop_module, fail, parser, save_table
+from cospeech_ros.cli.common import desktop_module, fail, input_file, output_file, parser, save_table
 from cospeech_ros.features.audio import AudioFormatError, read_wav
 from cospeech_ros.model.bundle import BundleError
 from cospeech_ros.model.generate import MODEL_CHUNK_FRAMES, chunk_frames_for, generate_from_audio, load_model
@@ -21,24 +21,30 @@ EXAMPLES = """\
 """
 
 
-def main(argv=None) -> None:
+def build_parser():
     p = parser('cospeech-generate', 'Generate co-speech gestures for a WAV: positions of the '
                "11 upper-body joints in cm (the authors' frame: y up, hips at (0, 60, 0)), "
                '20 fps. .npy holds (T, 33), or (N, T, 33) with --samples N; .csv one file '
                'per sample.', EXAMPLES)
-    p.add_argument('wav')
-    p.add_argument('-o', '--output', required=True, help='.npy or .csv')
+    p.add_argument('wav', type=input_file, help='the speech (WAV, any rate and channels)')
+    p.add_argument('-o', '--output', required=True, type=output_file('.npy', '.csv'),
+                   help='.npy, or .csv (one file per sample: OUT.0.csv, OUT.1.csv, ...)')
     p.add_argument('--model', help='model bundle (.safetensors), or a shipped one: default (the '
                                    'stochastic CGAN) or baseline (deterministic)')
     p.add_argument('--seed', type=int, default=0, help='noise seed (sample k uses seed + k)')
     p.add_argument('--chunk-frames', type=int, default=MODEL_CHUNK_FRAMES,
                    help="noise chunk length F of Algorithm 1 (frames); -1 = the model's own "
-                        '(chosen on dev), else 40')
+                        '(chosen on dev; 40 for a bundle without one)')
     p.add_argument('--replicated', action='store_true',
                    help='one noise vector for the whole utterance (F = infinity)')
     p.add_argument('--samples', type=int, default=1, help='how many motions to draw')
-    p.add_argument('--preview', help='also write a stick-figure MP4 with the audio (sample 0)')
-    args = p.parse_args(argv)
+    p.add_argument('--preview', type=output_file('.mp4'),
+                   help='also write a stick-figure MP4 with the audio (sample 0)')
+    return p
+
+
+def main(argv=None) -> None:
+    args = build_parser().parse_args(argv)
     if args.samples < 1 or args.chunk_frames == 0 or args.chunk_frames < -1:
         fail('--samples must be >= 1 and --chunk-frames -1 or >= 1 (--replicated for one vector)')
     render_preview = desktop_module('preview', '--preview').render_preview if args.preview else None

@@ -8,9 +8,8 @@ from __future__ import annotations
 
 import functools
 
-from cospeech_ros.cli.common import fail, parser
+from cospeech_ros.cli.common import fail, input_file, parser
 from cospeech_ros.launch_description import check_arguments, default_params_file, node_specs
-from cospeech_ros.ros.node_tools import spin_nodes
 
 EXAMPLES = '''\
   cospeech-bringup                                # the nodes on the sim robot, speech on /robot_speech
@@ -60,21 +59,32 @@ def build_nodes(params_file=None, **options):
     return [factory() for factory in node_factories(params_file, **options)]
 
 
-def main(argv=None) -> None:
+def build_parser():
     p = parser('cospeech-bringup', __doc__, EXAMPLES)
-    p.add_argument('--params', help='parameters YAML (default: the package\'s config/gesture.yaml)')
-    p.add_argument('--robot', default='sim')
-    p.add_argument('--controller', default='')
-    p.add_argument('--model', default='')
+    p.add_argument('--params', type=input_file,
+                   help="parameters YAML (default: the package's config/gesture.yaml)")
+    p.add_argument('--robot', default='sim', help='robot config: sim, nao, pepper or a YAML file')
+    p.add_argument('--controller', default='',
+                   help="controller name (default: the robot config's)")
+    p.add_argument('--model', default='',
+                   help='model bundle (.safetensors), or a shipped one: default (the stochastic '
+                        'CGAN) or baseline (deterministic)')
     p.add_argument('--sim-arm', action='store_true', help='also run the simulated arm')
     p.add_argument('--speech', action='store_true',
                    help='also run speech_node (text on /say or the /skill/say action)')
-    p.add_argument('--audio-topic', default='robot_speech')
-    args, ros_args = p.parse_known_args(argv)
+    p.add_argument('--audio-topic', default='robot_speech',
+                   help='the speech audio topic (cospeech_ros_msgs/AudioChunk)')
+    return p
+
+
+def main(argv=None) -> None:
+    args, ros_args = build_parser().parse_known_args(argv)
     try:
         check_arguments(args.robot, args.model, args.params or '', args.sim_arm)
     except ValueError as err:
         fail(str(err))
+    from cospeech_ros.ros.node_tools import spin_nodes
+
     spin_nodes(node_factories(args.params, robot=args.robot, controller=args.controller,
                               model=args.model, use_sim_arm=args.sim_arm,
                               audio_topic=args.audio_topic, speech=args.speech), ros_args, 'cospeech_bringup')

@@ -5,10 +5,8 @@ from __future__ import annotations
 import shlex
 import sys
 
-from cospeech_ros.cli.common import fail, parser
-from cospeech_ros.model.bundle import BundleError, load_bundle
-from cospeech_ros_training.data.dataset import Dataset
-from cospeech_ros_training.evaluation.report import CHUNK_FRAMES, EvaluationSettings, evaluate, write_markdown
+from cospeech_ros.cli.common import fail, input_file, input_folder, output_folder, parser
+from cospeech_ros_training.evaluation.settings import CHUNK_FRAMES, EvaluationSettings
 
 EXAMPLES = """\
   cospeech-evaluate data.npz -o docs/ --corpus corpus/ \\
@@ -18,25 +16,41 @@ EXAMPLES = """\
 """
 
 
-def main(argv=None) -> None:
+def build_parser():
     p = parser('cospeech-evaluate', 'Table 3 (KDE log-likelihood), Fig. 2 (velocity histograms '
                'and Hellinger distances), Figs. 6, 8, 9 (noise, f0, intensity), and, for a '
                'synthetic corpus, the known-answer metrics; writes evaluation.md, table3.csv, '
                'evaluation.json and figures/ into the output folder.', EXAMPLES)
-    p.add_argument('dataset', help='dataset from cospeech-prepare (its test split is used)')
-    p.add_argument('-o', '--output', required=True, help='output folder (e.g. docs/)')
-    p.add_argument('--corpus', help='the cospeech-synth-corpus folder, for known-answer metrics')
-    p.add_argument('--deterministic', help='bundle of the deterministic baseline')
-    p.add_argument('--cgan', help='bundle of the plain CGAN')
-    p.add_argument('--unrolled', help='bundle of the unrolled CGAN (the proposed model)')
-    p.add_argument('--chunk-frames', type=int, nargs='+', default=list(CHUNK_FRAMES))
+    p.add_argument('dataset', type=input_file,
+                   help='dataset from cospeech-prepare (its test split is used)')
+    p.add_argument('-o', '--output', required=True, type=output_folder,
+                   help='output folder (e.g. docs/)')
+    p.add_argument('--corpus', type=input_folder,
+                   help='the cospeech-synth-corpus folder, for known-answer metrics')
+    p.add_argument('--deterministic', type=input_file, help='bundle of the deterministic baseline')
+    p.add_argument('--cgan', type=input_file, help='bundle of the plain CGAN')
+    p.add_argument('--unrolled', type=input_file,
+                   help='bundle of the unrolled CGAN (the proposed model)')
+    p.add_argument('--chunk-frames', type=int, nargs='+', default=list(CHUNK_FRAMES),
+                   help="Algorithm 1's noise chunk lengths F to evaluate the GANs at (frames)")
     defaults = EvaluationSettings()
-    p.add_argument('--runs', type=int, default=defaults.runs)
-    p.add_argument('--samples', type=int, default=defaults.samples)
-    p.add_argument('--seed', type=int, default=defaults.seed)
-    p.add_argument('--notes-file', help='Markdown to put at the top of evaluation.md')
-    p.add_argument('--no-progress', action='store_true')
-    args = p.parse_args(argv)
+    p.add_argument('--runs', type=int, default=defaults.runs,
+                   help='KDE calculations averaged per row (the paper: five)')
+    p.add_argument('--samples', type=int, default=defaults.samples,
+                   help='motions drawn per test utterance for the known-answer metrics')
+    p.add_argument('--seed', type=int, default=defaults.seed, help='noise seed')
+    p.add_argument('--notes-file', type=input_file,
+                   help='Markdown to put at the top of evaluation.md')
+    p.add_argument('--no-progress', action='store_true', help='no progress bar')
+    return p
+
+
+def main(argv=None) -> None:
+    args = build_parser().parse_args(argv)
+    from cospeech_ros.model.bundle import BundleError, load_bundle
+    from cospeech_ros_training.data.dataset import Dataset
+    from cospeech_ros_training.evaluation.report import evaluate, write_markdown
+
     try:
         models = {k: load_bundle(getattr(args, k)) for k in ('deterministic', 'cgan', 'unrolled')
                   if getattr(args, k)}

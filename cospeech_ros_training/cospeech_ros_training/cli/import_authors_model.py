@@ -4,8 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from cospeech_ros.cli.common import fail, parser
-from cospeech_ros.timebase import FRAME_RATE
+from cospeech_ros.cli.common import fail, input_file, input_folder, output_file, parser
 
 EXAMPLES = """\
   cospeech-import-authors-model --corpus takeuchi/ --checkpoint unroll_1000.pt -o takeuchi.safetensors
@@ -14,20 +13,27 @@ EXAMPLES = """\
 """
 
 
-def main(argv=None) -> None:
+def build_parser():
     p = parser('cospeech-import-authors-model',
                "Rebuild the min-max scalers of the authors' released generator from their corpus "
                '(train split of their rule: IDs 20-1091) and write generator + scalers as a model '
                'bundle that gesture_node and every tool load. The checkpoint and the corpus are '
                'never copied anywhere else.', EXAMPLES)
-    p.add_argument('--corpus', required=True, help="the authors' corpus: speech/audio<ID>.wav, "
-                   'motion/gesture<ID>.bvh')
-    p.add_argument('--checkpoint', required=True, help="their generator state_dict (unroll_1000.pt)")
-    p.add_argument('-o', '--output', required=True, help='bundle to write (.safetensors)')
-    p.add_argument('--dataset', help='a dataset already prepared from --corpus with '
+    p.add_argument('--corpus', required=True, type=input_folder,
+                   help="the authors' corpus: speech/audio<ID>.wav, motion/gesture<ID>.bvh")
+    p.add_argument('--checkpoint', required=True, type=input_file,
+                   help='their generator state_dict (unroll_1000.pt)')
+    p.add_argument('-o', '--output', required=True, type=output_file('.safetensors'),
+                   help='bundle to write (.safetensors)')
+    p.add_argument('--dataset', type=input_file, help='a dataset already prepared from --corpus with '
                    '`cospeech-prepare --split authors` (skips the feature extraction)')
-    p.add_argument('--no-progress', action='store_true')
-    args = p.parse_args(argv)
+    p.add_argument('--no-progress', action='store_true', help='no progress bar')
+    return p
+
+
+def main(argv=None) -> None:
+    args = build_parser().parse_args(argv)
+    from cospeech_ros.timebase import FRAME_RATE
     from cospeech_ros_training.data.authors import authors_takes, corpus_file_count, split_rule, summary
     from cospeech_ros_training.data.dataset import Dataset
     from cospeech_ros_training.data.prepare import prepare_dataset

@@ -4,10 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from cospeech_ros.cli.common import fail, parser
-from cospeech_ros.timebase import FRAME_RATE
-from cospeech_ros_training.data.authors import authors_takes, split_rule, summary
-from cospeech_ros_training.data.prepare import find_corpus_takes, prepare_dataset, read_manifest
+from cospeech_ros.cli.common import fail, input_path, output_file, parser
 
 EXAMPLES = """\
   cospeech-prepare corpus/ -o data.npz                     # corpus/speech/*.wav + corpus/motion/*.bvh
@@ -17,12 +14,14 @@ EXAMPLES = """\
 """
 
 
-def main(argv=None) -> None:
+def build_parser():
     p = parser('cospeech-prepare', 'Extract features and 11-joint poses of every take, align '
                'them, split by take into train/dev/test and fit min-max scalers on train.',
                EXAMPLES)
-    p.add_argument('source', help="corpus folder (speech/, motion/) or manifest (.csv/.yaml)")
-    p.add_argument('-o', '--output', required=True, help='dataset file (.npz)')
+    p.add_argument('source', type=input_path,
+                   help='corpus folder (speech/, motion/) or manifest (.csv/.yaml)')
+    p.add_argument('-o', '--output', required=True, type=output_file('.npz'),
+                   help='dataset file (.npz)')
     p.add_argument('--joint-map', help='built-in map (takeuchi, beat, zeroeggs) or a YAML '
                    'file; default: the first built-in map that fits each file')
     p.add_argument('--fps', type=float, help='true motion frame rate for every take (overrides '
@@ -31,10 +30,20 @@ def main(argv=None) -> None:
                    help="hash: by a hash of each take's name (--dev/--test-fraction); authors: "
                    "the authors' rule on their layout (audio<ID>.wav, gesture<ID>.bvh): IDs "
                    "20-1091 train, even 1092-1182 test, odd 1093-1181 dev")
-    p.add_argument('--dev-fraction', type=float, default=0.05)
-    p.add_argument('--test-fraction', type=float, default=0.1)
-    p.add_argument('--no-progress', action='store_true')
-    args = p.parse_args(argv)
+    p.add_argument('--dev-fraction', type=float, default=0.05,
+                   help='share of the takes in the dev split (--split hash)')
+    p.add_argument('--test-fraction', type=float, default=0.1,
+                   help='share of the takes in the test split (--split hash)')
+    p.add_argument('--no-progress', action='store_true', help='no progress bar')
+    return p
+
+
+def main(argv=None) -> None:
+    args = build_parser().parse_args(argv)
+    from cospeech_ros.timebase import FRAME_RATE
+    from cospeech_ros_training.data.authors import authors_takes, split_rule, summary
+    from cospeech_ros_training.data.prepare import find_corpus_takes, prepare_dataset, read_manifest
+
     source = Path(args.source)
     try:
         rule = None

@@ -5,12 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from tqdm import tqdm
-
-from cospeech_ros.cli.common import fail, parser
+from cospeech_ros.cli.common import fail, input_file, input_folder, output_file, parser
 from cospeech_ros.model.bundle import BundleError, copy_with_meta, load_bundle, read_meta
-from cospeech_ros_training.data.dataset import Dataset
-from cospeech_ros_training.evaluation import selection
 
 EXAMPLES = """\
   cospeech-select runs/unrolled --dataset data.npz --corpus corpus/ \\
@@ -18,7 +14,7 @@ EXAMPLES = """\
   cospeech-select runs/cgan/seed0 runs/cgan/seed1 runs/cgan/seed2 --dataset data.npz \\
       --corpus corpus/ -o runs/cgan/selected.safetensors   # the seeds' snapshots pooled
   cospeech-select runs/mine --dataset beat.npz -o mine.safetensors   # a real corpus: KDE only
-  cospeech-select runs/cgan/seed0 --dataset data.npz --corpus corpus/ --warm-start \
+  cospeech-select runs/cgan/seed0 --dataset data.npz --corpus corpus/ --warm-start \\
       -o runs/cgan/seed0/selected.safetensors   # + the warm start's snapshots, as references
 """
 
@@ -91,7 +87,10 @@ def shares_text(shares: dict[str, float] | None) -> str:
     return '' if shares is None else '/'.join(f'{v:.2f}' for v in shares.values())
 
 
-def print_table(result: selection.Selection) -> None:
+def print_table(result) -> None:
+    """The evidence of a cospeech_ros_training.evaluation.selection.Selection, one row each."""
+    from cospeech_ros_training.evaluation import selection
+
     hs = selection.REPORTED_BANDWIDTHS_CM
     print(f'{"candidate":<34} {"F":>4} ' + ' '.join(f'{f"KDE {h:g} cm":>11}' for h in hs)
           + f' {"mode TV":>8} {"r/l/b/none":>19} {"APD cm":>7} {"f0 slope":>8} {"height sd":>9}')
@@ -112,24 +111,37 @@ def print_table(result: selection.Selection) -> None:
               f'{truth["raised_height_sd_cm"]:.1f} cm (reported, not criteria)')
 
 
-def main(argv=None) -> None:
+def build_parser():
     p = parser('cospeech-select', 'Measure every snapshot of a training run (cospeech-train '
                '--snapshot-every) with every Algorithm 1 chunk length on the dev split, choose '
                'one by the criterion in docs/evaluation.md, and write it as a bundle that '
                'carries its chunk length, with selection.json (the evidence) beside it.',
                EXAMPLES)
-    p.add_argument('run', nargs='+', help='cospeech-train output folders (their snapshots/ are '
-                                          'read); several (e.g. seeds) compete as one pool')
-    p.add_argument('--dataset', required=True, help='the dataset the run was trained on')
-    p.add_argument('--corpus', help='the cospeech-synth-corpus folder: mode shares on dev too')
-    p.add_argument('--baseline', help='a bundle to measure the same way (e.g. the deterministic '
-                                      'baseline)')
-    p.add_argument('-o', '--output', required=True, help='the chosen bundle to write')
+    p.add_argument('run', nargs='+', type=input_folder,
+                   help='cospeech-train output folders (their snapshots/ are read); several (e.g. '
+                        'seeds) compete as one pool')
+    p.add_argument('--dataset', required=True, type=input_file,
+                   help='the dataset the run was trained on')
+    p.add_argument('--corpus', type=input_folder,
+                   help='the cospeech-synth-corpus folder: mode shares on dev too')
+    p.add_argument('--baseline', type=input_file,
+                   help='a bundle to measure the same way (e.g. the deterministic baseline)')
+    p.add_argument('-o', '--output', required=True, type=output_file('.safetensors'),
+                   help='the chosen bundle to write (.safetensors)')
     p.add_argument('--runs', type=int, default=3, help='draws per dev take for the KDE')
     p.add_argument('--warm-start', action='store_true',
                    help="also measure every snapshot of the warm start (reported with the "
                         "chosen F, never chosen): e.g. how the f0 slope changes in it")
-    args = p.parse_args(argv)
+    return p
+
+
+def main(argv=None) -> None:
+    args = build_parser().parse_args(argv)
+    from tqdm import tqdm
+
+    from cospeech_ros_training.data.dataset import Dataset
+    from cospeech_ros_training.evaluation import selection
+
     try:
         snapshots, compared = [], {}
         pooled = len(args.run) > 1

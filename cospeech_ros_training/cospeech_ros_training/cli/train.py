@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-from cospeech_ros.cli.common import fail, parser
-from cospeech_ros_training.data.dataset import Dataset
-from cospeech_ros_training.model.train import VARIANTS, TrainConfig, Trainer, distributed, init_distributed
+from cospeech_ros.cli.common import fail, input_file, output_folder, parser
+from cospeech_ros_training.model.settings import VARIANTS, TrainConfig
 
 EXAMPLES = """\
   cospeech-train data.npz -o runs/unrolled                       # Table 1 settings
@@ -13,30 +12,34 @@ EXAMPLES = """\
   cospeech-train data.npz -o runs/unrolled --variety-samples 6    # + variety loss (Social GAN)
   cospeech-train data.npz -o runs/unrolled --resume --iterations 3000   # continue a run
   torchrun --nproc-per-node 4 $(which cospeech-train) data.npz -o runs/unrolled  # 4 GPUs
-  cospeech-train data.npz -o runs/cgan --variant cgan --variety-samples 6 \
-      --pretrain-iterations 300 --ema-decay 0.99 --snapshot-every 100 \
+  cospeech-train data.npz -o runs/cgan --variant cgan --variety-samples 6 \\
+      --pretrain-iterations 300 --ema-decay 0.99 --snapshot-every 100 \\
       --keep-checkpoint 200                                     # then cospeech-select
-  cospeech-train data.npz -o runs/xcov --variant cgan --variety-samples 6 \
-      --pretrain-iterations 300 --ema-decay 0.99 --snapshot-every 100 \
+  # the same run with another loss from iteration 200 on:
+  cospeech-train data.npz -o runs/xcov --variant cgan --variety-samples 6 \\
+      --pretrain-iterations 300 --ema-decay 0.99 --snapshot-every 100 \\
       --cross-covariance-weight 10 --branch-from runs/cgan/checkpoints/iteration-00200.pt
-                                    # the same run with another loss from iteration 200 on
 """
 
 
-def main(argv=None) -> None:
+def build_parser():
     defaults = TrainConfig()
     p = parser('cospeech-train', 'Train the co-speech gesture model on a prepared dataset; '
                'writes checkpoint.pt (every --checkpoint-every iterations), losses.csv, '
                'losses.png and the model bundle model.safetensors into the output folder.',
                EXAMPLES)
-    p.add_argument('dataset', help='dataset file from cospeech-prepare')
-    p.add_argument('-o', '--output', required=True, help='output folder')
-    p.add_argument('--variant', choices=VARIANTS, default=defaults.variant)
-    p.add_argument('--iterations', type=int, default=defaults.iterations)
-    p.add_argument('--batch-size', type=int, default=defaults.batch_size)
-    p.add_argument('--lr-g', type=float, default=defaults.lr_g)
-    p.add_argument('--lr-d', type=float, default=defaults.lr_d)
-    p.add_argument('--unroll-steps', type=int, default=defaults.unroll_steps)
+    p.add_argument('dataset', type=input_file, help='dataset file from cospeech-prepare')
+    p.add_argument('-o', '--output', required=True, type=output_folder, help='output folder')
+    p.add_argument('--variant', choices=VARIANTS, default=defaults.variant,
+                   help='unrolled: Algorithm 2; cgan: no unrolling; deterministic: the L1 '
+                        'baseline without noise')
+    p.add_argument('--iterations', type=int, default=defaults.iterations,
+                   help='G steps in all (warm start included)')
+    p.add_argument('--batch-size', type=int, default=defaults.batch_size, help='takes per batch')
+    p.add_argument('--lr-g', type=float, default=defaults.lr_g, help="G's Adam learning rate")
+    p.add_argument('--lr-d', type=float, default=defaults.lr_d, help="D's Adam learning rate")
+    p.add_argument('--unroll-steps', type=int, default=defaults.unroll_steps,
+                   help="D steps unrolled per G step (Algorithm 2's K)")
     p.add_argument('--real-label', type=float, default=defaults.real_label,
                    help="D's target for real frames (< 1: one-sided label smoothing; not in the paper)")
     p.add_argument('--variety-samples', type=int, default=defaults.variety_samples,
@@ -71,12 +74,14 @@ def main(argv=None) -> None:
                    help='write G to output/snapshots/ every N iterations, for cospeech-select')
     p.add_argument('--no-restore', action='store_true',
                    help="don't restore D after unrolling (what the authors' train.py does)")
-    p.add_argument('--seed', type=int, default=defaults.seed)
+    p.add_argument('--seed', type=int, default=defaults.seed,
+                   help='seed of the weights, batches and noise')
     p.add_argument('--device', default=defaults.device, help='auto, cpu, cuda, cuda:1, ...')
     p.add_argument('--bf16', action='store_true', help='bfloat16 autocast')
-    p.add_argument('--checkpoint-every', type=int, default=defaults.checkpoint_every)
+    p.add_argument('--checkpoint-every', type=int, default=defaults.checkpoint_every,
+                   help='write output/checkpoint.pt every N iterations')
     p.add_argument('--resume', action='store_true', help='continue from output/checkpoint.pt')
-    p.add_argument('--branch-from', metavar='CHECKPOINT',
+    p.add_argument('--branch-from', metavar='CHECKPOINT', type=input_file,
                    help="start from another run's checkpoint.pt (weights, optimisers, RNGs, "
                         'iteration, losses) and train on with these settings, e.g. a loss term '
                         'from that iteration on; the networks must match (a --resume of the '
@@ -84,8 +89,15 @@ def main(argv=None) -> None:
     p.add_argument('--keep-checkpoint', type=int, action='append', default=[], metavar='N',
                    help='also keep the checkpoint of iteration N, as checkpoints/iteration-N.pt '
                         '(repeatable), to --branch-from later')
-    p.add_argument('--no-progress', action='store_true')
-    args = p.parse_args(argv)
+    p.add_argument('--no-progress', action='store_true', help='no progress bar')
+    return p
+
+
+def main(argv=None) -> None:
+    args = build_parser().parse_args(argv)
+    from cospeech_ros_training.data.dataset import Dataset
+    from cospeech_ros_training.model.train import Trainer, distributed, init_distributed
+
     init_distributed()
     try:
         config = TrainConfig(variant=args.variant, iterations=args.iterations,

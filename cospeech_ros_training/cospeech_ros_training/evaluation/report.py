@@ -10,7 +10,7 @@ import csv
 import itertools
 import json
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -22,9 +22,8 @@ from cospeech_ros.model.generate import generate_poses
 from cospeech_ros_training.data.dataset import Dataset
 from cospeech_ros_training.evaluation import metrics, probes
 from cospeech_ros_training.evaluation.known_answer import frame_labels, known_answer_metrics, load_truth
+from cospeech_ros_training.evaluation.settings import CHUNK_FRAMES, EvaluationSettings
 from cospeech_ros_training.synth import gestures
-
-CHUNK_FRAMES = (20, 30, 40, 50, 60)
 
 
 @dataclass
@@ -35,16 +34,6 @@ class Row:
     bundle: ModelBundle | None          # None = the ground truth (or the oracle)
     chunk_frames: int | None = None
     oracle: bool = False                # fitted on the truth's other draws (known answer)
-
-
-@dataclass
-class EvaluationSettings:
-    runs: int = 5                        # the paper averages five calculations
-    samples: int = 5                     # motions per test utterance for the known-answer metrics
-    seed: int = 0
-    probe_seeds: int = 10
-    histogram_bins: int = 40
-    extra: dict = field(default_factory=dict)
 
 
 ORACLE = 'Oracle (independent truth draws)'

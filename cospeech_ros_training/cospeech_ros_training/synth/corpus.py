@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import os
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -24,18 +24,12 @@ from cospeech_ros.features.prosody import extract_prosody
 from cospeech_ros_training.motion.bvh import Bvh
 from cospeech_ros_training.motion.joint_maps import builtin_maps, bvh_to_poses
 from cospeech_ros_training.synth import gestures
+from cospeech_ros_training.synth.settings import CorpusSettings
 from cospeech_ros_training.synth.skeleton import FPS, FRAME_TIME, arm_ik, synthetic_joints, write_motion
 from cospeech_ros_training.synth.speech import draw_utterance, render
 
 FIRST_ID = 20
 TRAILING_SILENCE_S = 0.7
-
-
-@dataclass(frozen=True)
-class CorpusSettings:
-    utterances: int = 170
-    samples: int = 5          # ground-truth draws per utterance (K)
-    seed: int = 0
 
 
 def _rng(seed: int, *keys: int) -> np.random.Generator:
