@@ -24,6 +24,7 @@
   <exec_depend>control_msgs</exec_depend>
 
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
@@ -35,8 +36,10 @@
   <test_depend>launch_testing</test_depend>
   <test_depend>builtin_interfaces</test_depend>
   <test_depend>rcl_interfaces</test_depend>
-  <test_depend>python3-scipy</test_depend>
   <test_depend>python3-rosbags-pip</test_depend>
+  <!-- an independent MCAP and ROS 2 decoder for the demo bag, a URDF library for its transforms -->
+  <test_depend>python3-mcap-ros2-support-pip</test_depend>
+  <test_depend>python3-yourdfpy-pip</test_depend>
   <test_depend>launch_testing_ros</test_depend>
 
   <export>

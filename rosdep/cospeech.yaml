@@ -9,6 +9,19 @@ espeak-ng:
   debian: [espeak-ng]
   fedora: [espeak-ng]
   ubuntu: [espeak-ng]
+python3-mcap-ros2-support-pip:
+  debian:
+    pip:
+      packages: [mcap-ros2-support]
+  fedora:
+    pip:
+      packages: [mcap-ros2-support]
+  osx:
+    pip:
+      packages: [mcap-ros2-support]
+  ubuntu:
+    pip:
+      packages: [mcap-ros2-support]
 python3-praat-parselmouth-pip:
   debian:
     pip:

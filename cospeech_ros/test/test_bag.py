@@ -16,7 +16,7 @@ import yaml
 
 rclpy = pytest.importorskip('rclpy', reason='rclpy is not importable: run the tests through make test')
 
-from rclpy.qos import qos_profile_sensor_data  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rclpy.serialization import deserialize_message  # noqa: E402
 from ros_env import isolated_ros_env  # noqa: E402
 from rosbags.rosbag2 import Reader  # noqa: E402
@@ -108,7 +108,10 @@ def player_and_subscriber(tmp_path, bag, rate: float, qos):
 def test_player_publishes_the_recorded_messages_paced_by_rate(tmp_path, speech_wav):
     bag = tmp_path / 'b'
     count = write_audio_bag(read_wav(speech_wav), bag, start_ns=5 * 10**9)
-    with player_and_subscriber(tmp_path, bag, 4.0, qos_profile_sensor_data) as (node, player, got):
+    # best effort, as the bag offers it, with a history deep enough that a subscriber starved of
+    # CPU for a moment (a busy machine) loses nothing it was sent
+    deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
+    with player_and_subscriber(tmp_path, bag, 4.0, deep) as (node, player, got):
         started = time.monotonic()
         assert player.play() == count
         took = time.monotonic() - started

@@ -8,7 +8,8 @@ pause, so the same speech shows the model's two motions for it. Leaves in the ou
     demo.mp4          the generated skeleton next to the simulated robot, with the speech
     joints.png        the robot's joint angles against f0 and intensity over time
     repeat.png        the hands' heights in each repetition of the utterance, over each other
-    bag/              all topics (ros2 bag play bag/ on a ROS install)
+    bag/              all topics, with /robot_description, /tf_static and /tf for a 3-D view
+                      (ros2 bag play bag/ on a ROS install; Foxglove opens it as it is)
     summary.json      frames, trajectories accepted/rejected, limit violations (the simulated
                       controller's count and one from outside the nodes), late and unsent
                       trajectories, latency, the distance between the repetitions' motions,
@@ -28,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cospeech_ros.cli.common import fail, parser
+from cospeech_ros.cli.common import fail, input_file, output_folder, parser
 from cospeech_ros.timebase import FRAME_PERIOD
 from cospeech_ros_sim.plotting import pyplot
 
@@ -105,11 +106,13 @@ def run(out: Path, wav: str | None, model: str, realtime: float, repeat: int = 2
 
     from cospeech_ros.features.audio import read_wav
     from cospeech_ros.nodes.bringup import build_nodes
+    from cospeech_ros.retarget.urdf import urdf_for
     from cospeech_ros.ros.audio_stream import audio_chunks, publish_paced
     from cospeech_ros.ros.bag import BagRecorder
     from cospeech_ros.ros.diagnostics import status_values
     from cospeech_ros.ros.watch import PipelineWatch
     from cospeech_ros_msgs.msg import AudioChunk, Prosody, SkeletonFrame
+    from cospeech_ros_sim.bag_transforms import TransformRecorder
 
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     wav_path, period = speech(out, wav, repeat)
@@ -127,6 +130,7 @@ def run(out: Path, wav: str | None, model: str, realtime: float, repeat: int = 2
         import shutil
         shutil.rmtree(bag_path)
     recorder = BagRecorder(demo, bag_path, topics, sensor_topics=('/robot_speech',))
+    transforms = TransformRecorder(recorder, urdf_for(nodes[1].robot), demo.get_clock().now().nanoseconds)
     log = {'prosody': [], 'joints': [], 'skeleton': [], 'status': [], 'trajectory': []}
     lock = threading.Lock()
 
@@ -144,6 +148,7 @@ def run(out: Path, wav: str | None, model: str, realtime: float, repeat: int = 2
 
     demo.create_subscription(Prosody, '/prosody', keep('prosody'), 500)
     demo.create_subscription(JointState, '/joint_states', keep('joints'), 500)
+    demo.create_subscription(JointState, '/joint_states', transforms.joint_state, 500)
     demo.create_subscription(SkeletonFrame, '/skeleton', keep('skeleton'), 500)
     demo.create_subscription(DiagnosticArray, '/diagnostics', keep_arm_status, 50)
     demo.create_subscription(JointTrajectory, f'/{controller}/joint_trajectory', keep('trajectory'), 500)
@@ -336,19 +341,40 @@ def write_video(path: Path, wav: Path, duration: float, skeleton: tuple, joints:
     return path
 
 
-def main(argv=None) -> None:
+def build_parser():
     p = parser('cospeech-demo', __doc__, EXAMPLES)
-    p.add_argument('-o', '--output', default='out/demo')
-    p.add_argument('--wav', help='speech to use (default: an espeak-ng sentence)')
-    p.add_argument('--model', default='', help='model bundle, or a shipped one: default (the stochastic '
-                   'CGAN) or baseline (deterministic)')
-    p.add_argument('--realtime', type=float, default=1.0, help='speed of the audio stream')
+    p.add_argument('-o', '--output', default='out/demo', type=output_folder,
+                   help='folder for the video, figures, bag and summary (created)')
+    p.add_argument('--wav', type=input_file, help='speech to use (default: an espeak-ng sentence)')
+    p.add_argument('--model', default='', help='model bundle, or a shipped one: default (the '
+                   'stochastic CGAN) or baseline (deterministic)')
+    p.add_argument('--realtime', type=float, default=1.0,
+                   help='speed of the audio stream (2 = twice real time)')
     p.add_argument('--repeat', type=int, default=2,
                    help='how many times the utterance is spoken (a stochastic model moves '
                         'differently each time)')
-    args = p.parse_args(argv)
-    if args.repeat < 1:
-        fail('--repeat must be >= 1')
+    return p
+
+
+def check_inputs(wav: str | None, model: str) -> None:
+    """The speech and the model, read before the output folder is made and the nodes start."""
+    from cospeech_ros.features.audio import AudioFormatError, read_wav
+    from cospeech_ros.model.bundle import BundleError
+    from cospeech_ros.model.generate import load_model
+
+    try:
+        if wav:
+            read_wav(wav)
+        load_model(model or None)
+    except (AudioFormatError, BundleError, ValueError) as err:
+        fail(str(err))
+
+
+def main(argv=None) -> None:
+    args = build_parser().parse_args(argv)
+    if args.repeat < 1 or args.realtime <= 0:
+        fail('--repeat must be >= 1 and --realtime > 0')
+    check_inputs(args.wav, args.model)
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
     result = run(out, args.wav, args.model, args.realtime, args.repeat)

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import io
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -31,7 +33,10 @@ def test_repetitions_are_aligned_by_their_audio_stamps():
     assert repetition_distance_cm(motions[:1]) is None
 
 
-def test_demo_leaves_what_a_person_wants_to_look_at(tmp_path):
+@pytest.fixture(scope='module')
+def demo_out(tmp_path_factory) -> Path:
+    """One cospeech-demo run (two repetitions at twice real time) that the tests below read."""
+    tmp_path = tmp_path_factory.mktemp('demo')
     wav = espeak(tmp_path / 'hi.wav', 'Hello there, I am moving my arms while I talk.')
     # a noise that moves the arms (an untrained G's barely does: 0.3-0.4 cm, below the bound)
     model = random_bundle(tmp_path / 'm.safetensors', noise_gain=10.0)
@@ -40,6 +45,11 @@ def test_demo_leaves_what_a_person_wants_to_look_at(tmp_path):
                              '--model', str(model), '--realtime', '2'], env=isolated_ros_env(tmp_path),
                             capture_output=True, text=True, timeout=240)
     assert result.returncode == 0, result.stderr[-3000:]
+    return out
+
+
+def test_demo_leaves_what_a_person_wants_to_look_at(demo_out):
+    out = demo_out
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['prosody_frames'] > 40 and summary['trajectories_accepted'] > 5
     assert summary['trajectories_rejected'] == 0 and summary['limit_violations'] == 0
@@ -62,6 +72,63 @@ def test_demo_leaves_what_a_person_wants_to_look_at(tmp_path):
             msg = reader.deserialize(raw, prosody.msgtype)
             assert msg.seq == 0 and len(msg.features) == 6
             break
+
+
+def test_the_bag_replays_in_3d_the_transforms_move_the_hands_as_the_joint_states_say(demo_out):
+    """Read with the MCAP project's own ROS 2 decoder (not rosbags, which wrote it): the robot's
+    description and static transforms, latched, and for each joint state a /tf message whose
+    transforms put the hands where the URDF's forward kinematics (yourdfpy) puts them."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from yourdfpy import URDF
+
+    [mcap_file] = (demo_out / 'bag').glob('*.mcap')
+    with open(mcap_file, 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        channels = {c.topic: c for c in reader.get_summary().channels.values()}
+        for topic in ('/robot_description', '/tf_static'):
+            assert 'durability: transient_local' in channels[topic].metadata['offered_qos_profiles'], topic
+        messages = [(channel.topic, msg) for _, channel, _, msg in reader.iter_decoded_messages(
+            topics=['/robot_description', '/tf_static', '/tf', '/joint_states'])]
+    def stamp(header):
+        return header.stamp.sec * 10**9 + header.stamp.nanosec
+
+    [description] = [m.data for t, m in messages if t == '/robot_description']
+    urdf = URDF.load(io.StringIO(description), load_meshes=False, build_scene_graph=True)
+    states = [m for t, m in messages if t == '/joint_states']
+    tf = {stamp(m.transforms[0].header): m for t, m in messages if t == '/tf'}
+    assert len(states) > 50 and abs(len(tf) - len(states)) <= 1      # the last may miss the bag's end
+    [static] = [m for t, m in messages if t == '/tf_static']
+    assert not static.transforms          # the simulated body has no fixed joint
+
+    hands = {'left_elbow_bend_link', 'right_elbow_bend_link'}
+    moved = 0.0
+    for state in states[:-1:10]:
+        transforms = tf[stamp(state.header)]
+        assert {stamp(t.header) for t in transforms.transforms} == {stamp(state.header)}
+        assert {t.child_frame_id for t in transforms.transforms} >= hands
+        expected = dict(zip(state.name, state.position))
+        urdf.update_cfg(expected)
+        for hand in hands:
+            np.testing.assert_allclose(chain_position(transforms.transforms, hand, urdf.base_link),
+                                       urdf.get_transform(hand, urdf.base_link)[:3, 3], atol=1e-6)
+        moved = max(moved, abs(expected['right_shoulder_pitch'] - states[0].position[
+            list(states[0].name).index('right_shoulder_pitch')]))
+    assert moved > 0.05, 'the arm never moved: nothing was checked'
+
+
+def chain_position(transforms, link: str, root: str) -> np.ndarray:
+    """The origin of `link` in `root`, composed from a TFMessage's edges (parent <- child)."""
+    from scipy.spatial.transform import Rotation
+
+    edges = {t.child_frame_id: t for t in transforms}
+    position = np.zeros(3)
+    while link != root:
+        t = edges[link].transform
+        rotation = Rotation.from_quat([t.rotation.x, t.rotation.y, t.rotation.z, t.rotation.w])
+        position = rotation.apply(position) + np.array([t.translation.x, t.translation.y, t.translation.z])
+        link = edges[link].header.frame_id
+    return position
 
 
 def test_say_goes_from_text_to_speech_and_motion_in_sync(tmp_path):

@@ -161,8 +161,25 @@ class BagRecorder:
                                                     offered_qos_profiles=[qos_to_bag(profile)])
             node.create_subscription(cls, topic, lambda msg, c=connection: self._write(c, msg), profile)
 
+    def derived_topic(self, topic: str, type_name: str, latched: bool = False):
+        """A topic this process computes and writes itself (not subscribed): returns write(message).
+
+        `message` is a rosbags message of `type_name` (from `self.store.types`), so the topic needs
+        no Python message package (tf2_msgs is not among the ROS wheels). `latched` records it as
+        robot_state_publisher offers /tf_static and /robot_description (transient local), so a
+        replay hands it to subscribers that join late.
+        """
+        profile = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL) if latched else \
+            QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        connection = self.writer.add_connection(topic, type_name, typestore=self.store,
+                                                offered_qos_profiles=[qos_to_bag(profile)])
+        return lambda message: self._write_cdr(connection, self.store.serialize_cdr(message, type_name))
+
     def _write(self, connection, msg) -> None:
-        data = serialize_message(msg)
+        self._write_cdr(connection, serialize_message(msg))
+
+    def _write_cdr(self, connection, data) -> None:
         with self.lock:
             if self.writer is not None:
                 self.writer.write(connection, self.clock.now().nanoseconds, data)
@@ -201,8 +218,18 @@ class BagPlayer:
                              f'{sorted({c.topic for c in self.reader.connections})}')
         self.publishers = {}
         self.upgrades = {}        # connection id -> the bytes as the current definition has them
-        for c in self.connections:
-            cls = _message_class(c.msgtype)
+        # topics whose message package this install lacks (tf2_msgs on the wheels), when the
+        # whole bag is played: they are left out, and said; a topic asked for by name is an error
+        self.skipped: dict[str, str] = {}
+        for c in list(self.connections):
+            try:
+                cls = _message_class(c.msgtype)
+            except ValueError:
+                if wanted is not None:
+                    raise
+                self.skipped[c.topic] = c.msgtype
+                self.connections.remove(c)
+                continue
             self.publishers[c.id] = node.create_publisher(cls, c.topic, qos_from_bag(
                 list(getattr(c.ext, 'offered_qos_profiles', []))))
             upgrade = definition_upgrade(c)
