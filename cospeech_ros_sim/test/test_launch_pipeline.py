@@ -1,6 +1,6 @@
 """The integration scenarios as a launch_testing test, for full ROS 2 installs.
 
-`colcon test --packages-select cospeech_ros` (or `launch_test test/test_launch_pipeline.py`)
+`colcon test --packages-select cospeech_ros_sim` (or `launch_test test/test_launch_pipeline.py`)
 starts gesture.launch.py with the simulated arm, waits for the nodes with
 launch_testing_ros.WaitForTopics, replays bags of espeak-ng speech and applies the same checks as
 test_integration.py (pipeline_checks.py). Where launch_testing is missing (the PyPI wheels) the
@@ -19,9 +19,11 @@ from pathlib import Path
 
 import pytest
 
-# pytest puts this folder on sys.path for its helpers (pipeline_checks); `launch_test FILE`
-# imports the file by path and does not, so a run outside pytest needs it here.
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+# pytest puts this folder and cospeech_ros's test folder on sys.path for their helpers
+# (pipeline_checks, waiting); `launch_test FILE` imports the file by path and does not, so a run
+# outside pytest needs them here.
+HERE = Path(__file__).resolve().parent
+sys.path[:0] = [str(HERE), str(HERE.parents[1] / 'cospeech_ros' / 'test')]
 
 pytest.importorskip(
     'launch_testing', reason='launch_testing is not installed (it comes with a ROS 2 install, not '
