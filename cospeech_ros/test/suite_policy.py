@@ -63,7 +63,8 @@ def pytest_addoption(parser):
 
 def pytest_collection_modifyitems(config, items):
     for item in items:
-        if item.module is not None and _uses_ros(item.module):
+        module = getattr(item, 'module', None)    # launch_testing's items have none: they launch nodes
+        if module is None or _uses_ros(module):
             record_kind(item.nodeid, 'ros')
         if getattr(getattr(item, 'obj', None), 'is_hypothesis_test', False):
             record_kind(item.nodeid, 'property')
