@@ -22,8 +22,8 @@ import pytest
 # pytest puts this folder and cospeech_ros's test folder on sys.path for their helpers
 # (pipeline_checks, waiting); `launch_test FILE` imports the file by path and does not, so a run
 # outside pytest needs them here.
-HERE = Path(__file__).resolve().parent
-sys.path[:0] = [str(HERE), str(HERE.parents[1] / 'cospeech_ros' / 'test')]
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / 'cospeech_ros' / 'test'))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 pytest.importorskip(
     'launch_testing', reason='launch_testing is not installed (it comes with a ROS 2 install, not '
