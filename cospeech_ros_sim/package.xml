@@ -29,6 +29,8 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>ffmpeg</exec_depend>
+  <!-- live_view_node only (off by default); it says what to install when it is missing -->
+  <exec_depend>python3-foxglove-sdk-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-pytest-timeout</test_depend>
@@ -40,6 +42,9 @@
   <!-- an independent MCAP and ROS 2 decoder for the demo bag, a URDF library for its transforms -->
   <test_depend>python3-mcap-ros2-support-pip</test_depend>
   <test_depend>python3-yourdfpy-pip</test_depend>
+  <!-- a Foxglove WebSocket client for the live view's test, and its protobuf messages -->
+  <test_depend>python3-websockets</test_depend>
+  <test_depend>python3-protobuf</test_depend>
   <test_depend>launch_testing_ros</test_depend>
 
   <export>

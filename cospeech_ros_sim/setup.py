@@ -27,6 +27,7 @@ setup(
             'cospeech-demo = cospeech_ros_sim.demo:main',
             'cospeech-say = cospeech_ros_sim.say:main',
             'sim_arm_node = cospeech_ros_sim.sim_arm_node:main',
+            'live_view_node = cospeech_ros_sim.live_view_node:main',
         ],
     },
 )

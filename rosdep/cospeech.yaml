@@ -9,6 +9,19 @@ espeak-ng:
   debian: [espeak-ng]
   fedora: [espeak-ng]
   ubuntu: [espeak-ng]
+python3-foxglove-sdk-pip:
+  debian:
+    pip:
+      packages: [foxglove-sdk]
+  fedora:
+    pip:
+      packages: [foxglove-sdk]
+  osx:
+    pip:
+      packages: [foxglove-sdk]
+  ubuntu:
+    pip:
+      packages: [foxglove-sdk]
 python3-mcap-ros2-support-pip:
   debian:
     pip:

@@ -1,7 +1,7 @@
 # Written by scripts/rosdistro_keys.py; do not edit. The keys of our package.xml
 # files that ros/rosdistro defines (rosdep/base.yaml, rosdep/python.yaml, <distro>/distribution.yaml).
 source: ros/rosdistro 8468e88ccd523427f9131e39d2af0938f1c298b2 2026-08-22
-refreshed: '2026-12-21'
+refreshed: '2026-12-23'
 system_keys:
   ffmpeg: [arch, debian, fedora, freebsd, gentoo, macports, nixos, openembedded, opensuse, rhel, slackware,
     ubuntu]
@@ -13,6 +13,7 @@ system_keys:
   python3-numpy: [alpine, arch, debian, fedora, freebsd, gentoo, nixos, openembedded, opensuse, rhel,
     ubuntu]
   python3-packaging: [alpine, arch, debian, fedora, freebsd, gentoo, nixos, openembedded, rhel, ubuntu]
+  python3-protobuf: [alpine, debian, fedora, gentoo, nixos, openembedded, rhel, ubuntu]
   python3-pytest: [alpine, arch, debian, fedora, freebsd, gentoo, nixos, openembedded, opensuse, osx,
     rhel, ubuntu]
   python3-pytest-timeout: [arch, debian, fedora, freebsd, gentoo, nixos, openembedded, opensuse, rhel,
@@ -25,6 +26,7 @@ system_keys:
   python3-sklearn: [debian, fedora, gentoo, nixos, osx, ubuntu]
   python3-torch: [arch, debian, gentoo, nixos, opensuse, osx, ubuntu]
   python3-tqdm: [alpine, debian, fedora, nixos, openembedded, osx, rhel, ubuntu]
+  python3-websockets: [arch, debian, fedora, gentoo, nixos, openembedded, rhel, ubuntu]
   python3-yaml: [alpine, arch, debian, fedora, freebsd, gentoo, nixos, openembedded, opensuse, osx, rhel,
     ubuntu]
   python3-yourdfpy-pip: ['*']

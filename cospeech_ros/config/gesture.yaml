@@ -59,3 +59,10 @@ sim_arm_node:
     semantics: jazzy        # jazzy and kilted behave alike; master: allow_trajectory_replacement
     interpolate_from_desired_state: true   # as config/controllers.yaml sets for streaming
     allow_partial_joints_goal: false
+live_view_node:             # live_view:=true (cospeech-bringup --live-view): the robot in Foxglove
+  ros__parameters:
+    robot: sim
+    robot_description_file: ''   # a URDF of your own robot instead of the simulated body
+    host: 127.0.0.1         # 0.0.0.0 to be seen from other machines
+    port: 8765
+    rate: 30.0              # most /tf updates per second sent to viewers

@@ -69,10 +69,12 @@ def parse_bool(name: str, value) -> bool:
 
 def node_specs(robot: str = 'sim', controller: str = '', model: str = '',
                use_sim_arm: bool = False, audio_topic: str = 'robot_speech', output: str = 'trajectory',
-               head: bool = True, speech: bool = False) -> list[NodeSpec]:
+               head: bool = True, speech: bool = False, live_view: bool = False) -> list[NodeSpec]:
     """The nodes of the pipeline.
 
     `speech`: also speech_node (text -> the robot's speech on `audio_topic`, played in sync).
+
+    `live_view`: also live_view_node (cospeech_ros_sim): the robot in Foxglove, without RViz.
 
     `output`: trajectories for joint_trajectory_controller, or 'naoqi' to also run
     naoqi_bridge_node, which plays them to naoqi_driver2's joint_angles.
@@ -91,21 +93,30 @@ def node_specs(robot: str = 'sim', controller: str = '', model: str = '',
         specs.append(NodeSpec('sim_arm_node', {'robot': robot, 'controller': controller,
                                                'allow_partial_joints_goal': not head},
                               package=SIM_PACKAGE))
+    if live_view:
+        specs.append(NodeSpec('live_view_node', {'robot': robot}, package=SIM_PACKAGE))
     return specs
 
 
-def check_arguments(robot: str, model: str, params: str, use_sim_arm: bool = False) -> None:
+def check_arguments(robot: str, model: str, params: str, use_sim_arm: bool = False,
+                    live_view: bool = False) -> None:
     """Refuse, before anything starts, what would leave a launch half up.
 
-    An unknown robot, a model or parameters file that does not exist, the simulated arm where
-    its package is not installed.
+    An unknown robot, a model or parameters file that does not exist, the simulated arm or the
+    live view where their package (or the Foxglove SDK) is not installed.
     """
+    import importlib.util
+
     from cospeech_ros.retarget.robot import RobotConfig
 
     RobotConfig.load(robot)
-    if use_sim_arm and not installed(SIM_PACKAGE):
-        raise ValueError(f'the simulated arm is in {SIM_PACKAGE}, which is not installed: build it '
-                         f'beside cospeech_ros (`make demo` does), or run without the simulated arm')
+    for wanted, what in ((use_sim_arm, 'the simulated arm'), (live_view, 'the live view')):
+        if wanted and not installed(SIM_PACKAGE):
+            raise ValueError(f'{what} is in {SIM_PACKAGE}, which is not installed: build it beside '
+                             f'cospeech_ros (`make demo` does), or run without {what}')
+    if live_view and importlib.util.find_spec('foxglove') is None:
+        raise ValueError('the live view needs the Foxglove SDK: pip install foxglove-sdk '
+                         '(requirements/sim.txt), or run without the live view')
     from cospeech_ros.model.generate import SHIPPED
 
     if model and model not in SHIPPED and not Path(model).is_file():

@@ -31,6 +31,8 @@ ARGUMENTS = {
     'use_sim_arm': ('false', 'also start the simulated arm (cospeech_ros_sim)'),
     'speech': ('false', 'also start speech_node: text on /say or the /skill/say action -> speech and '
                         'gestures in sync'),
+    'live_view': ('false', 'also start live_view_node (cospeech_ros_sim): the robot in Foxglove '
+                           'on ws://127.0.0.1:8765, for installs without RViz'),
     'audio_topic': ('robot_speech', 'the robot\'s own speech (prosody_node\'s audio_message type)'),
     'params': ('', 'parameters YAML (empty = the package\'s config/gesture.yaml)'),
     'namespace': ('', 'namespace of every node and topic (except /diagnostics)'),
@@ -41,12 +43,13 @@ ARGUMENTS = {
 def nodes(context):
     value = lambda name: LaunchConfiguration(name).perform(context)  # noqa: E731
     check_arguments(value('robot'), value('model'), value('params'),
-                    parse_bool('use_sim_arm', value('use_sim_arm')))
+                    parse_bool('use_sim_arm', value('use_sim_arm')),
+                    parse_bool('live_view', value('live_view')))
     use_sim_time = parse_bool('use_sim_time', value('use_sim_time'))
     specs = node_specs(value('robot'), value('controller'), value('model'),
                        parse_bool('use_sim_arm', value('use_sim_arm')), value('audio_topic'),
                        value('output'), parse_bool('head', value('head')),
-                       parse_bool('speech', value('speech')))
+                       parse_bool('speech', value('speech')), parse_bool('live_view', value('live_view')))
     params = value('params') or str(default_params_file())
     return [Node(package=spec.package, executable=spec.executable, name=spec.executable,
                  namespace=value('namespace'),

@@ -30,6 +30,8 @@ IMPORT_KEYS = {
     'pytest': 'python3-pytest', 'hypothesis': 'python3-hypothesis', 'catkin_pkg': 'python3-catkin-pkg',
     'threadpoolctl': 'python3-threadpoolctl', 'rosdep2': 'python3-rosdep',
     'packaging': 'python3-packaging', 'yourdfpy': 'python3-yourdfpy-pip',
+    'foxglove': 'python3-foxglove-sdk-pip', 'websockets': 'python3-websockets',
+    'google': 'python3-protobuf',
     'mcap': 'python3-mcap-ros2-support-pip', 'mcap_ros2': 'python3-mcap-ros2-support-pip',
 }
 # ROS packages are imported under their own names.

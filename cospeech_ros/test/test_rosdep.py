@@ -97,4 +97,5 @@ def test_rosdep_cli_resolves_our_keys_from_the_documented_source_line(tmp_path):
     assert resolved == {'espeak-ng': ['espeak-ng'], 'python3-threadpoolctl': ['python3-threadpoolctl'],
                         'python3-praat-parselmouth-pip': ['praat-parselmouth'],
                         'python3-safetensors-pip': ['safetensors'],
-                        'python3-mcap-ros2-support-pip': ['mcap-ros2-support']}
+                        'python3-mcap-ros2-support-pip': ['mcap-ros2-support'],
+                        'python3-foxglove-sdk-pip': ['foxglove-sdk']}

@@ -38,6 +38,18 @@ class Transform:
     quaternion: np.ndarray         # (4,) x, y, z, w
 
 
+@dataclass(frozen=True)
+class Visual:
+    """A link's primitive visual (box, cylinder, sphere), in the link's frame; meshes are not read."""
+
+    link: str
+    shape: str                     # box, cylinder, sphere
+    xyz: np.ndarray
+    quaternion: np.ndarray         # x, y, z, w
+    size: np.ndarray               # box: x y z; cylinder: diameter diameter length (along z)
+    rgba: tuple[float, float, float, float]
+
+
 def _floats(text: str | None, default: str) -> np.ndarray:
     return np.array([float(v) for v in (text or default).split()])
 
@@ -73,6 +85,9 @@ class RobotModel:
         if len(roots) > 1 or (not self.joints and len(links) != 1):
             raise ValueError(f'the URDF {self.name!r} is not one tree: roots {sorted(roots)}')
         self.root = roots.pop() if roots else next(iter(links))
+        self.visuals = [v for link in root.findall('link') for v in _visuals(link)]
+        self.meshes = sorted({link.get('name') for link in root.findall('link')
+                              if link.find('visual/geometry/mesh') is not None})
         self.moving = [j for j in self.joints if j.kind in MOVING]
         self.fixed = [j for j in self.joints if j.kind not in MOVING]
 
@@ -107,3 +122,31 @@ class RobotModel:
         elif joint.kind == 'prismatic':
             translation = translation + joint.rotation.apply(joint.axis * q)
         return Transform(joint.parent, joint.child, translation, rotation.as_quat())
+
+
+def _origin(element) -> tuple[np.ndarray, Rotation]:
+    origin = element.find('origin') if element is not None else None
+    return (_floats(origin.get('xyz') if origin is not None else None, '0 0 0'),
+            Rotation.from_euler('xyz', _floats(origin.get('rpy') if origin is not None else None, '0 0 0')))
+
+
+def _visuals(link) -> list[Visual]:
+    found = []
+    for visual in link.findall('visual'):
+        geometry = visual.find('geometry')
+        shape = next((g for g in geometry if g.tag in ('box', 'cylinder', 'sphere')), None) \
+            if geometry is not None else None
+        if shape is None:
+            continue
+        if shape.tag == 'box':
+            size = _floats(shape.get('size'), '0 0 0')
+        elif shape.tag == 'cylinder':
+            d = 2 * float(shape.get('radius', 0))
+            size = np.array([d, d, float(shape.get('length', 0))])
+        else:
+            size = np.full(3, 2 * float(shape.get('radius', 0)))
+        color = visual.find('material/color')
+        rgba = tuple(_floats(color.get('rgba') if color is not None else None, '0.7 0.7 0.75 1'))
+        xyz, rotation = _origin(visual)
+        found.append(Visual(link.get('name'), shape.tag, xyz, rotation.as_quat(), size, rgba))
+    return found

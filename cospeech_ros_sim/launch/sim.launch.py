@@ -40,7 +40,7 @@ def actions(context):
     out = [IncludeLaunchDescription(
         PythonLaunchDescriptionSource(share_file('launch', 'gesture.launch.py')),
         launch_arguments={'use_sim_arm': 'true', 'robot': 'sim', 'model': value('model'),
-                          'namespace': value('namespace'),
+                          'namespace': value('namespace'), 'live_view': value('live_view'),
                           'use_sim_time': str(use_sim_time).lower()}.items())]
     if wanted['robot_state_publisher']:
         out.append(Node(package='robot_state_publisher', executable='robot_state_publisher',
@@ -61,6 +61,8 @@ def generate_launch_description():
         DeclareLaunchArgument('rviz', default_value='true', description='start RViz'),
         DeclareLaunchArgument('robot_state_publisher', default_value='true',
                               description='start robot_state_publisher (the TF of the sim body)'),
+        DeclareLaunchArgument('live_view', default_value='false',
+                              description='also the robot in Foxglove (ws://127.0.0.1:8765)'),
         DeclareLaunchArgument('model', default_value='', description='model bundle'),
         DeclareLaunchArgument('namespace', default_value='', description='namespace of everything'),
         DeclareLaunchArgument('use_sim_time', default_value='false', description='run on /clock'),

@@ -134,9 +134,9 @@ def test_a_request_beyond_the_limits_is_counted(arm):
 
 def test_launch_description_matches_the_yaml():
     config = yaml.safe_load(default_params_file().read_text())
-    specs = node_specs(use_sim_arm=True, output='naoqi', speech=True)
+    specs = node_specs(use_sim_arm=True, output='naoqi', speech=True, live_view=True)
     assert [s.executable for s in specs] == ['prosody_node', 'gesture_node', 'naoqi_bridge_node',
-                                             'speech_node', 'sim_arm_node']
+                                             'speech_node', 'sim_arm_node', 'live_view_node']
     assert specs[1].parameters['latency'] == SPEECH_LATENCY     # speech_node's sound waits as long
     assert set(config) == {s.executable for s in specs}
     for spec in specs:

@@ -15,6 +15,7 @@ EXAMPLES = '''\
   cospeech-bringup                                # the nodes on the sim robot, speech on /robot_speech
   cospeech-bringup --sim-arm                      # + the simulated arm that plays the trajectories
   cospeech-bringup --sim-arm --speech             # + speech_node: ros2 topic pub /say std_msgs/String ...
+  cospeech-bringup --sim-arm --live-view          # + the robot in Foxglove: ws://127.0.0.1:8765
   cospeech-bringup --robot nao --controller joint_trajectory_controller
   cospeech-bringup --params my.yaml --ros-args -r robot_speech:=/tts/audio   # ROS arguments after --ros-args
 '''
@@ -25,7 +26,8 @@ NODE_CLASSES = {'prosody_node': 'cospeech_ros.nodes.prosody_node:ProsodyNode',
                 'gesture_node': 'cospeech_ros.nodes.gesture_node:GestureNode',
                 'naoqi_bridge_node': 'cospeech_ros.nodes.naoqi_bridge_node:NaoqiBridgeNode',
                 'speech_node': 'cospeech_ros.nodes.speech_node:SpeechNode',
-                'sim_arm_node': 'cospeech_ros_sim.sim_arm_node:SimArmNode'}
+                'sim_arm_node': 'cospeech_ros_sim.sim_arm_node:SimArmNode',
+                'live_view_node': 'cospeech_ros_sim.live_view_node:LiveViewNode'}
 
 
 def node_class(executable: str):
@@ -72,6 +74,9 @@ def build_parser():
     p.add_argument('--sim-arm', action='store_true', help='also run the simulated arm')
     p.add_argument('--speech', action='store_true',
                    help='also run speech_node (text on /say or the /skill/say action)')
+    p.add_argument('--live-view', action='store_true',
+                   help='also run live_view_node: the robot and the skeleton in Foxglove '
+                        '(WebSocket on 127.0.0.1:8765), for installs without RViz')
     p.add_argument('--audio-topic', default='robot_speech',
                    help='the speech audio topic (cospeech_ros_msgs/AudioChunk)')
     return p
@@ -80,14 +85,15 @@ def build_parser():
 def main(argv=None) -> None:
     args, ros_args = build_parser().parse_known_args(argv)
     try:
-        check_arguments(args.robot, args.model, args.params or '', args.sim_arm)
+        check_arguments(args.robot, args.model, args.params or '', args.sim_arm, args.live_view)
     except ValueError as err:
         fail(str(err))
     from cospeech_ros.ros.node_tools import spin_nodes
 
     spin_nodes(node_factories(args.params, robot=args.robot, controller=args.controller,
                               model=args.model, use_sim_arm=args.sim_arm,
-                              audio_topic=args.audio_topic, speech=args.speech), ros_args, 'cospeech_bringup')
+                              audio_topic=args.audio_topic, speech=args.speech,
+                              live_view=args.live_view), ros_args, 'cospeech_bringup')
 
 
 if __name__ == '__main__':
