@@ -5,7 +5,7 @@ Brings up prosody_node, gesture_node and sim_arm_node (the same as cospeech-brin
 records every topic into a rosbag2 (MCAP) bag. The utterance is spoken twice (--repeat), with a
 pause, so the same speech shows the model's two motions for it. Leaves in the output folder:
 
-    demo.mp4          the generated skeleton next to the simulated robot, with the speech
+    demo.mp4          the generated skeleton beside the simulated robot in 3-D, with the speech
     joints.png        the robot's joint angles against f0 and intensity over time
     repeat.png        the hands' heights in each repetition of the utterance, over each other
     bag/              all topics, with /robot_description, /tf_static and /tf for a 3-D view
@@ -283,62 +283,16 @@ def plot_joints(result: dict, out: Path) -> Path:
 
 
 def render_video(result: dict, out: Path) -> Path:
-    """Left: the generated skeleton (SkeletonFrame); right: the simulated robot (joint states)."""
+    """The generated skeleton (SkeletonFrame) beside the simulated robot (joint states), in 3-D."""
     log, t0 = result['log'], result['start_wall']
     skeleton = (np.array([t - t0 for t, _ in log['skeleton']]),
                 np.array([[(p.x, p.y, p.z) for p in m.positions] for _, m in log['skeleton']]))
     joints = (np.array([t - t0 for t, _ in log['joints']]), np.array([m.position for _, m in log['joints']]))
+    from cospeech_ros_sim.video import write_video
+
+    title = f"cospeech-demo: {result['model'].description}"
     return write_video(out / 'demo.mp4', result['wav'], result['audio'].duration + 2.0, skeleton, joints,
-                       result['robot'])
-
-
-def write_video(path: Path, wav: Path, duration: float, skeleton: tuple, joints: tuple, robot) -> Path:
-    """A 20 fps MP4 with `wav` as its sound, from 0 to `duration` s.
-
-    Left the skeleton ((times s, (n, 11, 3) metres)), right the robot ((times s, (n, joints)
-    rad)); each video frame shows the first sample at or after its time.
-    """
-    import shutil
-
-    plt = pyplot()
-    from tqdm import tqdm
-
-    from cospeech_ros.motion.skeleton import BONES
-    from cospeech_ros.retarget.urdf import arm_points
-
-    times = np.arange(0, duration, FRAME_PERIOD)
-    sk_t, sk = skeleton
-    jt, q = joints
-    fig, axes = plt.subplots(1, 2, figsize=(9.6, 4.8), dpi=100)
-    for ax, title in zip(axes, ('generated skeleton (front)', f'simulated {robot.name} (front)')):
-        ax.set_xlim(0.6, -0.6)         # looking at the robot: its left on the right
-        ax.set_ylim(-0.1, 0.9)
-        ax.set_aspect('equal')
-        ax.set_title(title)
-        ax.axis('off')
-    bones = [axes[0].plot([], [], '-', lw=3, color='tab:blue')[0] for _ in BONES]
-    arm_lines = [axes[1].plot([], [], '-', lw=5, color='0.4')[0] for _ in range(5)]
-    cmd = [shutil.which('ffmpeg'), '-y', '-loglevel', 'error', '-f', 'rawvideo', '-pix_fmt', 'rgba',
-           '-s', '960x480', '-r', '20', '-i', '-', '-i', str(wav), '-c:a', 'aac',
-           '-c:v', 'libx264', '-pix_fmt', 'yuv420p', str(path)]
-    proc = subprocess.Popen(cmd, stdin=subprocess.PIPE)
-    for t in tqdm(times, desc=path.name, unit='frame'):
-        if len(sk_t):
-            frame = sk[min(np.searchsorted(sk_t, t), len(sk) - 1)]
-            for (a, b), line in zip(BONES, bones):
-                line.set_data([frame[a, 1], frame[b, 1]], [frame[a, 2], frame[b, 2]])
-        if len(jt):
-            pts = arm_points(robot, q[min(np.searchsorted(jt, t), len(q) - 1)])
-            chains = [('neck', 'head'), ('left_shoulder', 'left_elbow'), ('left_elbow', 'left_wrist'),
-                      ('right_shoulder', 'right_elbow'), ('right_elbow', 'right_wrist')]
-            for (a, b), line in zip(chains, arm_lines):
-                line.set_data([pts[a][0, 1], pts[b][0, 1]], [pts[a][0, 2], pts[b][0, 2]])
-        fig.canvas.draw()
-        proc.stdin.write(np.asarray(fig.canvas.buffer_rgba()).tobytes())
-    proc.stdin.close()
-    proc.wait()
-    plt.close(fig)
-    return path
+                       result['robot'], title)
 
 
 def build_parser():

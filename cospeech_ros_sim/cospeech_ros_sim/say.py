@@ -204,7 +204,7 @@ def video(run_result: dict, out: Path) -> Path | None:
     """say.mp4: skeleton and arm on the ROS clock, with the sound as played."""
     from cospeech_ros.features.audio import Audio, read_wav, write_wav
     from cospeech_ros.retarget.robot import RobotConfig
-    from cospeech_ros_sim.demo import write_video
+    from cospeech_ros_sim.video import write_video
 
     paths = sorted(run_result['speech_dir'].glob('utterance-*.json'))
     records = [(json.loads(p.read_text()), read_wav(p.with_suffix('.wav'))) for p in paths]
@@ -221,7 +221,8 @@ def video(run_result: dict, out: Path) -> Path | None:
     sk = np.array([p for _, _, p in skeleton])
     q = np.array([q for _, q in run_result['joints']])
     return write_video(out / 'say.mp4', wav, duration, (sk_t, sk), (jt, q),
-                       RobotConfig.load(run_result['robot']))
+                       RobotConfig.load(run_result['robot']),
+                       "cospeech-say: the robot's speech and its gestures")
 
 
 def plot(run_result: dict, out: Path) -> Path | None:

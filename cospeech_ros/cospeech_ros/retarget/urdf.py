@@ -29,15 +29,22 @@ def _joint(name, parent, child, xyz, axis, lower, upper, velocity):
             f'    <limit lower="{lower}" upper="{upper}" velocity="{velocity}" effort="10"/>\n  </joint>\n')
 
 
-def _link(name, length=0.0, along='x', radius=0.03):
+def _cylinder(xyz, rpy, radius, length):
+    return (f'    <visual>\n      <origin xyz="{xyz}" rpy="{rpy}"/>\n'
+            f'      <geometry><cylinder radius="{radius}" length="{length}"/></geometry>\n'
+            f'      <material name="grey"><color rgba="0.7 0.7 0.75 1"/></material>\n    </visual>\n')
+
+
+def _link(name, length=0.0, along='x', radius=0.03, shoulders=False):
     if not length:
         return f'  <link name="{name}"/>\n'
     offset = {'x': f'{length / 2} 0 0', 'z': f'0 0 {length / 2}'}[along]
     rpy = {'x': '0 1.5708 0', 'z': '0 0 0'}[along]
-    return (f'  <link name="{name}">\n    <visual>\n      <origin xyz="{offset}" rpy="{rpy}"/>\n'
-            f'      <geometry><cylinder radius="{radius}" length="{length}"/></geometry>\n'
-            f'      <material name="grey"><color rgba="0.7 0.7 0.75 1"/></material>\n'
-            f'    </visual>\n  </link>\n')
+    visuals = _cylinder(offset, rpy, radius, length)
+    if shoulders:       # the bar between the shoulder joints, along y
+        span = SHOULDER['left'][1] - SHOULDER['right'][1]
+        visuals += _cylinder(f'0 0 {SHOULDER["left"][2]}', '1.5708 0 0', 0.035, span)
+    return f'  <link name="{name}">\n{visuals}  </link>\n'
 
 
 def urdf_for(robot: RobotConfig) -> str:
@@ -49,7 +56,7 @@ def urdf_for(robot: RobotConfig) -> str:
                              f'(sign {j.sign}, offset {j.offset}); use the robot\'s own URDF')
     base = robot.base_frame
     out = ['<?xml version="1.0"?>\n', f'<robot name="cospeech_{robot.name}">\n',
-           _link(base, 0.42, 'z', 0.08)]
+           _link(base, 0.42, 'z', 0.08, shoulders=True)]
     chains = [('head', NECK, [('head_yaw', 0.0), ('head_pitch', HEAD)])]
     chains += [(side, SHOULDER[side], [(f'{side}_shoulder_pitch', 0.0), (f'{side}_shoulder_roll', UPPER_ARM),
                                        (f'{side}_elbow_yaw', 0.0), (f'{side}_elbow_bend', FOREARM)])
