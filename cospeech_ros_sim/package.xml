@@ -3,7 +3,7 @@
 <package format="3">
   <name>cospeech_ros_sim</name>
   <version>0.1.0</version>
-  <description>cospeech_ros without a robot: a simulated upper body that plays the trajectories as joint_trajectory_controller does, robot_state_publisher and RViz (sim.launch.py), stick-figure and robot videos, figures, and the demos (cospeech-demo, cospeech-say). Also the tests that run the whole pipeline against the simulated arm.</description>
+  <description>cospeech_ros without a robot: a simulated upper body that plays the trajectories as joint_trajectory_controller does, robot_state_publisher and RViz (sim.launch.py), a live view in Foxglove (live_view_node), the robot transforms of the demo bag, 3-D videos of the skeleton and the robot, figures, and the demos (cospeech-demo, cospeech-say). Also the tests that run the whole pipeline against the simulated arm.</description>
   <maintainer email="cospeech-ros@users.noreply.github.com">cospeech_ros maintainers</maintainer>
   <license>Apache-2.0</license>
 

@@ -95,7 +95,7 @@ def runtime_checkout(tmp_path_factory) -> tuple[Path, dict]:
     return checkout, env
 
 
-def test_the_runtime_install_has_nothing_of_the_lab_or_the_views(runtime_checkout):
+def test_the_runtime_install_has_nothing_of_the_lab_or_the_views(runtime_checkout, speech_wav):
     checkout, env = runtime_checkout
     listed = in_checkout(checkout, env, 'python', '-m', 'pip', 'list', '--format', 'json', timeout=120)
     assert listed.returncode == 0, listed.stderr
@@ -106,7 +106,7 @@ def test_the_runtime_install_has_nothing_of_the_lab_or_the_views(runtime_checkou
     assert {'cospeech_ros', 'cospeech_ros_msgs'} <= built
     assert not built & {'cospeech_ros_sim', 'cospeech_ros_training'}, built
     # a tool's option that needs the views says what to install, before any work and without a trace
-    preview = in_checkout(checkout, env, 'cospeech-generate', 'missing.wav', '-o', 'x.npy',
+    preview = in_checkout(checkout, env, 'cospeech-generate', str(speech_wav), '-o', 'x.npy',
                           '--preview', 'x.mp4', timeout=120)
     assert preview.returncode == 2, preview.stdout + preview.stderr
     assert 'cospeech_ros_sim' in preview.stderr and 'make demo' in preview.stderr, preview.stderr

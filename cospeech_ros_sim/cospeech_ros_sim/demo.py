@@ -231,14 +231,17 @@ def plot_repetitions(result: dict, out: Path) -> Path:
 
     plt = pyplot()
     motions = _motions(result)
+    # the frames every repetition has: each line the same stretch of the speech
+    frames = sorted(set.intersection(*(set(m) for m in motions))) if motions else []
+    base = JOINT_NAMES.index('Spine')     # the skeleton's lowest joint, at the hips
     fig, axes = plt.subplots(2, 1, figsize=(12, 5), dpi=90, sharex=True)
-    for ax, hand in zip(axes, ('RightHand', 'LeftHand')):
+    for ax, (hand, side) in zip(axes, (('RightHand', 'right'), ('LeftHand', 'left'))):
         j = JOINT_NAMES.index(hand)
         for r, motion in enumerate(motions):
-            frames = sorted(motion)
-            ax.plot(np.array(frames) * FRAME_PERIOD, [motion[k][j, 2] * 100 for k in frames],
+            ax.plot(np.array(frames) * FRAME_PERIOD,
+                    [(motion[k][j, 2] - motion[k][base, 2]) * 100 for k in frames],
                     label=f'repetition {r + 1}', lw=1.5)
-        ax.set_ylabel(f'{hand} height (cm)')
+        ax.set_ylabel(f'{side} hand above\nthe spine base (cm)')
         ax.grid(alpha=0.3)
     axes[0].legend()
     axes[1].set_xlabel('time since the repetition started (s, audio clock)')
@@ -262,7 +265,7 @@ def plot_joints(result: dict, out: Path) -> Path:
     db = np.array([m.intensity for _, m in log['prosody']])
     jt = np.array([t - t0 for t, _ in log['joints']])
     q = np.array([m.position for _, m in log['joints']])
-    fig, axes = plt.subplots(3, 1, figsize=(12, 8), dpi=90, sharex=True)
+    fig, axes = plt.subplots(3, 1, figsize=(13.5, 8), dpi=90, sharex=True)
     axes[0].plot(pt, np.where(f0 > 0, f0, np.nan), color='tab:purple')
     axes[0].set_ylabel('f0 (Hz)')
     axes[1].plot(pt, db, color='tab:orange')
@@ -271,7 +274,7 @@ def plot_joints(result: dict, out: Path) -> Path:
         axes[2].plot(jt, q[:, i], label=name, lw=1)
     axes[2].set_ylabel('joint angle (rad)')
     axes[2].set_xlabel('time since the speech started (s, arrival of messages)')
-    axes[2].legend(fontsize=7, ncol=5)
+    axes[2].legend(fontsize=7, loc='upper left', bbox_to_anchor=(1.005, 1.0), frameon=False)
     for ax in axes:
         ax.grid(alpha=0.3)
     fig.suptitle(f'{robot.name}: joint angles against prosody')

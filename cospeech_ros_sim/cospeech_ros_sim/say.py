@@ -227,6 +227,7 @@ def video(run_result: dict, out: Path) -> Path | None:
 
 def plot(run_result: dict, out: Path) -> Path | None:
     from cospeech_ros.features.audio import read_wav
+    from cospeech_ros.retarget.robot import RobotConfig
     from cospeech_ros_sim.plotting import pyplot
 
     records = sorted(run_result['speech_dir'].glob('utterance-*.json'))
@@ -249,7 +250,10 @@ def plot(run_result: dict, out: Path) -> Path | None:
             axes[0].text(start + word_start, 0.9, text, fontsize=7, rotation=45)
     jt = (np.array([t for t, _ in run_result['joints']]) - t0) / 1e9
     q = np.array([p for _, p in run_result['joints']])
-    axes[1].plot(jt, q, lw=1)
+    names = RobotConfig.load(run_result['robot']).joint_names
+    for i, name in enumerate(names):
+        axes[1].plot(jt, q[:, i], lw=1, label=name)
+    axes[1].legend(fontsize=7, loc='upper left', bbox_to_anchor=(1.005, 1.0), frameon=False)
     axes[0].set_ylabel('speech as played')
     axes[1].set_ylabel('joint angles (rad)')
     axes[1].set_xlabel('s since the first sound (ROS time; grey: word onsets)')
