@@ -51,8 +51,14 @@ def load_model(path: str | Path | None = None) -> ModelBundle:
 
 
 def generate_poses(bundle: ModelBundle, features: np.ndarray, seed: int | None = None,
-                   chunk_frames: int | None = 40) -> np.ndarray:
-    """(T, 6) unscaled features -> (T, 33) poses in cm; chunk_frames None = replicated noise."""
+                   chunk_frames: int | None = MODEL_CHUNK_FRAMES) -> np.ndarray:
+    """(T, 6) unscaled features -> (T, 33) poses in cm.
+
+    `chunk_frames`: Algorithm 1's F; MODEL_CHUNK_FRAMES (the default) = the model's own, as the
+    nodes and cospeech-generate use it (40 for a bundle that has none); None = one noise vector.
+    """
+    if chunk_frames == MODEL_CHUNK_FRAMES:
+        chunk_frames = chunk_frames_for(bundle)
     noise = None
     if bundle.noise_size:
         noise = noise_sequence(len(features), bundle.noise_size, chunk_frames, seed)
@@ -60,7 +66,7 @@ def generate_poses(bundle: ModelBundle, features: np.ndarray, seed: int | None =
 
 
 def generate_from_audio(bundle: ModelBundle, audio: Audio, seed: int | None = None,
-                        chunk_frames: int | None = 40, samples: int = 1) -> np.ndarray:
+                        chunk_frames: int | None = MODEL_CHUNK_FRAMES, samples: int = 1) -> np.ndarray:
     """(samples, T, 33) poses for one utterance; sample k uses seed + k (when seed is given)."""
     features = extract_prosody(audio).features
     seeds = [None if seed is None else seed + k for k in range(samples)]
