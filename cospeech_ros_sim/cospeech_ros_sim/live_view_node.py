@@ -58,6 +58,7 @@ class LiveViewNode(Node):
             raise ValueError(f'live_view_node needs the Foxglove SDK ({err}): {INSTALL}') from err
         self.fox = messages
         self.model = RobotModel(robot_description(p('robot'), p('robot_description_file')))
+        self.static = self.model.static_transforms()       # the fixed joints', the same every time
         if self.model.meshes:
             self.get_logger().info(f'mesh visuals are not drawn, only their frames: '
                                    f'{", ".join(self.model.meshes)}')
@@ -90,7 +91,7 @@ class LiveViewNode(Node):
         m = self.fox
         stamp = m.Timestamp(msg.header.stamp.sec, msg.header.stamp.nanosec)
         positions = dict(zip(msg.name, msg.position))
-        edges = self.model.static_transforms() + self.model.moving_transforms(positions)
+        edges = self.static + self.model.moving_transforms(positions)
         self.tf.log(m.FrameTransforms(transforms=[
             m.FrameTransform(timestamp=stamp, parent_frame_id=e.parent, child_frame_id=e.child,
                              translation=m.Vector3(**dict(zip('xyz', map(float, e.translation)))),

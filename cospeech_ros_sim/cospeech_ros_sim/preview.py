@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
 
 from cospeech_ros.motion.skeleton import BONES, HIPS_POSITION_CM, as_joints
 from cospeech_ros.timebase import FRAME_RATE
-from cospeech_ros_sim.plotting import pyplot
+from cospeech_ros_sim.plotting import ffmpeg_video, pyplot
 
 
 def draw_skeleton(ax, frame: np.ndarray, view: str = 'front', color='tab:blue', lw=2.0,
@@ -30,10 +28,6 @@ def render_preview(poses: np.ndarray, out: str | Path, wav: str | Path | None = 
     plt = pyplot()
     from tqdm import tqdm
 
-    ffmpeg = shutil.which('ffmpeg')
-    if ffmpeg is None:
-        raise RuntimeError('ffmpeg not found: install it (sudo apt-get install ffmpeg) or run '
-                           'make setup')
     joints = as_joints(poses)
     out = Path(out)
     dpi = 100
@@ -52,15 +46,8 @@ def render_preview(poses: np.ndarray, out: str | Path, wav: str | Path | None = 
         lines.append([ax.plot([], [], '-', lw=3, color='tab:blue')[0] for _ in BONES])
         points.append(ax.plot([], [], 'o', ms=5, color='tab:red')[0])
     fig.tight_layout()
-    width, height = fig.canvas.get_width_height()
-    cmd = [ffmpeg, '-y', '-loglevel', 'error', '-f', 'rawvideo', '-pix_fmt', 'rgba',
-           '-s', f'{width}x{height}', '-r', f'{fps}', '-i', '-']
-    if wav:
-        cmd += ['-i', str(wav), '-c:a', 'aac', '-shortest']
-    cmd += ['-c:v', 'libx264', '-pix_fmt', 'yuv420p', '-vf', 'pad=ceil(iw/2)*2:ceil(ih/2)*2',
-            str(out)]
-    proc = subprocess.Popen(cmd, stdin=subprocess.PIPE)
-    try:
+    options = (['-shortest'] if wav else []) + ['-vf', 'pad=ceil(iw/2)*2:ceil(ih/2)*2']
+    with ffmpeg_video(out, fig, fps, wav, options) as add_frame:
         for frame in tqdm(joints, desc='preview', unit='frame', disable=not progress):
             for (_, xi, yi, sign), bone_lines, pts in zip(views, lines, points):
                 for (a, b), line in zip(BONES, bone_lines):
@@ -68,11 +55,5 @@ def render_preview(poses: np.ndarray, out: str | Path, wav: str | Path | None = 
                                   [frame[a, yi], frame[b, yi]])
                 pts.set_data(sign * frame[:, xi], frame[:, yi])
             fig.canvas.draw()
-            proc.stdin.write(np.asarray(fig.canvas.buffer_rgba()).tobytes())
-    finally:
-        proc.stdin.close()
-        code = proc.wait()
-        plt.close(fig)
-    if code != 0:
-        raise RuntimeError(f'ffmpeg failed with exit code {code} writing {out}')
+            add_frame()
     return out

@@ -99,8 +99,8 @@ class RobotModel:
         """The moving joints' transforms for `positions` ({joint: rad or m}; missing ones at 0)."""
         return [self._transform(j, float(positions.get(j.name, 0.0))) for j in self.moving]
 
-    def link_positions(self, positions: dict[str, float]) -> dict[str, np.ndarray]:
-        """Every link's origin in the root link's frame (m), for the joint positions."""
+    def link_poses(self, positions: dict[str, float]) -> dict[str, tuple[np.ndarray, Rotation]]:
+        """Every link's pose in the root link's frame: (origin m, rotation), for the joint positions."""
         edges = {t.child: t for t in self.static_transforms() + self.moving_transforms(positions)}
         placed = {self.root: (np.zeros(3), Rotation.identity())}
 
@@ -112,7 +112,11 @@ class RobotModel:
                                 rotation * Rotation.from_quat(edge.quaternion))
             return placed[link]
 
-        return {link: place(link)[0] for link in [self.root, *edges]}
+        return {link: place(link) for link in [self.root, *edges]}
+
+    def link_positions(self, positions: dict[str, float]) -> dict[str, np.ndarray]:
+        """Every link's origin in the root link's frame (m), for the joint positions."""
+        return {link: origin for link, (origin, _) in self.link_poses(positions).items()}
 
     @staticmethod
     def _transform(joint: Joint, q: float) -> Transform:

@@ -8,14 +8,12 @@ time. Rendered headless with matplotlib (Agg) and piped to ffmpeg with the sound
 
 from __future__ import annotations
 
-import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
 
 from cospeech_ros.timebase import FRAME_PERIOD
-from cospeech_ros_sim.plotting import pyplot
+from cospeech_ros_sim.plotting import ffmpeg_video, pyplot
 from cospeech_ros_sim.transforms import RobotModel
 
 # the camera: azimuth from the robot's front (+x) toward its left (+y), elevation (degrees)
@@ -52,29 +50,18 @@ def robot_segments(model: RobotModel, positions: dict) -> list[tuple[np.ndarray,
     """
     from scipy.spatial.transform import Rotation
 
-    edges = {t.child: t for t in model.static_transforms() + model.moving_transforms(positions)}
-    poses = {model.root: (np.zeros(3), Rotation.identity())}
-
-    def pose(link):
-        if link not in poses:
-            edge = edges[link]
-            origin, rotation = pose(edge.parent)
-            poses[link] = (origin + rotation.apply(edge.translation),
-                           rotation * Rotation.from_quat(edge.quaternion))
-        return poses[link]
-
-    segments, drawn = [], set()
+    poses = model.link_poses(positions)
+    segments = []
     for v in model.visuals:
         if v.shape != 'cylinder':
             continue
-        origin, rotation = pose(v.link)
+        origin, rotation = poses[v.link]
         local = Rotation.from_quat(v.quaternion)
         half = local.apply([0.0, 0.0, v.size[2] / 2])
         centre = origin + rotation.apply(v.xyz)
         segments.append((centre - rotation.apply(half), centre + rotation.apply(half), v.size[0] / 2))
-        drawn.add(v.link)
-    if not drawn:       # a URDF of meshes: its kinematic tree as sticks
-        segments += [(pose(edge.parent)[0], pose(link)[0], 0.01) for link, edge in edges.items()]
+    if not segments:       # a URDF of meshes: its kinematic tree as sticks
+        segments += [(poses[j.parent][0], poses[j.child][0], 0.01) for j in model.joints]
     return segments
 
 
@@ -106,9 +93,6 @@ def write_video(path: Path, wav: Path, duration: float, skeleton: tuple, joints:
     from cospeech_ros.features.audio import read_wav
     from cospeech_ros.motion.skeleton import BONES
 
-    ffmpeg = shutil.which('ffmpeg')
-    if ffmpeg is None:
-        raise RuntimeError('ffmpeg not found: install it (sudo apt-get install ffmpeg) or run make demo')
     plt = pyplot()
     model, body_name, angles_of = canonical_body(robot)
     audio = read_wav(wav)
@@ -150,11 +134,7 @@ def write_video(path: Path, wav: Path, duration: float, skeleton: tuple, joints:
     moving = [cursor, clock, skeleton_joints, *bones, *links]
     fig.canvas.draw()
     background = fig.canvas.copy_from_bbox(fig.bbox)
-    cmd = [ffmpeg, '-y', '-loglevel', 'error', '-f', 'rawvideo', '-pix_fmt', 'rgba',
-           '-s', f'{SIZE_PX[0]}x{SIZE_PX[1]}', '-r', f'{1 / FRAME_PERIOD:g}', '-i', '-', '-i', str(wav),
-           '-c:a', 'aac', '-c:v', 'libx264', '-pix_fmt', 'yuv420p', '-preset', 'veryfast', str(path)]
-    proc = subprocess.Popen(cmd, stdin=subprocess.PIPE)
-    try:
+    with ffmpeg_video(path, fig, 1 / FRAME_PERIOD, wav, ['-preset', 'veryfast']) as add_frame:
         for t in tqdm(np.arange(0, duration, FRAME_PERIOD), desc=path.name, unit='frame'):
             if len(sk_t):
                 frame = sk[max(0, np.searchsorted(sk_t, t, side='right') - 1)]
@@ -170,11 +150,5 @@ def write_video(path: Path, wav: Path, duration: float, skeleton: tuple, joints:
             fig.canvas.restore_region(background)
             for artist in moving:
                 fig.draw_artist(artist)
-            proc.stdin.write(np.asarray(fig.canvas.buffer_rgba()).tobytes())
-    finally:
-        proc.stdin.close()
-        code = proc.wait()
-        plt.close(fig)
-    if code != 0:
-        raise RuntimeError(f'ffmpeg failed with exit code {code} writing {path}')
+            add_frame()
     return path
