@@ -8,7 +8,7 @@ bag is replayed, also where robot_state_publisher and tf2_msgs are not installed
 from __future__ import annotations
 
 from cospeech_ros.ros.bag import BagRecorder
-from cospeech_ros.ros.stamps import NS_PER_S
+from cospeech_ros.ros.stamps import NS_PER_S, to_ns
 from cospeech_ros_sim.transforms import RobotModel, Transform
 
 TF_TYPE = 'tf2_msgs/msg/TFMessage'
@@ -28,9 +28,8 @@ class TransformRecorder:
 
     def joint_state(self, msg) -> None:
         """A sensor_msgs/JointState callback: its joints' transforms, stamped as the state is."""
-        stamp_ns = msg.header.stamp.sec * NS_PER_S + msg.header.stamp.nanosec
         self.write_tf(self.tf_message(self.model.moving_transforms(dict(zip(msg.name, msg.position))),
-                                      stamp_ns))
+                                      to_ns(msg.header.stamp)))
 
     def tf_message(self, transforms: list[Transform], stamp_ns: int):
         t = self.types

@@ -147,8 +147,13 @@ def run(out: Path, wav: str | None, model: str, realtime: float, repeat: int = 2
             keep_status(msg)
 
     demo.create_subscription(Prosody, '/prosody', keep('prosody'), 500)
-    demo.create_subscription(JointState, '/joint_states', keep('joints'), 500)
-    demo.create_subscription(JointState, '/joint_states', transforms.joint_state, 500)
+    keep_joints = keep('joints')
+
+    def on_joint_state(msg):        # one subscription: kept for the figures, and its /tf written
+        keep_joints(msg)
+        transforms.joint_state(msg)
+
+    demo.create_subscription(JointState, '/joint_states', on_joint_state, 500)
     demo.create_subscription(SkeletonFrame, '/skeleton', keep('skeleton'), 500)
     demo.create_subscription(DiagnosticArray, '/diagnostics', keep_arm_status, 50)
     demo.create_subscription(JointTrajectory, f'/{controller}/joint_trajectory', keep('trajectory'), 500)
