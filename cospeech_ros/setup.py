@@ -8,7 +8,8 @@ setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test']),
-    package_data={'cospeech_ros': ['models/*.safetensors', 'retarget/robots/*.yaml']},
+    package_data={'cospeech_ros': ['models/*.safetensors', 'retarget/robots/*.yaml',
+                                  'retarget/robots/*.urdf']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

@@ -62,7 +62,7 @@ sim_arm_node:
 live_view_node:             # live_view:=true (cospeech-bringup --live-view): the robot in Foxglove
   ros__parameters:
     robot: sim
-    robot_description_file: ''   # a URDF of your own robot instead of the simulated body
+    robot_description_file: ''   # a URDF of your own robot instead of the robot config's
     host: 127.0.0.1         # 0.0.0.0 to be seen from other machines
     port: 8765
     rate: 30.0              # most /tf updates per second sent to viewers

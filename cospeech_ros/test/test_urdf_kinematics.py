@@ -3,24 +3,21 @@
 A skeleton whose arms point along random directions is retargeted with the project's code
 (Retargeter.targets: kinematics.py and retarget/robots/<robot>.yaml); the joint angles are then
 put through the forward kinematics of the robot's URDF (ros-naoqi's nao_description V5 and
-pepper_description 1.0, head and arm chain, test/urdf/), computed by yourdfpy, and the robot's
-upper arm (the x axis of LBicep/RBicep) and forearm (of LForeArm/RForeArm) must point where the
-skeleton's do. Nothing of the project's own forward map is used on the way back.
+pepper_description 1.0, head and arm chain, shipped as retarget/robots/<robot>.urdf), computed by
+yourdfpy, and the robot's upper arm (the x axis of LBicep/RBicep) and forearm (of
+LForeArm/RForeArm) must point where the skeleton's do. Nothing of the project's own forward map is used on the way back.
 """
 
 from __future__ import annotations
-
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from cospeech_ros.motion.skeleton import _TO_REP103, HIPS_POSITION_CM, JOINT_NAMES
-from cospeech_ros.retarget.robot import Retargeter, RobotConfig
+from cospeech_ros.retarget.robot import ROBOTS_DIR, Retargeter, RobotConfig
 
 yourdfpy = pytest.importorskip('yourdfpy', reason='yourdfpy is a test dependency (requirements/test.txt)')
 
-URDF = Path(__file__).parent / 'urdf'
 J = {n: i for i, n in enumerate(JOINT_NAMES)}
 TOLERANCE_DEG = 0.01
 
@@ -55,7 +52,7 @@ def angle_deg(a: np.ndarray, b: np.ndarray) -> float:
 @pytest.mark.parametrize('name', ['nao', 'pepper'])
 def test_the_robot_arms_point_where_the_skeleton_arms_do(name):
     robot = RobotConfig.load(name)
-    model = yourdfpy.URDF.load(str(URDF / f'{name}_arms.urdf'), load_meshes=False,
+    model = yourdfpy.URDF.load(str(ROBOTS_DIR / f'{name}.urdf'), load_meshes=False,
                                build_collision_scene_graph=False, load_collision_meshes=False)
     rng = np.random.default_rng(0)
     n = 40000
@@ -82,7 +79,7 @@ def test_the_robot_arms_point_where_the_skeleton_arms_do(name):
 def test_the_configs_limits_are_the_urdfs():
     for name in ('nao', 'pepper'):
         robot = RobotConfig.load(name)
-        model = yourdfpy.URDF.load(str(URDF / f'{name}_arms.urdf'), load_meshes=False,
+        model = yourdfpy.URDF.load(str(ROBOTS_DIR / f'{name}.urdf'), load_meshes=False,
                                    build_collision_scene_graph=False, load_collision_meshes=False)
         for joint in robot.joints:
             limit = model.joint_map[joint.name].limit

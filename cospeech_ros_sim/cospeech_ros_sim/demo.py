@@ -106,7 +106,7 @@ def run(out: Path, wav: str | None, model: str, realtime: float, repeat: int = 2
 
     from cospeech_ros.features.audio import read_wav
     from cospeech_ros.nodes.bringup import build_nodes
-    from cospeech_ros.retarget.urdf import urdf_for
+    from cospeech_ros.retarget.urdf import robot_description
     from cospeech_ros.ros.audio_stream import audio_chunks, publish_paced
     from cospeech_ros.ros.bag import BagRecorder
     from cospeech_ros.ros.diagnostics import status_values
@@ -130,7 +130,8 @@ def run(out: Path, wav: str | None, model: str, realtime: float, repeat: int = 2
         import shutil
         shutil.rmtree(bag_path)
     recorder = BagRecorder(demo, bag_path, topics, sensor_topics=('/robot_speech',))
-    transforms = TransformRecorder(recorder, urdf_for(nodes[1].robot), demo.get_clock().now().nanoseconds)
+    transforms = TransformRecorder(recorder, robot_description(nodes[1].robot),
+                                   demo.get_clock().now().nanoseconds)
     log = {'prosody': [], 'joints': [], 'skeleton': [], 'status': [], 'trajectory': []}
     lock = threading.Lock()
 

@@ -8,8 +8,9 @@ Open connection -> Foxglove WebSocket) shows in its 3-D panel. Channels:
     /robot     foxglove.SceneUpdate: the URDF's box, cylinder and sphere visuals, each in its link
     /skeleton  foxglove.SceneUpdate: the generated skeleton (SkeletonFrame), joints and bones
 
-The robot is the simulated body of `robot` (generated from its config, as sim.launch.py shows it)
-or the URDF in `robot_description_file` (mesh visuals are not drawn; their frames are).
+The robot is the URDF of `robot` (NAO's and Pepper's head and arm chain, or the simulated body
+generated from its config, as sim.launch.py shows it) or the URDF in `robot_description_file`
+(mesh visuals are not drawn; their frames are).
 """
 
 from __future__ import annotations
@@ -33,19 +34,21 @@ def robot_description(robot: str, path: str) -> str:
         with open(path) as f:
             return f.read()
     from cospeech_ros.retarget.robot import RobotConfig
-    from cospeech_ros.retarget.urdf import urdf_for
+    from cospeech_ros.retarget.urdf import robot_description as description
 
-    return urdf_for(RobotConfig.load(robot))
+    return description(RobotConfig.load(robot))
 
 
 class LiveViewNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__('live_view_node', **kwargs)
         declare = self.declare_parameter
-        declare('robot', 'sim', plain_param('robot config whose simulated body is shown (sim, or a '
-                                            'YAML on the canonical chain)', read_only=True))
+        declare('robot', 'sim', plain_param('robot config whose URDF is shown: sim, nao, pepper, or a '
+                                            'YAML with <name>.urdf beside it or on the canonical chain',
+                                            read_only=True))
         declare('robot_description_file', '', plain_param(
-            'a URDF to show instead (e.g. your robot\'s own); empty = the simulated body', read_only=True))
+            'a URDF to show instead (e.g. your robot\'s full one); empty = the robot config\'s',
+            read_only=True))
         declare('host', '127.0.0.1', plain_param('address to listen on (0.0.0.0: every interface)',
                                                  read_only=True))
         declare('port', 8765, int_param('WebSocket port (0 = any free port, logged at start)', 0, 65535))

@@ -18,22 +18,24 @@ from cospeech_ros_sim.transforms import RobotModel
 
 # the camera: azimuth from the robot's front (+x) toward its left (+y), elevation (degrees)
 AZIMUTH, ELEVATION = 35.0, 14.0
-# what both views show (m, the robot's base frame: x forward, y left, z up)
-BOUNDS = ((-0.45, 0.65), (-0.55, 0.55), (-0.05, 0.85))
 SIZE_PX = (1280, 720)
+# line width (points) per metre of a cylinder's radius, in a view 1 m across
+LINE_WIDTH_PER_M = 130.0
 
 
-def canonical_body(robot):
+def drawn_body(robot):
     """The body to draw, its name, and a map from a joint state to its joint positions.
 
-    `robot`'s own URDF when it is on the canonical chain (the sim body); else the simulated body
-    at the canonical angles the robot's joints drive (robot angle = offset + sign * canonical).
+    `robot`'s URDF (retarget/urdf.py's robot_description: NAO's and Pepper's own head and arm
+    chain, the sim body's generated one); for a config with none, the simulated body at the
+    canonical angles the robot's joints drive (robot angle = offset + sign * canonical).
     """
     from cospeech_ros.retarget.robot import RobotConfig
-    from cospeech_ros.retarget.urdf import urdf_for
+    from cospeech_ros.retarget.urdf import robot_description, urdf_for
 
     try:
-        return RobotModel(urdf_for(robot)), robot.name, lambda q: dict(zip(robot.joint_names, q))
+        model = RobotModel(robot_description(robot))
+        return model, robot.name, lambda q: dict(zip(robot.joint_names, q))
     except ValueError:
         body = RobotModel(urdf_for(RobotConfig.load('sim')))
         angles = [j.angle for j in robot.joints]
@@ -65,19 +67,29 @@ def robot_segments(model: RobotModel, positions: dict) -> list[tuple[np.ndarray,
     return segments
 
 
-def floor(ax) -> None:
+def view_bounds(points: np.ndarray, margin: float = 0.12) -> tuple[tuple[float, float], ...]:
+    """A cube around every point a view will draw ((n, 3) m) and the floor (z = 0) under them."""
+    lo = np.minimum(points.min(axis=0), [np.inf, np.inf, 0.0])
+    hi = points.max(axis=0)
+    centre, half = (lo + hi) / 2, (hi - lo).max() / 2 * (1 + margin)
+    centre[2] = max(centre[2], lo[2] + half)        # the floor stays at the bottom of the view
+    return tuple((float(c - half), float(c + half)) for c in centre)
+
+
+def floor(ax, bounds) -> None:
     """A floor grid under the robot and an arrow where it faces, instead of the 3-D panes and ticks.
 
     Those cost three quarters of a frame's drawing and say little in a fixed view.
     """
     ax.set_axis_off()
-    (x0, x1), (y0, y1), _ = BOUNDS
+    (x0, x1), (y0, y1), (z0, _) = bounds
     for x in np.linspace(x0, x1, 12):
-        ax.plot([x, x], [y0, y1], [0, 0], color='0.88', lw=0.8)
+        ax.plot([x, x], [y0, y1], [z0, z0], color='0.88', lw=0.8)
     for y in np.linspace(y0, y1, 12):
-        ax.plot([x0, x1], [y, y], [0, 0], color='0.88', lw=0.8)
-    ax.plot([0.2, 0.45], [0, 0], [0, 0], color='tab:green', lw=2)
-    ax.text(0.5, 0, 0, 'front', color='tab:green', fontsize=9)
+        ax.plot([x0, x1], [y, y], [z0, z0], color='0.88', lw=0.8)
+    (cx, cy), span = ((x0 + x1) / 2, (y0 + y1) / 2), x1 - x0
+    ax.plot([cx + 0.1 * span, cx + 0.35 * span], [cy, cy], [z0, z0], color='tab:green', lw=2)
+    ax.text(cx + 0.38 * span, cy, z0, 'front', color='tab:green', fontsize=9)
 
 
 def write_video(path: Path, wav: Path, duration: float, skeleton: tuple, joints: tuple, robot,
@@ -94,7 +106,7 @@ def write_video(path: Path, wav: Path, duration: float, skeleton: tuple, joints:
     from cospeech_ros.motion.skeleton import BONES
 
     plt = pyplot()
-    model, body_name, angles_of = canonical_body(robot)
+    model, body_name, angles_of = drawn_body(robot)
     audio = read_wav(wav)
     sk_t, sk = skeleton
     jt, q = joints
@@ -102,16 +114,20 @@ def write_video(path: Path, wav: Path, duration: float, skeleton: tuple, joints:
     fig = plt.figure(figsize=(SIZE_PX[0] / dpi, SIZE_PX[1] / dpi), dpi=dpi)
     grid = fig.add_gridspec(2, 2, height_ratios=(4.2, 1.0), hspace=0.08, wspace=0.0,
                             left=0.04, right=0.98, top=0.9, bottom=0.09)
+    states = q if len(q) else np.zeros((1, len(robot.joint_names)))
+    robot_points = np.array([end for s in states[::max(1, len(states) // 200)]
+                             for segment in robot_segments(model, angles_of(s)) for end in segment[:2]])
+    bounds = [view_bounds(sk.reshape(-1, 3) if len(sk) else robot_points), view_bounds(robot_points)]
     views = [fig.add_subplot(grid[0, k], projection='3d') for k in range(2)]
-    for ax, name in zip(views, ('generated skeleton (SkeletonFrame)',
-                                f'robot: {body_name} (its URDF, from /joint_states)')):
+    for ax, name, box in zip(views, ('generated skeleton (SkeletonFrame)',
+                                     f'robot: {body_name} (its URDF, from /joint_states)'), bounds):
         ax.set_title(name, fontsize=12)
         ax.view_init(elev=ELEVATION, azim=AZIMUTH)
-        ax.set_xlim(*BOUNDS[0])
-        ax.set_ylim(*BOUNDS[1])
-        ax.set_zlim(*BOUNDS[2])
-        ax.set_box_aspect([hi - lo for lo, hi in BOUNDS], zoom=1.45)
-        floor(ax)
+        ax.set_xlim(*box[0])
+        ax.set_ylim(*box[1])
+        ax.set_zlim(*box[2])
+        ax.set_box_aspect([1, 1, 1], zoom=1.45)
+        floor(ax, box)
     if title:
         fig.suptitle(title, fontsize=13)
     speech = fig.add_subplot(grid[1, :])
@@ -127,8 +143,9 @@ def write_video(path: Path, wav: Path, duration: float, skeleton: tuple, joints:
     bones = [views[0].plot([], [], [], '-', lw=3, color='tab:blue', animated=True)[0] for _ in BONES]
     skeleton_joints = views[0].plot([], [], [], 'o', ms=4, color='tab:red', animated=True)[0]
     segments = robot_segments(model, angles_of(q[0]) if len(q) else {})
+    per_m = LINE_WIDTH_PER_M / (bounds[1][0][1] - bounds[1][0][0])
     links = [views[1].plot([], [], [], '-', color='0.45', solid_capstyle='round', animated=True,
-                           lw=max(2.0, 120 * radius))[0] for _, _, radius in segments]
+                           lw=max(2.0, per_m * radius))[0] for _, _, radius in segments]
     clock = speech.text(0.995, 0.9, '', transform=speech.transAxes, ha='right', va='top', fontsize=9,
                         animated=True)
     moving = [cursor, clock, skeleton_joints, *bones, *links]

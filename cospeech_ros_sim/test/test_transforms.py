@@ -3,17 +3,15 @@
 from __future__ import annotations
 
 import io
-from pathlib import Path
 
 import numpy as np
 import pytest
 from cospeech_ros_sim.transforms import RobotModel
 from yourdfpy import URDF
 
-from cospeech_ros.retarget.robot import RobotConfig
+from cospeech_ros.retarget.robot import ROBOTS_DIR, RobotConfig
 from cospeech_ros.retarget.urdf import urdf_for
 
-ROBOT_URDFS = Path(__file__).resolve().parents[2] / 'cospeech_ros' / 'test' / 'urdf'
 # every joint type, tilted origins and an unnormalised revolute axis (KDL, and so
 # robot_state_publisher, normalises axes)
 EVERY_KIND = """<robot name="kinds">
@@ -33,7 +31,8 @@ EVERY_KIND = """<robot name="kinds">
 
 def urdfs() -> dict[str, str]:
     found = {'sim': urdf_for(RobotConfig.load('sim')), 'every_kind': EVERY_KIND}
-    found |= {p.stem: p.read_text() for p in sorted(ROBOT_URDFS.glob('*.urdf'))}
+    found |= {p.stem: p.read_text() for p in sorted(ROBOTS_DIR.glob('*.urdf'))}
+    assert {'nao', 'pepper'} <= set(found)
     return found
 
 

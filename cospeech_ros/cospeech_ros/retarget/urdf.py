@@ -1,15 +1,16 @@
-"""A URDF of the canonical chain for a robot config (the simulated body shown in RViz).
+"""The URDF that draws a robot: its own beside its config, or the canonical chain generated from it.
 
-Generated from the config, so the model RViz draws has exactly the joints and limits the
-retargeter and sim_arm_node use. Links: a torso at the hips, a head on a yaw-pitch neck, two
-arms (shoulder pitch, shoulder roll, elbow yaw, elbow bend) pointing forward at all-zero angles,
-and forward kinematics for the demo video.
+NAO and Pepper ship their head and arm chain (robots/nao.urdf, robots/pepper.urdf); a user's
+config may put `<name>.urdf` beside its YAML. Otherwise the URDF is generated from the config,
+so the model RViz draws has exactly the joints and limits the retargeter and sim_arm_node use.
+Its links: a torso at the hips, a head on a yaw-pitch neck, two arms (shoulder pitch, shoulder
+roll, elbow yaw, elbow bend) pointing forward at all-zero angles.
 """
 
 from __future__ import annotations
 
-import numpy as np
-from scipy.spatial.transform import Rotation
+import xml.etree.ElementTree as ET
+from pathlib import Path
 
 from cospeech_ros.retarget.robot import RobotConfig
 
@@ -47,13 +48,31 @@ def _link(name, length=0.0, along='x', radius=0.03, shoulders=False):
     return f'  <link name="{name}">\n{visuals}  </link>\n'
 
 
+def robot_description(robot: RobotConfig) -> str:
+    """The robot's URDF: `<config>.urdf` beside its YAML if there is one, else `urdf_for(robot)`.
+
+    Raises ValueError when there is neither (a config off the canonical chain without a URDF) or
+    when the URDF lacks one of the config's joints.
+    """
+    own = Path(robot.path).with_suffix('.urdf') if robot.path else None
+    if own is None or not own.is_file():
+        return urdf_for(robot)
+    text = own.read_text()
+    names = {j.get('name') for j in ET.fromstring(text).iter('joint')}
+    missing = [n for n in robot.joint_names if n not in names]
+    if missing:
+        raise ValueError(f'{own}: no joint {", ".join(missing)} of the {robot.name} config')
+    return text
+
+
 def urdf_for(robot: RobotConfig) -> str:
     """URDF text for a robot config that uses the canonical angles with sign +1, offset 0."""
     by_angle = {j.angle: j for j in robot.joints}
     for j in robot.joints:
         if j.sign != 1.0 or j.offset != 0.0:
             raise ValueError(f'{robot.name}: joint {j.name} is not on the canonical chain '
-                             f'(sign {j.sign}, offset {j.offset}); use the robot\'s own URDF')
+                             f'(sign {j.sign}, offset {j.offset}): put its URDF beside the config as '
+                             f'{Path(robot.path).with_suffix(".urdf").name if robot.path else "<name>.urdf"}')
     base = robot.base_frame
     out = ['<?xml version="1.0"?>\n', f'<robot name="cospeech_{robot.name}">\n',
            _link(base, 0.42, 'z', 0.08, shoulders=True)]
@@ -77,26 +96,3 @@ def urdf_for(robot: RobotConfig) -> str:
     out.append('</robot>\n')
     return ''.join(out)
 
-
-def arm_points(robot: RobotConfig, positions: np.ndarray) -> dict[str, np.ndarray]:
-    """Forward kinematics of the simulated body, in the torso frame (m).
-
-    (T, n) joint positions -> points (T, 3) of the shoulders, elbows, wrists and the head top.
-    """
-    positions = np.atleast_2d(positions)
-    q = {j.angle: positions[:, i] for i, j in enumerate(robot.joints)}
-    x = np.array([1.0, 0.0, 0.0])
-    out = {}
-    for side, mirror in (('left', -1.0), ('right', 1.0)):
-        upper = Rotation.from_euler('YZ', np.column_stack([q[f'{side}_shoulder_pitch'],
-                                                           q[f'{side}_shoulder_roll']]))
-        elbow = Rotation.from_euler('XZ', np.column_stack([q[f'{side}_elbow_yaw'],
-                                                           mirror * q[f'{side}_elbow_bend']]))
-        shoulder = np.broadcast_to(SHOULDER[side], (len(positions), 3))
-        out[f'{side}_shoulder'] = shoulder
-        out[f'{side}_elbow'] = shoulder + UPPER_ARM * upper.apply(x)
-        out[f'{side}_wrist'] = out[f'{side}_elbow'] + FOREARM * (upper * elbow).apply(x)
-    head = Rotation.from_euler('ZY', np.column_stack([q['head_yaw'], q['head_pitch']]))
-    out['neck'] = np.broadcast_to(NECK, (len(positions), 3))
-    out['head'] = out['neck'] + HEAD * head.apply([0.0, 0.0, 1.0])
-    return out

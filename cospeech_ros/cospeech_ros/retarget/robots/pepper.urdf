@@ -1,20 +1,62 @@
 <?xml version="1.0"?>
-<!-- The head and arm chain (links and joints only) of ros-naoqi/pepper_robot pepper_description/urdf/pepper1.0_generated_urdf/pepper.urdf
-     at commit 60d4e08d9d46e7ac1f86b85dff6e0009d043fd1c, licence Apache-2.0 (pepper_description package.xml); test data for
-     test_urdf_kinematics.py, which checks retarget/robots/pepper.yaml against it. -->
+<!-- The head and arm chain (links and joints) of ros-naoqi/pepper_robot pepper_description/urdf/pepper1.0_generated_urdf/pepper.urdf
+     at commit 60d4e08d9d46e7ac1f86b85dff6e0009d043fd1c, licence Apache-2.0 (pepper_description package.xml).
+     The cylinder visuals are ours (approximate sizes; the original draws meshes), for the demo videos,
+     the live view and bags. test_urdf_kinematics.py checks retarget/robots/pepper.yaml against it. -->
 <robot name="JulietteY20MP">
   <link name="Neck" />
-  <link name="Head" />
-  <link name="torso" />
+  <link name="Head">
+    <visual>
+      <origin xyz="0 0 0.1" rpy="0 0 0" />
+      <geometry><cylinder radius="0.09" length="0.2" /></geometry>
+      <material name="grey"><color rgba="0.7 0.7 0.75 1" /></material>
+    </visual>
+  </link>
+  <link name="torso">
+    <visual>
+      <origin xyz="-0.03 0 -0.08" rpy="0 0 0" />
+      <geometry><cylinder radius="0.09" length="0.3" /></geometry>
+      <material name="grey"><color rgba="0.7 0.7 0.75 1" /></material>
+    </visual>
+    <visual>
+      <origin xyz="-0.057 0 0.08682" rpy="1.5708 0 0" />
+      <geometry><cylinder radius="0.04" length="0.3" /></geometry>
+      <material name="grey"><color rgba="0.7 0.7 0.75 1" /></material>
+    </visual>
+  </link>
   <link name="LShoulder" />
-  <link name="LBicep" />
+  <link name="LBicep">
+    <visual>
+      <origin xyz="0.0906 0.0075 0" rpy="0 1.5708 0" />
+      <geometry><cylinder radius="0.035" length="0.1812" /></geometry>
+      <material name="grey"><color rgba="0.7 0.7 0.75 1" /></material>
+    </visual>
+  </link>
   <link name="LElbow" />
-  <link name="LForeArm" />
+  <link name="LForeArm">
+    <visual>
+      <origin xyz="0.11 0 0" rpy="0 1.5708 0" />
+      <geometry><cylinder radius="0.03" length="0.22" /></geometry>
+      <material name="grey"><color rgba="0.7 0.7 0.75 1" /></material>
+    </visual>
+  </link>
   <link name="l_wrist" />
   <link name="RShoulder" />
-  <link name="RBicep" />
+  <link name="RBicep">
+    <visual>
+      <origin xyz="0.0906 -0.0075 0" rpy="0 1.5708 0" />
+      <geometry><cylinder radius="0.035" length="0.1812" /></geometry>
+      <material name="grey"><color rgba="0.7 0.7 0.75 1" /></material>
+    </visual>
+  </link>
   <link name="RElbow" />
-  <link name="RForeArm" />
+  <link name="RForeArm">
+    <visual>
+      <origin xyz="0.11 0 0" rpy="0 1.5708 0" />
+      <geometry><cylinder radius="0.03" length="0.22" /></geometry>
+      <material name="grey"><color rgba="0.7 0.7 0.75 1" /></material>
+    </visual>
+  </link>
   <link name="r_wrist" />
   <joint name="HeadYaw" type="revolute">
     <parent link="torso" />

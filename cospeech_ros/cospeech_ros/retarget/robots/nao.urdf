@@ -1,20 +1,62 @@
 <?xml version="1.0"?>
-<!-- The head and arm chain (links and joints only) of ros-naoqi/nao_robot nao_description/urdf/naoV50_generated_urdf/nao.urdf
-     at commit 67476469a1371b00b17538eb6ea336367ece7d44, licence BSD-3-Clause (nao_description package.xml: BSD); test data for
-     test_urdf_kinematics.py, which checks retarget/robots/nao.yaml against it. -->
+<!-- The head and arm chain (links and joints) of ros-naoqi/nao_robot nao_description/urdf/naoV50_generated_urdf/nao.urdf
+     at commit 67476469a1371b00b17538eb6ea336367ece7d44, licence BSD-3-Clause (nao_description package.xml: BSD).
+     The cylinder visuals are ours (approximate sizes; the original draws meshes), for the demo videos,
+     the live view and bags. test_urdf_kinematics.py checks retarget/robots/nao.yaml against it. -->
 <robot name="NaoH25V50">
   <link name="Neck" />
-  <link name="Head" />
-  <link name="torso" />
+  <link name="Head">
+    <visual>
+      <origin xyz="0 0 0.055" rpy="0 0 0" />
+      <geometry><cylinder radius="0.045" length="0.11" /></geometry>
+      <material name="grey"><color rgba="0.7 0.7 0.75 1" /></material>
+    </visual>
+  </link>
+  <link name="torso">
+    <visual>
+      <origin xyz="0 0 0.02" rpy="0 0 0" />
+      <geometry><cylinder radius="0.05" length="0.17" /></geometry>
+      <material name="grey"><color rgba="0.7 0.7 0.75 1" /></material>
+    </visual>
+    <visual>
+      <origin xyz="0 0 0.1" rpy="1.5708 0 0" />
+      <geometry><cylinder radius="0.025" length="0.196" /></geometry>
+      <material name="grey"><color rgba="0.7 0.7 0.75 1" /></material>
+    </visual>
+  </link>
   <link name="LShoulder" />
-  <link name="LBicep" />
+  <link name="LBicep">
+    <visual>
+      <origin xyz="0.0525 0.0075 0" rpy="0 1.5708 0" />
+      <geometry><cylinder radius="0.022" length="0.105" /></geometry>
+      <material name="grey"><color rgba="0.7 0.7 0.75 1" /></material>
+    </visual>
+  </link>
   <link name="LElbow" />
-  <link name="LForeArm" />
+  <link name="LForeArm">
+    <visual>
+      <origin xyz="0.057 0 0" rpy="0 1.5708 0" />
+      <geometry><cylinder radius="0.018" length="0.114" /></geometry>
+      <material name="grey"><color rgba="0.7 0.7 0.75 1" /></material>
+    </visual>
+  </link>
   <link name="l_wrist" />
   <link name="RShoulder" />
-  <link name="RBicep" />
+  <link name="RBicep">
+    <visual>
+      <origin xyz="0.0525 -0.0075 0" rpy="0 1.5708 0" />
+      <geometry><cylinder radius="0.022" length="0.105" /></geometry>
+      <material name="grey"><color rgba="0.7 0.7 0.75 1" /></material>
+    </visual>
+  </link>
   <link name="RElbow" />
-  <link name="RForeArm" />
+  <link name="RForeArm">
+    <visual>
+      <origin xyz="0.057 0 0" rpy="0 1.5708 0" />
+      <geometry><cylinder radius="0.018" length="0.114" /></geometry>
+      <material name="grey"><color rgba="0.7 0.7 0.75 1" /></material>
+    </visual>
+  </link>
   <link name="r_wrist" />
   <joint name="HeadYaw" type="revolute">
     <parent link="torso" />
