@@ -10,4 +10,4 @@ done
 cospeech-evaluate "$OUT/data.npz" -o docs --corpus "$OUT/corpus" \
   --deterministic "$OUT/runs/deterministic/model.safetensors" \
   --cgan "$OUT/runs/cgan/selected.safetensors" \
-  --unrolled "$OUT/runs/unrolled/selected.safetensors" --notes-file docs/evaluation-notes.md
+  --unrolled "$OUT/runs/unrolled/selected.safetensors" --method-file docs/evaluation-method.md

@@ -9,7 +9,7 @@
 # one thread each. CGAN_SEEDS="0 1 2" adds plain-CGAN seeds (each with its own warm start) that
 # compete as one pool on dev. Each training resumes from its checkpoint, so an interrupted
 # `make model` continues. Its time depends on the CPU: 1 h 47 min measured (time make model)
-# on a 2-core AVX2-only EPYC in fp32 (docs/evaluation.md); `bench/bench_training.py --recipe`
+# on a 2-core AVX2-only EPYC in fp32 (docs/notes.md); `bench/bench_training.py --recipe`
 # adds it up on yours.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -20,7 +20,7 @@ L1_WARM=${L1_WARM:-800}
 CGAN_ITERATIONS=${CGAN_ITERATIONS:-$((550 + L1_WARM))}
 UNROLLED_ITERATIONS=${UNROLLED_ITERATIONS:-$((450 + L1_WARM))}
 CGAN_SEEDS=${CGAN_SEEDS:-$SEED}
-# What the GANs add to the paper's objective (each a flag of cospeech-train; docs/evaluation.md
+# What the GANs add to the paper's objective (each a flag of cospeech-train; docs/notes.md
 # says what each did): a warm start of G alone on the variety loss, the variety loss (6 draws,
 # weight 10, the closest per 40-frame noise chunk), G's learning rate 3e-4, an EMA of G's
 # weights (decay 0.99) and a snapshot every 50 iterations for the selection on dev. Both GANs'
@@ -54,7 +54,7 @@ if [[ ! -f "$OUT/corpus/truth/meta.json" ]]; then
   cospeech-synth-corpus "$OUT/corpus" --seed "$SEED"
 fi
 [[ -f "$OUT/data.npz" ]] || cospeech-prepare "$OUT/corpus" -o "$OUT/data.npz"
-# One thread per training, two at a time: on this 2-core machine that is how docs/evaluation.md's
+# One thread per training, two at a time: on a 2-core machine that is how docs/evaluation.md's
 # runs were made (another thread count can change the float rounding, so the same count
 # reproduces them). The runs in the background write their progress to their logs.
 THREADS=$(( $(nproc) / 2 > 1 ? $(nproc) / 2 : 1 ))

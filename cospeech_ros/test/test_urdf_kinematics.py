@@ -5,7 +5,8 @@ A skeleton whose arms point along random directions is retargeted with the proje
 put through the forward kinematics of the robot's URDF (ros-naoqi's nao_description V5 and
 pepper_description 1.0, head and arm chain, shipped as retarget/robots/<robot>.urdf), computed by
 yourdfpy, and the robot's upper arm (the x axis of LBicep/RBicep) and forearm (of
-LForeArm/RForeArm) must point where the skeleton's do. Nothing of the project's own forward map is used on the way back.
+LForeArm/RForeArm) must point where the skeleton's do. Nothing of the project's own forward map
+is used on the way back.
 """
 
 from __future__ import annotations

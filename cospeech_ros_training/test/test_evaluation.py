@@ -17,12 +17,11 @@ from cospeech_ros_training.evaluation.known_answer import (
     known_answer_metrics,
     load_truth,
 )
+from cospeech_ros_training.evaluation.page import summary, write_markdown
 from cospeech_ros_training.evaluation.probes import hand_height_and_size, tone
 from cospeech_ros_training.evaluation.report import (
     EvaluationSettings,
     evaluate,
-    fixed_bandwidth_key,
-    write_markdown,
 )
 from cospeech_ros_training.model.train import TrainConfig, Trainer
 from cospeech_ros_training.motion.bvh import read_bvh
@@ -240,8 +239,8 @@ def test_synth_prepare_train_generate_evaluate_end_to_end(synth, tmp_path):
     real = np.concatenate([test_set.poses[i] for i in test_set.indices('test')])
     for h in metrics.SENSITIVITY_BANDWIDTHS:     # the truth row: real frames scored on themselves
         expected = metrics.kde_log_likelihood(real, real, sequences=1, bandwidth=h).mean
-        assert np.isclose(result['table3'][0][fixed_bandwidth_key(h)], expected)
-        assert all(np.isfinite(r[fixed_bandwidth_key(h)]) for r in result['table3'])
+        assert np.isclose(result['table3'][0][metrics.fixed_bandwidth_key(h)], expected)
+        assert all(np.isfinite(r[metrics.fixed_bandwidth_key(h)]) for r in result['table3'])
     # the oracle: fitted on the truth's draws 1 and 2 of every test take, in turn
     test_set_names = [test_set.names[i] for i in test_set.indices('test')]
     draws = {t.name: t.samples for t in load_truth(synth, test_set_names)}
@@ -252,8 +251,8 @@ def test_synth_prepare_train_generate_evaluate_end_to_end(synth, tmp_path):
             np.concatenate([draws[n][k, :len(test_set.poses[i])]
                             for n, i in zip(test_set_names, test_set.indices('test'))]),
             real, sequences=1, bandwidth=h).mean for k in (1, 2)])
-        assert np.isclose(oracle[fixed_bandwidth_key(h)], expected)
-    assert result['table3'][0][fixed_bandwidth_key(0.1)] > oracle[fixed_bandwidth_key(0.1)]
+        assert np.isclose(oracle[metrics.fixed_bandwidth_key(h)], expected)
+    assert result['table3'][0][metrics.fixed_bandwidth_key(0.1)] > oracle[metrics.fixed_bandwidth_key(0.1)]
     # the shipped row (no F chosen: 40) against the baseline, at Table 3's and each bandwidth
     assert [(c['model'], c['bandwidth']) for c in result['versus_baseline']] == [
         ('Proposed (F = 40) **', 'cross-validated (Table 3)')] + [
@@ -261,7 +260,7 @@ def test_synth_prepare_train_generate_evaluate_end_to_end(synth, tmp_path):
     score = {r['model']: r['log_likelihood'] for r in result['table3']}
     for c in result['versus_baseline'][1:]:
         h = float(c['bandwidth'].split()[2])
-        column = {r['model']: r[fixed_bandwidth_key(h)] for r in result['table3']}
+        column = {r['model']: r[metrics.fixed_bandwidth_key(h)] for r in result['table3']}
         assert np.isclose(c['difference'], column['Proposed (F = 40) **']
                           - column['Baseline (deterministic)'])
     best_proposed = max(['Proposed (F = 20) **', 'Proposed (F = 40) **'], key=score.get)
@@ -285,9 +284,45 @@ def test_synth_prepare_train_generate_evaluate_end_to_end(synth, tmp_path):
         assert np.isclose(weighted, table3[label]), (label, weighted, table3[label])
     for fig in ('velocity.png', 'fig6_noise.png', 'fig8_f0.png', 'fig9_intensity.png'):
         assert (tmp_path / 'eval' / 'figures' / fig).stat().st_size > 5000
-    md = write_markdown(result, tmp_path / 'eval' / 'evaluation.md', 'cospeech-evaluate ...')
+    md = write_markdown(result, tmp_path / 'eval' / 'evaluation.md', 'cospeech-evaluate ...',
+                        '**Speech.** how the corpus is made')
     text = md.read_text()
     assert 'Table 3' in text and 'Proposed (F = 40)' in text and 'Known-answer' in text
+    # the results lead, the method closes the page
+    assert text.index('## The models against the targets') < text.index('## Table 3') \
+        < text.index('## How it is made') < text.index('**Speech.** how the corpus is made')
+
+
+def test_the_page_leads_with_the_shipped_models_against_the_targets():
+    """docs/evaluation.md's first table, from docs/evaluation.json, checked cell by cell."""
+    result = json.loads((Path(__file__).resolve().parents[2] / 'docs' / 'evaluation.json').read_text())
+    header, rows = summary(result)
+    assert header[3:] == ['Ground truth', 'CGAN (F = 20) **', 'Proposed (F = 60) **',
+                          'Baseline (deterministic)']
+    by_name = {r[0]: r for r in rows}
+    table3 = {r['model']: r['log_likelihood'] for r in result['table3']}
+    assert by_name['Table 3 log-likelihood (nats per frame)'][3:] == [
+        f'{table3["Ground truth"]:.0f}', f'{table3["CGAN (F = 20) **"]:.0f} ✓',
+        f'{table3["Proposed (F = 60) **"]:.0f} ✓', f'{table3["Baseline (deterministic)"]:.0f}']
+    known = result['known_answer']
+    truth = known['Proposed (F = 60) **']['truth']
+    proposed = known['Proposed (F = 60) **']
+    baseline = known['Baseline (deterministic)']['model']
+    expected = {
+        'mode shares: TV to the truth': proposed['mode_total_variation'] <= 0.10,
+        'variety: APD (cm)': 0.8 * truth['apd_cm'] <= proposed['model']['apd_cm'] <= 1.2 * truth['apd_cm'],
+        'hand height on f0 (cm per semitone)':
+            proposed['model']['height_slope_cm_per_semitone'] >= 0.6 * truth['height_slope_cm_per_semitone'],
+        'stroke size on intensity (cm per dB)':
+            proposed['model']['stroke_slope_cm_per_db'] >= 0.5 * truth['stroke_slope_cm_per_db'],
+        'beat consistency (0–1)': proposed['model']['beat_consistency'] >= baseline['beat_consistency'],
+    }
+    for name, met in expected.items():
+        assert by_name[name][5].endswith('✓' if met else '✗'), name
+    assert by_name['variety: APD (cm)'][3] == f'{truth["apd_cm"]:.1f}'
+    assert by_name['variety: APD (cm)'][6] == f'{baseline["apd_cm"]:.1f}'
+    # every row explains its number
+    assert all(len(r[1]) > 30 for r in rows)
 
 
 def test_score_by_label_is_each_kinds_mean_whatever_the_sign():

@@ -39,8 +39,9 @@ def build_parser():
     p.add_argument('--samples', type=int, default=defaults.samples,
                    help='motions drawn per test utterance for the known-answer metrics')
     p.add_argument('--seed', type=int, default=defaults.seed, help='noise seed')
-    p.add_argument('--notes-file', type=input_file,
-                   help='Markdown to put at the top of evaluation.md')
+    p.add_argument('--method-file', type=input_file,
+                   help='Markdown describing the benchmark and the models, the last section of '
+                   'evaluation.md')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
     return p
 
@@ -49,7 +50,8 @@ def main(argv=None) -> None:
     args = build_parser().parse_args(argv)
     from cospeech_ros.model.bundle import BundleError, load_bundle
     from cospeech_ros_training.data.dataset import Dataset
-    from cospeech_ros_training.evaluation.report import evaluate, write_markdown
+    from cospeech_ros_training.evaluation.page import write_markdown
+    from cospeech_ros_training.evaluation.report import evaluate
 
     try:
         models = {k: load_bundle(getattr(args, k)) for k in ('deterministic', 'cgan', 'unrolled')
@@ -61,8 +63,8 @@ def main(argv=None) -> None:
     except (BundleError, ValueError) as err:
         fail(str(err))
     command = 'cospeech-evaluate ' + ' '.join(shlex.quote(a) for a in (argv or sys.argv[1:]))
-    notes = open(args.notes_file).read() if args.notes_file else ''
-    path = write_markdown(result, f'{args.output}/evaluation.md', command, notes)
+    method = open(args.method_file).read() if args.method_file else ''
+    path = write_markdown(result, f'{args.output}/evaluation.md', command, method)
     for row in result['table3']:
         print(f'{row["model"]:<28} {row["log_likelihood"]:10.2f}  +- {row["standard_error"]:.2f}')
     print(f'{path}: written in {result["seconds"]:.0f} s')

@@ -22,6 +22,13 @@ BANDWIDTHS = np.logspace(-1, 1, 20)
 # row to row, and a switch of it can move a score more than the motion does; one common
 # bandwidth per column compares the motions under the same estimator, at several scales.
 SENSITIVITY_BANDWIDTHS = (0.1, 0.3, 1.0, 3.0)
+
+
+def fixed_bandwidth_key(bandwidth: float) -> str:
+    """The key of a Table 3 row's score at one common bandwidth (cm)."""
+    return f'log_likelihood_at_{bandwidth:g}cm'
+
+
 JOINT_GROUPS = {
     'all joints': list(range(len(JOINT_NAMES))),
     'shoulders': [JOINT_NAMES.index('LeftArm'), JOINT_NAMES.index('RightArm')],

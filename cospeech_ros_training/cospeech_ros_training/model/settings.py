@@ -32,19 +32,19 @@ class TrainConfig:
     # Variety loss (Gupta et al. 2018, Social GAN): G draws `variety_samples` noise vectors per
     # take and the L1 error of the closest draw to the real motion is added to G's loss with
     # `variety_weight`. A draw is only pulled toward the real motion when it is the nearest, so
-    # the draws spread over the modes instead of collapsing onto one (docs/evaluation.md). Not
+    # the draws spread over the modes instead of collapsing onto one (docs/notes.md). Not
     # in the paper: 0 = Table 1.
     variety_samples: int = 0
     variety_weight: float = 1.0
     # Relaxed winner-takes-all (Rupprecht et al. 2017): per chunk the closest draw's L1 counts
     # with 1 - eps and every other draw's with eps / (K - 1). With the hard minimum a draw that
     # won the high-f0 phrases never sees a low-f0 one, so draws can split by hand height instead
-    # of following f0 (docs/evaluation.md); eps gives every draw a small pull toward every
+    # of following f0 (docs/notes.md); eps gives every draw a small pull toward every
     # target. 0 = the hard minimum (Social GAN).
     variety_relaxation: float = 0.0
     # Draw-mean loss (ours, not in the paper): the L1 error of the mean of those draws, with
     # this weight. The closest-draw term lets the noise choose a draw's hand height, so G can
-    # ignore f0 (docs/evaluation.md: no GAN follows it); the draws' mean is pulled onto the
+    # ignore f0 (docs/notes.md: no GAN follows it); the draws' mean is pulled onto the
     # real motion as the L1 baseline's single output is (it follows f0), while the draws may
     # still spread around it. 0 = off.
     draw_mean_weight: float = 0.0
@@ -52,7 +52,7 @@ class TrainConfig:
     # real motion)| over the batch's frames (standardized features and poses, 6 x 33 entries),
     # averaged over the draws, with this weight. Best-of-K lets a set of draws that ignore the
     # speech cover the real motion (a draw per hand height), so the f0 relation erodes as the
-    # draws spread (docs/evaluation.md); this holds every draw, winner or not, to the real
+    # draws spread (docs/notes.md); this holds every draw, winner or not, to the real
     # motion's linear relation to the prosody, a batch statistic that leaves the draws free to
     # differ from each other and from the take's own motion. 0 = off.
     cross_covariance_weight: float = 0.0
@@ -70,7 +70,7 @@ class TrainConfig:
     # L1 baseline's (with noise it cannot use yet), so the speech has to explain the motion
     # before the draws may (ours, not in the paper). With several draws from the start the
     # noise picks the hand heights and no GAN follows f0, and the L1 baseline itself needs
-    # about 800 iterations to (docs/evaluation.md). 0 = off.
+    # about 800 iterations to (docs/notes.md). 0 = off.
     l1_warm_start_iterations: int = 0
     # G's weights averaged over iterations (Yazici et al. 2019): ema = decay * ema + (1 - decay)
     # * G after every G step; the average is what snapshots and model.safetensors hold. A GAN's
