@@ -20,7 +20,8 @@ from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import Marker, MarkerArray
 from waiting import steady_publishing, wait_until
 
-from cospeech_ros.motion.skeleton import JOINT_COUNT
+from cospeech_ros.model.generate import load_model
+from cospeech_ros.motion.skeleton import BONES, JOINT_COUNT
 from cospeech_ros.nodes.prosody_node import IDLE_FLUSH_S
 from cospeech_ros.retarget.robot import RobotConfig
 from cospeech_ros.ros.bag import BagPlayer
@@ -284,10 +285,22 @@ def check_markers(run: Run) -> None:
     assert paired >= len(arrays) // 2, 'markers and SkeletonFrame do not come from the same poses'
 
 
+def check_rigid_skeleton(run: Run) -> dict:
+    """Every SkeletonFrame's bones at the shipped model's lengths (within 1 %), as people see it."""
+    lengths_m = load_model().bone_lengths / 100.0
+    parents, children = np.array(BONES).T
+    frames = np.array([[(p.x, p.y, p.z) for p in s.positions] for _, s in run.got['skeleton']])
+    assert len(frames), 'no SkeletonFrame'
+    got = np.linalg.norm(frames[:, children] - frames[:, parents], axis=-1)
+    worst = float(np.abs(got / lengths_m - 1).max())
+    assert worst <= 0.01, f'bone lengths vary by {worst:.1%} from the model\'s skeleton'
+    return {'bone_length_error': round(worst, 5)}
+
+
 def check_all(run: Run, expected_frames: int, audio_start_ns: int, chunk_s: float) -> dict:
     """All the checks; returns what they measured (printed by the tests)."""
     measured = check_prosody(run, expected_frames, audio_start_ns, chunk_s)
-    measured |= check_trajectories(run) | check_motion_timing(run)
+    measured |= check_trajectories(run) | check_motion_timing(run) | check_rigid_skeleton(run)
     check_markers(run)
     print(measured)
     return measured

@@ -30,6 +30,7 @@ from cospeech_ros.features.audio import read_wav
 from cospeech_ros.features.prosody import extract_prosody
 from cospeech_ros.model.bundle import load_bundle
 from cospeech_ros.model.generate import generate_from_audio
+from cospeech_ros.motion.skeleton import bone_lengths
 
 ALL_TRAIN = {'dev_fraction': 0.0, 'test_fraction': 0.0}
 
@@ -116,6 +117,10 @@ def test_training_runs_resumes_and_exports(dataset, tmp_path, variant):
     assert len(rows) == 4 and all(np.isfinite(float(r['g_loss'])) for r in rows)
     bundle = load_bundle(bundle_path)
     assert bundle.kind == ('deterministic' if variant == 'deterministic' else 'cgan')
+    # the skeleton people are shown: the train split's median bone lengths
+    ds = Dataset.load(dataset)
+    train_poses = np.concatenate([ds.poses[i] for i in ds.indices('train')])
+    np.testing.assert_allclose(bundle.bone_lengths, np.median(bone_lengths(train_poses), axis=0), atol=1e-4)
     # resume: the same 6 iterations in two runs give the same weights as in one run
     Trainer(Dataset.load(dataset), TrainConfig(**{**config.__dict__, 'iterations': 6}),
             tmp_path, progress=False).run(resume=True)

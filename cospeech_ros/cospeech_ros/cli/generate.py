@@ -68,7 +68,7 @@ def main(argv=None) -> None:
     print(f'{", ".join(outputs)}: {args.samples} x {poses.shape[1]} frames '
           f'({poses.shape[1] / FRAME_RATE:.2f} s) from {bundle.path}')
     if args.preview:
-        render_preview(poses[0], args.preview, wav=args.wav, title=Path(args.wav).stem)
+        render_preview(bundle.rigid(poses[0]), args.preview, wav=args.wav, title=Path(args.wav).stem)
         print(f'{args.preview}: preview video')
     if not np.all(np.isfinite(poses)):
         fail('the model produced non-finite positions; the bundle is probably broken')

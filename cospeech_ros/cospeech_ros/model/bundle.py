@@ -20,7 +20,7 @@ import safetensors.numpy
 from cospeech_ros.features.prosody import FEATURE_COUNT, FEATURE_NAMES
 from cospeech_ros.model.inference import NumpyGenerator
 from cospeech_ros.model.scaler import MinMaxScaler
-from cospeech_ros.motion.skeleton import BONES, HIPS_POSITION_CM, JOINT_NAMES, POSE_SIZE
+from cospeech_ros.motion.skeleton import BONES, HIPS_POSITION_CM, JOINT_NAMES, POSE_SIZE, rigid_bones
 from cospeech_ros.timebase import FRAME_RATE
 
 FORMAT = 'cospeech_ros.bundle'
@@ -59,6 +59,21 @@ class ModelBundle:
         return name + (f', F = {chunk}' if chunk else ', one noise vector' if chunk == 0 else '')
 
     @property
+    def bone_lengths(self) -> np.ndarray | None:
+        """The training motion's median length of each bone (cm, BONES order); None if not stored."""
+        lengths = self.meta['skeleton'].get('bone_lengths')
+        return None if lengths is None else np.asarray(lengths, dtype=float)
+
+    def rigid(self, poses: np.ndarray) -> np.ndarray:
+        """Poses as people are shown them: each bone at the training motion's length, directions kept.
+
+        For SkeletonFrame, the markers and previews; the robot is retargeted from the generated
+        poses themselves. Unchanged for a bundle without bone lengths.
+        """
+        lengths = self.bone_lengths
+        return np.asarray(poses) if lengths is None else rigid_bones(poses, lengths)
+
+    @property
     def noise_size(self) -> int:
         return self.generator.noise_size
 
@@ -85,7 +100,14 @@ class ModelBundle:
         return self.pose_scaler.inverse_transform(out)
 
 
-def build_meta(kind: str, generator, training: dict, provenance: dict) -> dict:
+def build_meta(kind: str, generator, training: dict, provenance: dict,
+               bone_lengths: np.ndarray | None = None) -> dict:
+    """A bundle's header; `bone_lengths`: the training motion's median length per bone (cm)."""
+    skeleton = {'joints': list(JOINT_NAMES), 'bones': [list(b) for b in BONES],
+                'units': 'cm', 'hips': HIPS_POSITION_CM.tolist(),
+                'frame': 'y up, facing -z, left -x'}
+    if bone_lengths is not None:
+        skeleton['bone_lengths'] = [round(float(v), 4) for v in bone_lengths]
     return {
         'format': FORMAT,
         'version': VERSION,
@@ -94,9 +116,7 @@ def build_meta(kind: str, generator, training: dict, provenance: dict) -> dict:
                   'hidden_size': generator.hidden_size},
         'features': {'definition': 'wu2021-prosody', 'names': list(FEATURE_NAMES),
                      'frame_rate': FRAME_RATE},
-        'skeleton': {'joints': list(JOINT_NAMES), 'bones': [list(b) for b in BONES],
-                     'units': 'cm', 'hips': HIPS_POSITION_CM.tolist(),
-                     'frame': 'y up, facing -z, left -x'},
+        'skeleton': skeleton,
         'training': training,
         'provenance': provenance,
     }
@@ -207,3 +227,8 @@ def _check_meta(path: Path, meta: dict) -> None:
                           f'from the 11-joint layout {list(JOINT_NAMES)}')
     if not isinstance(m.get('noise_size'), int) or not isinstance(m.get('hidden_size'), int):
         raise BundleError(f'{path}: model sizes missing from the bundle metadata')
+    lengths = meta['skeleton'].get('bone_lengths')
+    if lengths is not None and not (isinstance(lengths, list) and len(lengths) == len(BONES) and all(
+            isinstance(v, (int, float)) and np.isfinite(v) and v > 0 for v in lengths)):
+        raise BundleError(f'{path}: skeleton.bone_lengths must be {len(BONES)} positive lengths in cm, '
+                          f'got {lengths!r}; re-export the bundle with cospeech-train')

@@ -49,3 +49,22 @@ def bone_lengths(poses: np.ndarray) -> np.ndarray:
     joints = as_joints(poses)
     parents, children = np.array(BONES).T
     return np.linalg.norm(joints[..., children, :] - joints[..., parents, :], axis=-1)
+
+
+def rigid_bones(poses: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """(..., 33) poses with every bone at its length in `lengths` (10, BONES order), same units.
+
+    Each bone keeps the direction the generator gave it; its child moves along that direction to
+    the bone's length from where its parent now is, so a limb keeps its shape and the generator's
+    stretch of one bone does not carry into the next. The root (Spine) stays where it is. The
+    generator predicts free points, so its bones stretch from frame to frame; people notice that,
+    a robot does not (retargeting reads the limbs' directions). A zero-length bone keeps its offset.
+    """
+    joints = as_joints(np.asarray(poses, dtype=float))
+    out = joints.copy()
+    for (parent, child), length in zip(BONES, np.asarray(lengths, dtype=float)):
+        bone = joints[..., child, :] - joints[..., parent, :]
+        norm = np.linalg.norm(bone, axis=-1, keepdims=True)
+        scale = np.divide(length, norm, out=np.ones_like(norm), where=norm > 1e-9)
+        out[..., child, :] = out[..., parent, :] + bone * scale
+    return out.reshape(np.shape(poses))

@@ -152,6 +152,9 @@ class GestureNode(Node):
         self.get_logger().info(f'model {self.bundle.path} ({self.bundle.description}), robot '
                                f'{self.robot.name}, trajectories on '
                                f'{self.trajectory_pub.topic_name}')
+        if self.bundle.bone_lengths is None:
+            self.get_logger().info('the bundle stores no bone lengths: /skeleton shows the poses as '
+                                   'generated (bundles from cospeech-train store them)')
 
     def _action_client(self, output: str):
         if output == 'topic':
@@ -281,7 +284,7 @@ class GestureNode(Node):
         frames = frames or [(0, hop.time_ns(hop.new_at), hop.pose)]
         shown = None
         for audio_ns, play_ns, pose in frames:
-            joints_m = to_rep103_metres(pose)
+            joints_m = to_rep103_metres(self.bundle.rigid(pose))
             if np.all(np.isfinite(joints_m)):
                 shown = (joints_m, Header(frame_id=frame_id, stamp=time_msg(play_ns)))
                 self.skeleton_pub.publish(skeleton_frame(joints_m, shown[1], audio_ns))
@@ -376,7 +379,7 @@ class GestureNode(Node):
         """The utterance's SkeletonFrames: frame i at start + (i + 0.5) frames (its audio's centre)."""
         frame_id = self.get_parameter('frame_id').value
         out = []
-        for i, joints_m in enumerate(to_rep103_metres(poses)):
+        for i, joints_m in enumerate(to_rep103_metres(self.bundle.rigid(poses))):
             at = start_ns + round((i + 0.5) * FRAME_NS)
             out.append(skeleton_frame(joints_m, Header(frame_id=frame_id, stamp=time_msg(at)), at))
         return out

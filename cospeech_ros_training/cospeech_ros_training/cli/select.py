@@ -72,7 +72,8 @@ def references(run: Path, snapshots: list[tuple[Path, dict]],
             training = template.meta['training'] | {'iterations_done': state['iteration'],
                                                     'weights': 'last'}
             save_bundle(path, G, template.speech_scaler, template.pose_scaler,
-                        build_meta(template.kind, G, training, template.meta['provenance']))
+                        build_meta(template.kind, G, training, template.meta['provenance'],
+                                   template.bone_lengths))
             out[f'last iterate {state["iteration"]}, no EMA'] = path
     return out
 

@@ -13,7 +13,7 @@ import numpy as np
 
 from cospeech_ros.features.prosody import FEATURE_COUNT
 from cospeech_ros.model.scaler import MinMaxScaler
-from cospeech_ros.motion.skeleton import POSE_SIZE
+from cospeech_ros.motion.skeleton import POSE_SIZE, bone_lengths
 
 
 @dataclass
@@ -26,6 +26,13 @@ class Dataset:
 
     def indices(self, split: str) -> list[int]:
         return [i for i, s in enumerate(self.splits) if s == split]
+
+    def bone_lengths(self) -> np.ndarray:
+        """The train split's median length of each bone (cm): the skeleton shown to people."""
+        train = self.indices('train')
+        if not train:
+            raise ValueError('the dataset has no training takes')
+        return np.median(bone_lengths(np.concatenate([self.poses[i] for i in train])), axis=0)
 
     def save(self, path: str | Path) -> None:
         lengths = np.array([len(f) for f in self.features], dtype=np.int64)

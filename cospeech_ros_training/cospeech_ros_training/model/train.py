@@ -554,7 +554,7 @@ class Trainer:
                                         self.dataset.provenance.get('takes', [])][:2000]}
         generator = self.shipped_generator
         save_bundle(path, generator, self.speech_scaler, self.pose_scaler,
-                    build_meta(kind, generator, training, provenance))
+                    build_meta(kind, generator, training, provenance, self.dataset.bone_lengths()))
         return path
 
     def snapshot_path(self, iteration: int) -> Path:
