@@ -35,6 +35,7 @@ setup(
             'gesture_node = cospeech_ros.nodes.gesture_node:main',
             'naoqi_bridge_node = cospeech_ros.nodes.naoqi_bridge_node:main',
             'speech_node = cospeech_ros.nodes.speech_node:main',
+            'lifecycle_manager = cospeech_ros.nodes.lifecycle_manager:main',
         ],
     },
 )

@@ -36,6 +36,9 @@
   <test_depend>python3-pytest-timeout</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>launch_testing</test_depend>
+  <test_depend>ros2launch</test_depend>
+  <test_depend>ros2lifecycle</test_depend>
+  <test_depend>lifecycle_msgs</test_depend>
   <test_depend>builtin_interfaces</test_depend>
   <test_depend>rcl_interfaces</test_depend>
   <test_depend>python3-rosbags-pip</test_depend>

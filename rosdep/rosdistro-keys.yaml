@@ -1,7 +1,7 @@
 # Written by scripts/rosdistro_keys.py; do not edit. The keys of our package.xml
 # files that ros/rosdistro defines (rosdep/base.yaml, rosdep/python.yaml, <distro>/distribution.yaml).
 source: ros/rosdistro 8468e88ccd523427f9131e39d2af0938f1c298b2 2026-08-22
-refreshed: '2026-12-23'
+refreshed: '2026-12-24'
 system_keys:
   ffmpeg: [arch, debian, fedora, freebsd, gentoo, macports, nixos, openembedded, opensuse, rhel, slackware,
     ubuntu]
@@ -32,10 +32,10 @@ system_keys:
   python3-yourdfpy-pip: ['*']
 ros_packages:
   jazzy: [action_msgs, ament_cmake, ament_cmake_test, ament_index_python, builtin_interfaces, control_msgs,
-    diagnostic_msgs, geometry_msgs, launch, launch_ros, launch_testing, launch_testing_ros, naoqi_bridge_msgs,
-    rcl_interfaces, rclpy, robot_state_publisher, rosidl_default_generators, rosidl_default_runtime, rviz2,
-    sensor_msgs, std_msgs, trajectory_msgs, visualization_msgs]
+    diagnostic_msgs, geometry_msgs, launch, launch_ros, launch_testing, launch_testing_ros, lifecycle_msgs,
+    naoqi_bridge_msgs, rcl_interfaces, rclpy, robot_state_publisher, ros2launch, ros2lifecycle, rosidl_default_generators,
+    rosidl_default_runtime, rviz2, sensor_msgs, std_msgs, trajectory_msgs, visualization_msgs]
   kilted: [action_msgs, ament_cmake, ament_cmake_test, ament_index_python, builtin_interfaces, control_msgs,
-    diagnostic_msgs, geometry_msgs, launch, launch_ros, launch_testing, launch_testing_ros, naoqi_bridge_msgs,
-    rcl_interfaces, rclpy, robot_state_publisher, rosidl_default_generators, rosidl_default_runtime, rviz2,
-    sensor_msgs, std_msgs, trajectory_msgs, visualization_msgs]
+    diagnostic_msgs, geometry_msgs, launch, launch_ros, launch_testing, launch_testing_ros, lifecycle_msgs,
+    naoqi_bridge_msgs, rcl_interfaces, rclpy, robot_state_publisher, ros2launch, ros2lifecycle, rosidl_default_generators,
+    rosidl_default_runtime, rviz2, sensor_msgs, std_msgs, trajectory_msgs, visualization_msgs]

@@ -52,6 +52,8 @@ class NodeSpec:
 
 
 OUTPUTS = ('trajectory', 'naoqi')
+# the managed (lifecycle) nodes, which lifecycle_manager brings to active in this order
+MANAGED = ('prosody_node', 'gesture_node', 'speech_node')
 TRUE, FALSE = ('true', '1', 'yes', 'on'), ('false', '0', 'no', 'off')
 
 
@@ -69,8 +71,12 @@ def parse_bool(name: str, value) -> bool:
 
 def node_specs(robot: str = 'sim', controller: str = '', model: str = '',
                use_sim_arm: bool = False, audio_topic: str = 'robot_speech', output: str = 'trajectory',
-               head: bool = True, speech: bool = False, live_view: bool = False) -> list[NodeSpec]:
+               head: bool = True, speech: bool = False, live_view: bool = False,
+               managed: bool = True) -> list[NodeSpec]:
     """The nodes of the pipeline.
+
+    `managed`: lifecycle_manager brings prosody_node, gesture_node and speech_node to active (and
+    ends the run if one fails); else each configures and activates itself (`autostart`).
 
     `speech`: also speech_node (text -> the robot's speech on `audio_topic`, played in sync).
 
@@ -95,7 +101,11 @@ def node_specs(robot: str = 'sim', controller: str = '', model: str = '',
                               package=SIM_PACKAGE))
     if live_view:
         specs.append(NodeSpec('live_view_node', {'robot': robot}, package=SIM_PACKAGE))
-    return specs
+    lifecycle = [s.executable for s in specs if s.executable in MANAGED]
+    if managed:
+        return [*specs, NodeSpec('lifecycle_manager', {'node_names': lifecycle})]
+    return [NodeSpec(s.executable, dict(s.parameters, autostart=True), s.remappings, s.package)
+            if s.executable in MANAGED else s for s in specs]
 
 
 def check_arguments(robot: str, model: str, params: str, use_sim_arm: bool = False,

@@ -3,9 +3,13 @@
     ros2 launch cospeech_ros gesture.launch.py robot:=nao controller:=joint_trajectory_controller
     ros2 launch cospeech_ros gesture.launch.py robot:=pepper output:=naoqi head:=false
     ros2 launch cospeech_ros gesture.launch.py use_sim_arm:=true namespace:=robot1
+    ros2 launch cospeech_ros gesture.launch.py managed:=false     # no lifecycle_manager
 
 The arguments are checked before any node starts (an unknown robot, a missing model or
 parameters file, a boolean that is not one); a node that exits ends the whole launch.
+prosody_node, gesture_node and speech_node are lifecycle nodes: lifecycle_manager configures and
+activates them, and a transition that fails ends the launch with status 1 and the node's reason
+(`ros2 lifecycle set /gesture_node deactivate` and the like work as on any managed node).
 """
 
 from launch import LaunchDescription
@@ -37,6 +41,8 @@ ARGUMENTS = {
     'params': ('', 'parameters YAML (empty = the package\'s config/gesture.yaml)'),
     'namespace': ('', 'namespace of every node and topic (except /diagnostics)'),
     'use_sim_time': ('false', 'run on /clock (a replayed bag)'),
+    'managed': ('true', 'lifecycle_manager brings the lifecycle nodes to active (false: each '
+                        'activates itself at start)'),
 }
 
 
@@ -49,7 +55,8 @@ def nodes(context):
     specs = node_specs(value('robot'), value('controller'), value('model'),
                        parse_bool('use_sim_arm', value('use_sim_arm')), value('audio_topic'),
                        value('output'), parse_bool('head', value('head')),
-                       parse_bool('speech', value('speech')), parse_bool('live_view', value('live_view')))
+                       parse_bool('speech', value('speech')), parse_bool('live_view', value('live_view')),
+                       parse_bool('managed', value('managed')))
     params = value('params') or str(default_params_file())
     return [Node(package=spec.package, executable=spec.executable, name=spec.executable,
                  namespace=value('namespace'),

@@ -113,10 +113,17 @@ def tear_down(executor, node, processes) -> None:
 class NodeProcess:
     """One node run as a robot runs it: the executable with the shipped parameters YAML.
 
-    stdout and stderr go to `<log_dir>/<name>.log`, so a test can read what the node logged.
+    A lifecycle node activates itself (`autostart`) unless `managed` (a lifecycle_manager or the
+    test drives it). stdout and stderr go to `<log_dir>/<name>.log`, so a test can read what the
+    node logged.
     """
 
-    def __init__(self, name: str, env: dict, log_dir: Path, args: tuple[str, ...] = ()) -> None:
+    def __init__(self, name: str, env: dict, log_dir: Path, args: tuple[str, ...] = (),
+                 managed: bool = False) -> None:
+        from cospeech_ros.launch_description import MANAGED
+
+        if name in MANAGED and not managed:
+            args = ('-p', 'autostart:=true', *args)
         self.name, self.env, self.args = name, env, args
         self.log_path = Path(log_dir) / f'{name}.log'
         self.proc: subprocess.Popen | None = None

@@ -15,7 +15,8 @@ from collections import Counter
 import pytest
 
 # test file -> the module whose absence makes its skip legitimate in CI
-ALLOWED_SKIPS = {'test_launch_pipeline.py': 'launch_testing'}   # not among the PyPI ROS wheels
+# (neither is among the PyPI ROS wheels)
+ALLOWED_SKIPS = {'test_launch_pipeline.py': 'launch_testing', 'test_launch_lifecycle.py': 'ros2launch'}
 ROS_MODULES = {'rclpy', 'std_msgs', 'sensor_msgs', 'trajectory_msgs', 'visualization_msgs',
                'diagnostic_msgs', 'cospeech_ros_msgs', 'launch_testing', 'ros_env', 'node_processes',
                'pipeline_checks'}

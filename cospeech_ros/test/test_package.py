@@ -38,7 +38,8 @@ IMPORT_KEYS = {
 ROS_PACKAGES = {'rclpy', 'std_msgs', 'sensor_msgs', 'geometry_msgs', 'trajectory_msgs',
                 'visualization_msgs', 'builtin_interfaces', 'ament_index_python', 'launch',
                 'launch_ros', 'launch_testing', 'launch_testing_ros', 'rcl_interfaces',
-                'diagnostic_msgs', 'control_msgs', 'naoqi_bridge_msgs', *WORKSPACE}
+                'diagnostic_msgs', 'control_msgs', 'naoqi_bridge_msgs', 'lifecycle_msgs', 'ros2launch',
+                *WORKSPACE}
 # the test folders' own modules (helpers the tests share: pytest.ini puts them on sys.path)
 TEST_HELPERS = {p.stem for name in PYTHON_PACKAGES for p in (REPO / name / 'test').glob('*.py')}
 # Used when present, never required: prosody_node listens to audio_common only if installed.

@@ -147,6 +147,7 @@ def test_stopping_an_utterance_leaves_the_node_free_while_its_player_falls_silen
     try:
         node = SpeechNode(cli_args=['--ros-args', '-p', 'gestures:=stream', '-p', 'latency:=0.0',
                                     '-p', 'playback:=null'])
+        node.start()
         writing, release = threading.Event(), threading.Event()
 
         def stuck_output(samples, rate):         # an audio output that blocks

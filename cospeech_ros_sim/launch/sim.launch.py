@@ -41,7 +41,8 @@ def actions(context):
         PythonLaunchDescriptionSource(share_file('launch', 'gesture.launch.py')),
         launch_arguments={'use_sim_arm': 'true', 'robot': 'sim', 'model': value('model'),
                           'namespace': value('namespace'), 'live_view': value('live_view'),
-                          'use_sim_time': str(use_sim_time).lower()}.items())]
+                          'use_sim_time': str(use_sim_time).lower(),
+                          'managed': value('managed')}.items())]
     if wanted['robot_state_publisher']:
         out.append(Node(package='robot_state_publisher', executable='robot_state_publisher',
                         namespace=value('namespace'),
@@ -66,5 +67,8 @@ def generate_launch_description():
         DeclareLaunchArgument('model', default_value='', description='model bundle'),
         DeclareLaunchArgument('namespace', default_value='', description='namespace of everything'),
         DeclareLaunchArgument('use_sim_time', default_value='false', description='run on /clock'),
+        DeclareLaunchArgument('managed', default_value='true',
+                              description='lifecycle_manager brings the lifecycle nodes to active '
+                                          '(false: each activates itself at start)'),
         OpaqueFunction(function=actions),
     ])

@@ -300,22 +300,30 @@ def test_generate_gesture_service(pipeline, speech):
     assert not refused.success and 'unknown encoding' in refused.message
 
 
-def test_a_missing_or_broken_model_is_a_clear_startup_error(tmp_path):
-    from cospeech_ros.model.bundle import BundleError
+def test_a_missing_or_broken_model_fails_configure_with_its_reason(tmp_path):
+    from lifecycle_msgs.msg import State
+
     from cospeech_ros.nodes.gesture_node import GestureNode
+    from cospeech_ros.ros.lifecycle import FAILURE, SUCCESS
 
     saved = dict(os.environ)
     os.environ.update(isolated_ros_env(tmp_path))
     rclpy.init()
+    (tmp_path / 'broken.safetensors').write_bytes(b'garbage')
+    cases = [(f'model:={tmp_path / "none.safetensors"}', 'not found'),
+             (f'model:={tmp_path / "broken.safetensors"}', 'not a readable safetensors'),
+             ('robot:=r2d2', 'robot config')]
     try:
-        with pytest.raises(BundleError, match='not found'):
-            GestureNode(cli_args=['--ros-args', '-p', f'model:={tmp_path / "none.safetensors"}'])
-        (tmp_path / 'broken.safetensors').write_bytes(b'garbage')
-        with pytest.raises(BundleError, match='not a readable safetensors'):
-            GestureNode(cli_args=['--ros-args', '-p', f'model:={tmp_path / "broken.safetensors"}'])
-        with pytest.raises(ValueError, match='robot config'):
-            GestureNode(cli_args=['--ros-args', '-p', f'model:={random_bundle(tmp_path / "m.safetensors")}',
-                                  '-p', 'robot:=r2d2'])
+        for override, reason in cases:
+            node = GestureNode(cli_args=['--ros-args', '-p', override])
+            assert node.trigger_configure() == FAILURE
+            assert node.failure.startswith('configure failed: ') and reason in node.failure
+            assert node._state_machine.current_state[0] == State.PRIMARY_STATE_UNCONFIGURED
+            node.destroy_node()
+        model = random_bundle(tmp_path / 'm.safetensors')
+        node = GestureNode(cli_args=['--ros-args', '-p', f'model:={model}'])
+        assert node.trigger_configure() == SUCCESS and node.failure == '' and node.state == 'inactive'
+        node.destroy_node()
     finally:
         rclpy.try_shutdown()
         os.environ.clear()

@@ -136,10 +136,14 @@ def test_launch_description_matches_the_yaml():
     config = yaml.safe_load(default_params_file().read_text())
     specs = node_specs(use_sim_arm=True, output='naoqi', speech=True, live_view=True)
     assert [s.executable for s in specs] == ['prosody_node', 'gesture_node', 'naoqi_bridge_node',
-                                             'speech_node', 'sim_arm_node', 'live_view_node']
+                                             'speech_node', 'sim_arm_node', 'live_view_node',
+                                             'lifecycle_manager']
+    assert specs[-1].parameters['node_names'] == ['prosody_node', 'gesture_node', 'speech_node']
+    unmanaged = node_specs(speech=True, managed=False)
+    assert [s.parameters.get('autostart') for s in unmanaged] == [True, True, True]
     assert specs[1].parameters['latency'] == SPEECH_LATENCY     # speech_node's sound waits as long
     assert set(config) == {s.executable for s in specs}
-    for spec in specs:
+    for spec in specs + unmanaged:
         for key in spec.parameters:
             assert key in config[spec.executable]['ros__parameters'], (spec.executable, key)
     args = ros_arguments(node_specs(robot='nao', model='m.safetensors')[1], 'p.yaml')

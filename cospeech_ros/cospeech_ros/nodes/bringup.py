@@ -22,7 +22,8 @@ EXAMPLES = '''\
 
 
 # executable -> module:class
-NODE_CLASSES = {'prosody_node': 'cospeech_ros.nodes.prosody_node:ProsodyNode',
+NODE_CLASSES = {'lifecycle_manager': 'cospeech_ros.nodes.lifecycle_manager:LifecycleManager',
+                'prosody_node': 'cospeech_ros.nodes.prosody_node:ProsodyNode',
                 'gesture_node': 'cospeech_ros.nodes.gesture_node:GestureNode',
                 'naoqi_bridge_node': 'cospeech_ros.nodes.naoqi_bridge_node:NaoqiBridgeNode',
                 'speech_node': 'cospeech_ros.nodes.speech_node:SpeechNode',
@@ -42,7 +43,9 @@ def node_class(executable: str):
 def ros_arguments(spec, params_file) -> list[str]:
     args = ['--ros-args', '--params-file', str(params_file)]
     for key, value in spec.parameters.items():
-        if value != '':
+        if isinstance(value, list):
+            args += ['-p', f'{key}:=[{", ".join(value)}]']
+        elif value != '':
             args += ['-p', f'{key}:={value}']
     for src, dst in spec.remappings:
         args += ['-r', f'{src}:={dst}']
@@ -57,8 +60,17 @@ def node_factories(params_file=None, **options) -> list:
 
 
 def build_nodes(params_file=None, **options):
-    """The configured nodes (rclpy must be initialised)."""
-    return [factory() for factory in node_factories(params_file, **options)]
+    """The configured nodes, unmanaged and active, for a caller that spins them itself.
+
+    rclpy must be initialised; TransitionError when a node cannot be configured or activated.
+    """
+    from cospeech_ros.ros.lifecycle import ManagedNode
+
+    nodes = [factory() for factory in node_factories(params_file, managed=False, **options)]
+    for node in nodes:
+        if isinstance(node, ManagedNode):
+            node.start()
+    return nodes
 
 
 def build_parser():
@@ -79,6 +91,9 @@ def build_parser():
                         '(WebSocket on 127.0.0.1:8765), for installs without RViz')
     p.add_argument('--audio-topic', default='robot_speech',
                    help='the speech audio topic (cospeech_ros_msgs/AudioChunk)')
+    p.add_argument('--unmanaged', action='store_true',
+                   help='no lifecycle_manager: the lifecycle nodes configure and activate '
+                        'themselves (autostart)')
     return p
 
 
@@ -93,7 +108,8 @@ def main(argv=None) -> None:
     spin_nodes(node_factories(args.params, robot=args.robot, controller=args.controller,
                               model=args.model, use_sim_arm=args.sim_arm,
                               audio_topic=args.audio_topic, speech=args.speech,
-                              live_view=args.live_view), ros_args, 'cospeech_bringup')
+                              live_view=args.live_view, managed=not args.unmanaged),
+               ros_args, 'cospeech_bringup')
 
 
 if __name__ == '__main__':

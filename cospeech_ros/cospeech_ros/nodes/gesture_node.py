@@ -10,6 +10,12 @@ plays at t + latency, published on ~/latency for a speech node to delay its soun
 ~/stop ends an utterance at once (barge-in). Every clock is the node's ROS clock, so
 `use_sim_time` replays work. Topics are relative: a namespace moves all of them, except
 /diagnostics, which the diagnostic aggregator reads at the root.
+
+A managed node (ros/lifecycle.py): configure loads the model and the robot config and creates
+the publishers (a missing or broken model fails it, with the reason); activate subscribes and
+offers the service; deactivate glides the arm to rest within the limits, in one trajectory, and
+stops; reactivating plans from where the controller is. ~/enable mutes the gestures while active
+(the arm goes to rest and stays there) without a transition.
 """
 
 from __future__ import annotations
@@ -18,9 +24,7 @@ import time
 from collections import deque
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64, Header
@@ -30,20 +34,13 @@ from visualization_msgs.msg import MarkerArray
 
 from cospeech_ros.features.audio import Audio, AudioFormatError
 from cospeech_ros.features.prosody import ProsodyError, extract_prosody
-from cospeech_ros.model.generate import MODEL_CHUNK_FRAMES, chunk_frames_for, generate_poses, load_model
+from cospeech_ros.model.generate import chunk_frames_for, generate_poses, load_model
 from cospeech_ros.motion.skeleton import to_rep103_metres
 from cospeech_ros.retarget.robot import RobotConfig
 from cospeech_ros.ros.audio import decode_chunk
-from cospeech_ros.ros.diagnostics import PERIOD_S, diagnostic_array, status_name
+from cospeech_ros.ros.lifecycle import ManagedNode
 from cospeech_ros.ros.markers import skeleton_frame, skeleton_markers
-from cospeech_ros.ros.node_tools import (
-    LATENCY_QOS,
-    OncePerCause,
-    float_param,
-    int_param,
-    plain_param,
-    spin_node,
-)
+from cospeech_ros.ros.node_tools import LATENCY_QOS, spin_node
 from cospeech_ros.ros.stamps import time_msg, to_ns
 from cospeech_ros.ros.trajectory import make_trajectory, rejection_reason
 from cospeech_ros.streaming.arm import Hop
@@ -63,63 +60,29 @@ ERROR_CODES = {0: 'SUCCESSFUL', -1: 'INVALID_GOAL', -2: 'INVALID_JOINTS', -3: 'O
                -4: 'PATH_TOLERANCE_VIOLATED', -5: 'GOAL_TOLERANCE_VIOLATED'}
 
 
-class GestureNode(Node):
+class GestureNode(ManagedNode):
     def __init__(self, **kwargs) -> None:
         super().__init__('gesture_node', **kwargs)
-        declare = self.declare_parameter
-        declare('model', '', plain_param('model bundle (.safetensors), or a shipped one: default '
-                                        '(the stochastic CGAN) or baseline (deterministic); '
-                                        'empty = default', read_only=True))
-        declare('robot', 'sim', plain_param('robot config: sim, nao, pepper or a YAML file',
-                                           read_only=True))
-        declare('controller', '', plain_param('controller name: trajectories go to '
-                                             '<controller>/joint_trajectory (relative); empty = '
-                                             "the robot config's", read_only=True))
-        declare('head', True, plain_param('move the head joints too (false: leave them to a gaze or '
-                                          'attention system; the controller must then allow partial '
-                                          'goals)', read_only=True))
-        declare('frame_id', 'torso', plain_param('frame of the skeleton and markers'))
-        defaults = StreamSettings()
-        declare('context_frames', defaults.context_frames, int_param('past 20 fps frames per window', 0, 400))
-        declare('lookahead_frames', defaults.lookahead_frames, int_param(
-            'future frames a frame waits for before it is emitted', 0, 60))
-        declare('hop_frames', defaults.hop_frames, int_param('frames per generator run', 1, 20))
-        declare('blend_frames', defaults.blend_frames, int_param('cross-fade length at a seam', 0, 60))
-        declare('chunk_frames', MODEL_CHUNK_FRAMES, int_param(
-            "Algorithm 1's F in frames; -1 = the model's own (chosen on dev), 0 = one noise "
-            'vector per utterance', -1, 1000))
-        declare('seed', 0, int_param('noise seed', 0, 2**31 - 1))
-        declare('rest_after', 1.0, float_param('seconds without voice before returning to rest', 0.1, 30.0))
-        declare('transition', 0.6, float_param('seconds to glide to or from rest', 0.05, 5.0))
-        declare('lead_time', SessionSettings.lead_time, float_param(
-            's from planning a hop to its first new point; the hop leads in with the motion the '
-            'controller executes until then, so it may reach the controller up to lead_time - 50 ms '
-            'late and still join it seamlessly', 0.06, 2.0))
-        declare('latency', 0.0, float_param(
-            's from a frame\'s audio stamp to when its motion plays (published on ~/latency for '
-            'speech_node to delay its sound by; speech:=true sets 0.8); 0 = as soon as possible, '
-            'lead_time after each hop is computed (a microphone: the sound is out already)', 0.0, 5.0))
-        declare('joint_states_topic', 'joint_states', plain_param(
-            'measured joint states, to notice trajectories the arm did not execute', read_only=True))
-        declare('utterance_output', 'topic', plain_param(
-            'where a published GenerateGesture utterance goes: topic (<controller>/joint_trajectory) '
-            'or action (<controller>/follow_joint_trajectory, control_msgs/FollowJointTrajectory: the '
-            'service answers when the controller has played it, with its result)', read_only=True))
-        declare('resync_threshold', 0.1, float_param(
-            'rad beyond velocity x lead_time that a trajectory\'s first point may lie from the '
-            'measured joints before it is planned again from them; 0 = never', 0.0, 3.2))
-        declare('acceleration_scale', SessionSettings.acceleration_scale, float_param(
-            'fraction of each joint\'s acceleration limit the motion is planned with (the margin '
-            'lets an arm that lags its commands follow a reversal)', 0.1, 1.0, read_only=True))
+        self.session: GestureSession | None = None
+        self.publishers_made: list = []
+        self.action_client = None
+        # A callback group of its own: with utterance_output:=action the service waits (awaits)
+        # for the controller's result, and in the node's default (mutually exclusive) group that
+        # wait would hold back the stream, the timers and the action client's own responses.
+        self.utterances = ReentrantCallbackGroup()
+        self.add_post_set_parameters_callback(self._on_parameters)
+
+    # -- lifecycle -----------------------------------------------------------------------------
+    def configure(self) -> None:
         p = lambda name: self.get_parameter(name).value  # noqa: E731
         # One BLAS thread: the generator's matrices are tiny (about 1 ms a window), and BLAS
         # worker threads spinning beside the executor starve the other callbacks on a small machine.
         threadpool_limits(1)
-        self.bundle = load_model(p('model') or None)
+        self.bundle = load_model(p('model') or None)          # BundleError (a ValueError): why
         robot = RobotConfig.load(p('robot'))
         self.robot = robot if p('head') else robot.without_head()
         self.controller = p('controller') or self.robot.controller
-        self.once = OncePerCause(self.get_logger())
+        self.action_client = self._action_client(p('utterance_output'))
         self.session = GestureSession(self.bundle, self.robot, self._settings(), self.once)
         self.hop_latency = 0.0
         self.published = 0
@@ -128,27 +91,12 @@ class GestureNode(Node):
         self.utterance_frames: deque = deque()   # a published utterance's skeleton frames to come
         self.utterance_hop: Hop | None = None
         self.latency_published: float | None = None
-        self.trajectory_pub = self.create_publisher(
-            JointTrajectory, f'{self.controller}/joint_trajectory', RELIABLE)
-        self.skeleton_pub = self.create_publisher(SkeletonFrame, 'skeleton', 10)
-        self.marker_pub = self.create_publisher(MarkerArray, 'visualization_marker_array', 10)
-        self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(Prosody, 'prosody', self.on_prosody, RELIABLE)
-        self.create_subscription(Bool, '~/enable', self.on_enable, 10)
-        self.create_subscription(Header, '~/stop', self.on_stop, 10)
-        self.latency_pub = self.create_publisher(Float64, '~/latency', LATENCY_QOS)
-        self.create_subscription(JointState, p('joint_states_topic'), self.on_joint_states, 10)
-        # A callback group of its own: with utterance_output:=action the service waits (awaits)
-        # for the controller's result, and in the node's default (mutually exclusive) group that
-        # wait would hold back the stream, the timers and the action client's own responses.
-        self.utterances = ReentrantCallbackGroup()
-        self.create_service(GenerateGesture, '~/generate_gesture', self.on_generate,
-                            callback_group=self.utterances)
-        self.action_client = self._action_client(p('utterance_output'))
-        self.add_post_set_parameters_callback(self._on_parameters)
-        self._publish_latency()
-        self.create_timer(TICK_FRAMES * FRAME_PERIOD, self.on_tick)
-        self.create_timer(PERIOD_S, self.publish_diagnostics)
+        made = self.create_lifecycle_publisher
+        self.trajectory_pub = made(JointTrajectory, f'{self.controller}/joint_trajectory', RELIABLE)
+        self.skeleton_pub = made(SkeletonFrame, 'skeleton', 10)
+        self.marker_pub = made(MarkerArray, 'visualization_marker_array', 10)
+        self.latency_pub = made(Float64, '~/latency', LATENCY_QOS)
+        self.publishers_made = [self.trajectory_pub, self.skeleton_pub, self.marker_pub, self.latency_pub]
         self.get_logger().info(f'model {self.bundle.path} ({self.bundle.description}), robot '
                                f'{self.robot.name}, trajectories on '
                                f'{self.trajectory_pub.topic_name}')
@@ -156,11 +104,40 @@ class GestureNode(Node):
             self.get_logger().info('the bundle stores no bone lengths: /skeleton shows the poses as '
                                    'generated (bundles from cospeech-train store them)')
 
+    def activate(self) -> None:
+        live = self.live
+        live(self.create_subscription(Prosody, 'prosody', self.on_prosody, RELIABLE))
+        live(self.create_subscription(Bool, '~/enable', self.on_enable, 10))
+        live(self.create_subscription(Header, '~/stop', self.on_stop, 10))
+        live(self.create_subscription(JointState, self.get_parameter('joint_states_topic').value,
+                                      self.on_joint_states, 10))
+        live(self.create_service(GenerateGesture, '~/generate_gesture', self.on_generate,
+                                 callback_group=self.utterances))
+        live(self.create_timer(TICK_FRAMES * FRAME_PERIOD, self.on_tick))
+        self.latency_published = None
+        self._publish_latency()
+
+    def deactivate(self) -> None:
+        """Glide to rest from where the controller is, in one trajectory, and drop the stream."""
+        now = self.now_ns()
+        self.utterance_frames.clear()
+        self.session.stop(now, now)          # the stream and the Prosody on its way: dropped
+        hop = self.session.to_rest(now)
+        if hop is not None and self.publish(hop) is not None:
+            self.get_logger().info('deactivated: sent the arm to rest')
+
+    def cleanup(self) -> None:
+        for publisher in self.publishers_made:
+            self.destroy_lifecycle_publisher(publisher)
+        self.publishers_made = []
+        if self.action_client is not None:
+            self.action_client.destroy()
+        self.action_client = None
+        self.session = None
+
     def _action_client(self, output: str):
         if output == 'topic':
             return None
-        if output != 'action':
-            raise ValueError(f'utterance_output must be topic or action, got {output!r}')
         try:
             from control_msgs.action import FollowJointTrajectory
             from rclpy.action import ActionClient
@@ -172,8 +149,9 @@ class GestureNode(Node):
         return ActionClient(self, FollowJointTrajectory, self.action_name, callback_group=self.utterances)
 
     def _on_parameters(self, _) -> None:
-        self.session.configure(self._settings())
-        self._publish_latency()
+        if self.session is not None:
+            self.session.configure(self._settings())
+            self._publish_latency()
 
     def _settings(self) -> SessionSettings:
         p = lambda name: self.get_parameter(name).value  # noqa: E731
@@ -306,7 +284,7 @@ class GestureNode(Node):
             self.latency_pub.publish(Float64(data=latency))
             self.latency_published = latency
 
-    def publish_diagnostics(self) -> None:
+    def status(self) -> tuple[str, frozenset, dict]:
         lateness = np.array(self.lateness_ms) if self.lateness_ms else np.zeros(1)
         values = {'speaking': self.session.activity > 0.5, 'enabled': self.session.enabled,
                   'model': self.bundle.path, 'robot': self.robot.name,
@@ -319,14 +297,7 @@ class GestureNode(Node):
                   **self.session.counts, **self.counts,
                   'prosody_problems': sum(self.once.counts.values()),
                   **{f'count {cause}': n for cause, n in sorted(self.once.counts.items())}}
-        self.diagnostics_pub.publish(diagnostic_array(
-            status_name(self), self.robot.name, self.once, ERRORS, values, self.get_clock().now().to_msg()))
-
-    def shutdown(self) -> None:
-        """Leave the arm gliding to rest: the controller plays it after the node has gone."""
-        hop = self.session.to_rest(self.now_ns())
-        if hop is not None and self.publish(hop) is not None:
-            self.get_logger().info('shutting down: sent the arm to rest')
+        return self.robot.name, ERRORS, values
 
     # -- whole utterances ----------------------------------------------------------------------
     async def on_generate(self, request: GenerateGesture.Request, response: GenerateGesture.Response):

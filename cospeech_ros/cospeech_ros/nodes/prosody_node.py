@@ -10,6 +10,10 @@ IDLE_FLUSH_S, a gap or jump in the stamps, or a change of format ends the stream
 are published at once, the last of them marked end_of_stream, and the next audio starts a new
 stream at seq 0. Each cause is logged once, and is on /diagnostics (WARN for unusable input,
 ERROR while Praat cannot analyse it).
+
+A managed node (ros/lifecycle.py): configure checks the audio message type (its package must be
+installed) and creates the Prosody publisher; activate subscribes to the audio; deactivate ends
+the stream in progress (its last frames published, marked end_of_stream) and unsubscribes.
 """
 
 from __future__ import annotations
@@ -17,23 +21,14 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.qos_overriding_options import QoSOverridingOptions
 
 from cospeech_ros.features.audio import AudioFormatError
 from cospeech_ros.features.prosody import ProsodyError, ProsodyFrames
-from cospeech_ros.features.streaming import (
-    DEFAULT_CONTEXT,
-    DEFAULT_HOP_FRAMES,
-    DEFAULT_LOOKAHEAD,
-    MIN_CONTEXT,
-    StreamingProsodyExtractor,
-)
+from cospeech_ros.features.streaming import StreamingProsodyExtractor
 from cospeech_ros.ros.audio import (
-    AUDIO_MESSAGES,
     DecodedChunk,
     audio_message_type,
     decode_audio_data,
@@ -41,8 +36,8 @@ from cospeech_ros.ros.audio import (
     decode_chunk,
     format_from_audio_info,
 )
-from cospeech_ros.ros.diagnostics import PERIOD_S, diagnostic_array, status_name
-from cospeech_ros.ros.node_tools import OncePerCause, float_param, int_param, plain_param, spin_node
+from cospeech_ros.ros.lifecycle import ManagedNode
+from cospeech_ros.ros.node_tools import spin_node
 from cospeech_ros.ros.stamps import time_msg
 from cospeech_ros.timebase import FRAME_PERIOD
 from cospeech_ros_msgs.msg import Prosody
@@ -62,52 +57,53 @@ LONGEST_CHUNK_S = 30.0
 IDLE_FLUSH_S = 0.9    # (on two ticks 0.1 s apart: about 1 s)
 
 
-class ProsodyNode(Node):
+class ProsodyNode(ManagedNode):
     def __init__(self, **kwargs) -> None:
         super().__init__('prosody_node', **kwargs)
-        self.declare_parameter('lookahead', DEFAULT_LOOKAHEAD, float_param(
-            'seconds of audio beyond a frame before it is published (latency vs agreement)', 0.04, 2.0))
-        self.declare_parameter('context', DEFAULT_CONTEXT, float_param(
-            'seconds of past audio in every analysis window', MIN_CONTEXT, 5.0))
-        self.declare_parameter('hop_frames', DEFAULT_HOP_FRAMES, int_param(
-            '20 fps frames analysed per window', 1, 20))
-        self.declare_parameter('max_stamp_jump', 0.05, float_param(
-            'seconds a chunk stamp may differ from the expected one before the stream restarts',
-            0.001, 5.0))
-        self.declare_parameter('frame_id', '', plain_param('frame_id of Prosody (empty: the audio\'s)'))
-        self.declare_parameter('audio_message', 'AudioChunk', plain_param(
-            f'type on robot_speech: {", ".join(AUDIO_MESSAGES)} (AudioDataStamped: ros-drivers '
-            f'audio_common, format on robot_speech_info; AudioStamped: mgonzs13 audio_common)',
-            read_only=True))
-        self.once = OncePerCause(self.get_logger())
         self.extractor: StreamingProsodyExtractor | None = None
         self.stream = None              # (format, first stamp ns, next expected stamp ns, frame_id)
         self.last_frame: Prosody | None = None   # this stream's last published frame
         self.seq = 0
         self.published = 0
         self.streams = 0
-        self.publisher = self.create_publisher(Prosody, 'prosody', PROSODY_QOS)
-        self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.audio_message = self.get_parameter('audio_message').value
-        message_type = audio_message_type(self.audio_message)     # ValueError: what to install
-        callback = {'AudioChunk': self.on_chunk, 'AudioDataStamped': self.on_audio_data_stamped,
-                    'AudioStamped': self.on_audio_stamped}[self.audio_message]
-        self.audio_sub = self.create_subscription(
-            message_type, 'robot_speech', callback, AUDIO_QOS,
-            qos_overriding_options=QoSOverridingOptions.with_default_policies())
-        if self.audio_message == 'AudioDataStamped':
-            from audio_common_msgs.msg import AudioInfo
-            self.audio_info = None
-            self.create_subscription(AudioInfo, 'robot_speech_info',
-                                     lambda msg: setattr(self, 'audio_info', msg), 10)
-        self.create_timer(PERIOD_S, self.publish_diagnostics)
+        self.audio_sub = None
+        self.audio_info = None
+        self.publisher = None
         self.add_on_set_parameters_callback(self._on_parameters)
         # When the audio stops, the last `lookahead` of it is still waiting for more: flush it.
         # Idle counts from the end of the last chunk's processing, so that our own stall (a long
         # chunk, a busy CPU) with chunks still queued does not cut a stream in two.
         self.last_chunk_wall = 0.0
         self.idle_ticks = False          # the last idle check found the audio stopped
-        self.create_timer(0.1, self._flush_when_idle)     # each wake costs executor time
+
+    # -- lifecycle -----------------------------------------------------------------------------
+    def configure(self) -> None:
+        self.message_type = audio_message_type(self.audio_message)     # ValueError: what to install
+        self.publisher = self.create_lifecycle_publisher(Prosody, 'prosody', PROSODY_QOS)
+
+    def activate(self) -> None:
+        callback = {'AudioChunk': self.on_chunk, 'AudioDataStamped': self.on_audio_data_stamped,
+                    'AudioStamped': self.on_audio_stamped}[self.audio_message]
+        self.audio_sub = self.live(self.create_subscription(
+            self.message_type, 'robot_speech', callback, AUDIO_QOS,
+            qos_overriding_options=QoSOverridingOptions.with_default_policies()))
+        if self.audio_message == 'AudioDataStamped':
+            from audio_common_msgs.msg import AudioInfo
+            self.live(self.create_subscription(AudioInfo, 'robot_speech_info',
+                                               lambda msg: setattr(self, 'audio_info', msg), 10))
+        self.live(self.create_timer(0.1, self._flush_when_idle))     # each wake costs executor time
+        self.get_logger().info(f'{self.audio_message} on {self.audio_sub.topic_name}, Prosody on '
+                               f'{self.publisher.topic_name}')
+
+    def deactivate(self) -> None:
+        self.end_stream('deactivated')
+        self.audio_sub = None
+
+    def cleanup(self) -> None:
+        if self.publisher is not None:
+            self.destroy_lifecycle_publisher(self.publisher)
+        self.publisher = None
 
     def _on_parameters(self, params):
         for p in params:
@@ -144,7 +140,7 @@ class ProsodyNode(Node):
             return
         self.feed(chunk, msg.header.frame_id)
 
-    def publish_diagnostics(self) -> None:
+    def status(self) -> tuple[str, frozenset, dict]:
         # audio_publishers: the publishers this subscription has matched (0: nothing can reach
         # it yet, e.g. a QoS or type mismatch, or a source that has not started)
         values = {'audio_message': self.audio_message,
@@ -152,9 +148,7 @@ class ProsodyNode(Node):
                   'streaming': self.stream is not None,
                   'streams': self.streams, 'frames_published': self.published,
                   **{f'count {cause}': n for cause, n in sorted(self.once.counts.items())}}
-        self.diagnostics_pub.publish(diagnostic_array(
-            status_name(self), self.audio_message, self.once, frozenset({'praat'}), values,
-            self.get_clock().now().to_msg()))
+        return self.audio_message, frozenset({'praat'}), values
 
     def feed(self, chunk: DecodedChunk, frame_id: str) -> None:
         if not len(chunk.samples):
@@ -205,9 +199,6 @@ class ProsodyNode(Node):
         self.last_frame = None
         self.streams += 1
         self.get_logger().debug(f'new audio stream at {chunk.stamp_ns / 1e9:.3f} s, {chunk.format}')
-
-    def shutdown(self) -> None:
-        self.end_stream('shutdown')
 
     def end_stream(self, reason: str) -> None:
         if self.stream is None:

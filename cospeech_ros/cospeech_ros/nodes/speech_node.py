@@ -14,6 +14,11 @@ each block played), nothing, or an audio_common player's topic `speaker`.
 
 A new utterance of at least the playing one's priority, or a cancel, stops it at once (sound
 within a block of 20 ms) and sends gesture_node/stop, which glides the arm to rest.
+
+A managed node (ros/lifecycle.py): configure checks the voice and the playback (espeak-ng and the
+voice must exist, a player's message package must be installed) and creates the publishers;
+activate takes text on `say` and goals on `skill/say`; deactivate stops what is playing (the arm
+glides to rest) and takes no more.
 """
 
 from __future__ import annotations
@@ -22,24 +27,15 @@ import threading
 from pathlib import Path
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64, Header, String
 
 from cospeech_ros.features.audio import AudioFormatError, encode_pcm
 from cospeech_ros.ros.audio import audio_message_type, decode_chunk, encode_audio_stamped
-from cospeech_ros.ros.diagnostics import PERIOD_S, diagnostic_array, status_name
-from cospeech_ros.ros.node_tools import (
-    LATENCY_QOS,
-    OncePerCause,
-    float_param,
-    int_param,
-    plain_param,
-    spin_node,
-)
+from cospeech_ros.ros.lifecycle import ManagedNode
+from cospeech_ros.ros.node_tools import LATENCY_QOS, spin_node
 from cospeech_ros.ros.stamps import time_msg, to_ns
 from cospeech_ros.speech.playout import SPEECH_LATENCY, CallbackSink, NullSink, UtterancePlayer, WavSink
 from cospeech_ros.speech.tts import EspeakNG, Speech, SpeechError
@@ -47,8 +43,6 @@ from cospeech_ros_msgs.action import Say
 from cospeech_ros_msgs.msg import AudioChunk
 from cospeech_ros_msgs.srv import GenerateGesture
 
-PLAYBACKS = ('wav', 'null', 'AudioStamped', 'AudioData')
-GESTURES = ('utterance', 'stream')
 # s from asking gesture_node for an utterance's gestures to its sound: gesture_node's lead_time
 # (0.15 s by default), and GENERATION_FACTOR x what sending them took lately: GENERATION_FIXED_S
 # and a time per second of speech that follows the computer's load (about 5 ms at idle here;
@@ -60,62 +54,71 @@ GENERATION_RATE = 0.01
 AUDIO_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 
 
-class SpeechNode(Node):
+class SpeechNode(ManagedNode):
     EXECUTOR_THREADS = 4     # the action blocks while it plays; cancels and new goals come meanwhile
 
     def __init__(self, **kwargs) -> None:
         super().__init__('speech_node', **kwargs)
-        declare = self.declare_parameter
-        declare('voice', 'en-us', plain_param('espeak-ng voice (espeak-ng --voices)'))
-        declare('words_per_minute', 150, int_param('speaking rate', 80, 450))
-        declare('playback', 'wav', plain_param(
-            f'where the sound goes: {", ".join(PLAYBACKS)} (AudioStamped: mgonzs13 audio_common '
-            f'player, AudioData: ros-drivers audio_play, both on `speaker`)', read_only=True))
-        declare('wav_folder', '~/.ros/cospeech_ros/speech', plain_param(
-            'playback wav: one <utterance>.wav and .json (play-out times, words) each', read_only=True))
-        declare('latency', -1.0, float_param(
-            's from a sample\'s stamp to when it sounds; negative = follow gesture_node/latency', -1.0, 5.0))
-        declare('output_latency', 0.0, float_param(
-            's the audio output itself takes to sound a block (device buffer, player node)', 0.0, 1.0))
-        declare('gesture_node', 'gesture_node', plain_param(
-            'gesture_node\'s name: its generate_gesture service, latency, stop and seed', read_only=True))
-        declare('gestures', 'utterance', plain_param(
-            'utterance: each utterance\'s gestures generated whole before its sound starts '
-            '(gesture_node/generate_gesture); stream: the audio streamed to prosody_node as it is '
-            'spoken, its sound played gesture_node/latency later', read_only=True))
-        p = lambda name: self.get_parameter(name).value  # noqa: E731
-        self.once = OncePerCause(self.get_logger())
-        self.gestures = p('gestures')
-        if self.gestures not in GESTURES:
-            raise ValueError(f'gestures must be one of {", ".join(GESTURES)}, got {self.gestures!r}')
-        self.tts = EspeakNG(p('voice'), p('words_per_minute'))     # SpeechError: what is missing
-        self.new_sink = self._sink_factory(p('playback'))
+        self.gestures = self.get_parameter('gestures').value
         self.gesture_latency: float | None = None
         self.utterances = 0
         self.generate_ms = 0.0                    # how long the last utterance's gestures took
         self.generation_rate = GENERATION_RATE    # s per s of speech the service took lately
         self.lock = threading.Lock()
         self.current: dict | None = None          # the utterance playing: player, goal, priority
+        self.made: list = []                      # what configure created, for cleanup
+
+    # -- lifecycle -----------------------------------------------------------------------------
+    def configure(self) -> None:
+        p = lambda name: self.get_parameter(name).value  # noqa: E731
+        try:
+            self.tts = EspeakNG(p('voice'), p('words_per_minute'))
+        except SpeechError as err:        # what is missing: espeak-ng, or the voice
+            raise ValueError(str(err)) from err
+        self.new_sink = self._sink_factory(p('playback'))
         gesture = p('gesture_node')
-        self.audio_pub = self.create_publisher(AudioChunk, 'robot_speech', AUDIO_QOS)
-        self.stop_pub = self.create_publisher(Header, f'{gesture}/stop', 10)
-        self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(Float64, f'{gesture}/latency',
-                                 lambda msg: setattr(self, 'gesture_latency', msg.data), LATENCY_QOS)
+        self.audio_pub = self.create_lifecycle_publisher(AudioChunk, 'robot_speech', AUDIO_QOS)
+        self.stop_pub = self.create_lifecycle_publisher(Header, f'{gesture}/stop', 10)
+        self.made += [self.audio_pub, self.stop_pub,
+                      self.create_subscription(Float64, f'{gesture}/latency',
+                                               lambda msg: setattr(self, 'gesture_latency', msg.data),
+                                               LATENCY_QOS)]
         self.seed_client = self._seed_client(gesture)
         self.generate_client = self.create_client(GenerateGesture, f'{gesture}/generate_gesture')
+        self.made += [self.seed_client, self.generate_client]
+
+    def activate(self) -> None:
         group = ReentrantCallbackGroup()
-        self.create_subscription(String, 'say', self.on_say, 10, callback_group=group)
-        self.action_server = ActionServer(
-            self, Say, 'skill/say', execute_callback=self.execute, goal_callback=self.on_goal,
-            cancel_callback=self.on_cancel, callback_group=group)
-        self.create_timer(PERIOD_S, self.publish_diagnostics)
+        self.live(self.create_subscription(String, 'say', self.on_say, 10, callback_group=group))
+        self.live(ActionServer(self, Say, 'skill/say', execute_callback=self.execute,
+                               goal_callback=self.on_goal, cancel_callback=self.on_cancel,
+                               callback_group=group))
+        p = lambda name: self.get_parameter(name).value  # noqa: E731
         self.get_logger().info(f'speech_node: espeak-ng {p("voice")}, playback {p("playback")}, '
                                f'text on {self.resolve_topic_name("say")}, action '
                                f'{self.resolve_topic_name("skill/say")}')
 
+    def deactivate(self) -> None:
+        with self.lock:
+            playing = self.current
+        if playing is not None:
+            self.interrupt(playing, 'stopped: deactivated')
+
+    def cleanup(self) -> None:
+        for entity in reversed(self.made):
+            if hasattr(entity, 'is_activated'):
+                self.destroy_lifecycle_publisher(entity)
+            elif entity in self.clients:
+                self.destroy_client(entity)
+            else:
+                self.destroy_subscription(entity)
+        self.made = []
+
     def _sink_factory(self, playback: str):
-        """A Sink per utterance: an interrupted one may still be closing when the next starts."""
+        """A Sink per utterance: an interrupted one may still be closing when the next starts.
+
+        `playback` is one of parameters.PLAYBACKS (checked at configure).
+        """
         if playback == 'wav':
             folder = Path(self.get_parameter('wav_folder').value).expanduser()
             return lambda: WavSink(folder)
@@ -123,16 +126,16 @@ class SpeechNode(Node):
             return NullSink
         if playback == 'AudioStamped':
             kind = audio_message_type('AudioStamped')                # ValueError: what to install
-            pub = self.create_publisher(kind, 'speaker', AUDIO_QOS)
+            pub = self.create_lifecycle_publisher(kind, 'speaker', AUDIO_QOS)
+            self.made.append(pub)
             return lambda: CallbackSink(lambda samples, rate: pub.publish(encode_audio_stamped(
                 kind, samples, rate, self.get_clock().now().to_msg())))
-        if playback == 'AudioData':
-            audio_message_type('AudioDataStamped')                   # ValueError: what to install
-            from audio_common_msgs.msg import AudioData
-            pub = self.create_publisher(AudioData, 'speaker', AUDIO_QOS)
-            return lambda: CallbackSink(lambda samples, rate: pub.publish(
-                AudioData(data=encode_pcm(samples, 'S16LE'))))
-        raise ValueError(f'playback must be one of {", ".join(PLAYBACKS)}, got {playback!r}')
+        audio_message_type('AudioDataStamped')             # AudioData; ValueError: what to install
+        from audio_common_msgs.msg import AudioData
+        pub = self.create_lifecycle_publisher(AudioData, 'speaker', AUDIO_QOS)
+        self.made.append(pub)
+        return lambda: CallbackSink(lambda samples, rate: pub.publish(
+            AudioData(data=encode_pcm(samples, 'S16LE'))))
 
     def _seed_client(self, gesture: str):
         from rcl_interfaces.srv import SetParameters
@@ -380,7 +383,7 @@ class SpeechNode(Node):
         msg.header.frame_id = 'speech_node'
         self.audio_pub.publish(msg)
 
-    def publish_diagnostics(self) -> None:
+    def status(self) -> tuple[str, frozenset, dict]:
         with self.lock:
             speaking = self.current is not None
         values = {'speaking': speaking, 'utterances': self.utterances, 'gestures': self.gestures,
@@ -388,15 +391,7 @@ class SpeechNode(Node):
                   'playback': self.get_parameter('playback').value,
                   **({'latency_s': self.latency()} if self.gestures == 'stream' else {}),
                   **{f'count {cause}': n for cause, n in sorted(self.once.counts.items())}}
-        self.diagnostics_pub.publish(diagnostic_array(
-            status_name(self), 'espeak-ng', self.once, frozenset({'tts'}), values,
-            self.get_clock().now().to_msg()))
-
-    def shutdown(self) -> None:
-        with self.lock:
-            playing = self.current
-        if playing is not None:
-            self.interrupt(playing, 'stopped at shutdown')
+        return 'espeak-ng', frozenset({'tts'}), values
 
 
 def main(args=None) -> None:

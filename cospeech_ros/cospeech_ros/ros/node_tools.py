@@ -81,8 +81,10 @@ def spin_node(factory, args=None, name: str = 'node') -> None:
 def spin_nodes(factories, args=None, name: str = 'node') -> None:
     """Build the nodes, spin them on one thread, and end cleanly on SIGINT or SIGTERM.
 
-    An error while building a node (a missing model, a bad config, a parameter outside its
-    range) is logged as fatal with its reason and exits with status 1 instead of a traceback.
+    An error while building a node (a bad config, a parameter outside its range), or in the
+    configure or activate of a managed node with `autostart` (a missing model), is logged as
+    fatal with its reason and exits with status 1 instead of a traceback; so does a node whose
+    `exit_code` becomes non-zero while it spins (a lifecycle manager whose node failed).
     rclpy's own signal handler is off: it would shut the context down at the first SIGINT,
     before a node's `shutdown()` could send the arm to rest. Instead SIGINT and SIGTERM end
     the spin, `shutdown()` runs while messages can still go out, and a second signal (launch
@@ -110,14 +112,21 @@ def spin_nodes(factories, args=None, name: str = 'node') -> None:
 
     signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGTERM, stop)
+    from cospeech_ros.ros.lifecycle import ManagedNode, TransitionError
+
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     nodes = []
     try:
         for factory in factories:
             nodes.append(factory())
-    except (ValueError, ParameterException) as err:  # BundleError is a ValueError; a parameter
-        # outside its descriptor's range raises InvalidParameterValueException with the reason
-        rclpy.logging.get_logger(name).fatal(f'cannot start: {err}')
+            if isinstance(nodes[-1], ManagedNode) and nodes[-1].autostart:
+                nodes[-1].start()
+    except (ValueError, ParameterException, TransitionError) as err:  # a parameter outside its
+        # descriptor's range raises InvalidParameterValueException with the reason
+        if isinstance(err, TransitionError):      # its reason is in the node's error just above
+            rclpy.logging.get_logger(nodes[-1].get_name()).fatal('cannot start: exiting with status 1')
+        else:
+            rclpy.logging.get_logger(name).fatal(f'cannot start: {err}')
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
@@ -138,7 +147,7 @@ def spin_nodes(factories, args=None, name: str = 'node') -> None:
         # spin_once with a timeout, not spin(): without rclpy's handler nothing wakes the wait
         # set on a signal, and with use_sim_time and no /clock no timer would ever wake it
         # either, so the signal would wait for the next message
-        while not stopping:
+        while not stopping and not any(getattr(node, 'exit_code', 0) for node in nodes):
             if executor.get_nodes():
                 executor.spin_once(timeout_sec=0.2)
             else:
@@ -169,3 +178,6 @@ def spin_nodes(factories, args=None, name: str = 'node') -> None:
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
+    code = max((getattr(node, 'exit_code', 0) or 0 for node in nodes), default=0)
+    if code:
+        raise SystemExit(code)
