@@ -46,6 +46,8 @@ def test_the_nodes_declare_exactly_these_with_their_ranges(tmp_path):
     rclpy = pytest.importorskip('rclpy', reason='rclpy is not importable: run the tests through make test')
     import os
 
+    from cospeech_ros_sim.live_view_node import LiveViewNode
+    from cospeech_ros_sim.sim_arm_node import SimArmNode
     from ros_env import isolated_ros_env
 
     from cospeech_ros.nodes.gesture_node import GestureNode
@@ -57,8 +59,9 @@ def test_the_nodes_declare_exactly_these_with_their_ranges(tmp_path):
     os.environ.update(isolated_ros_env(tmp_path))
     rclpy.init()
     try:
-        for cls in (ProsodyNode, GestureNode, SpeechNode, LifecycleManager):
-            node = cls()
+        # (naoqi_bridge_node needs naoqi_bridge_msgs to be built: its table is checked above)
+        for cls in (ProsodyNode, GestureNode, SpeechNode, LifecycleManager, SimArmNode, LiveViewNode):
+            node = cls(cli_args=['--ros-args', '-p', 'port:=0']) if cls is LiveViewNode else cls()
             declared = {p.name: p for p in parameters.NODES[node.get_name()]}
             own = {name for name in node._parameters if name not in ROS_OWN
                    and not name.startswith('qos_overrides')}

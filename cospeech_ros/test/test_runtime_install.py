@@ -122,8 +122,9 @@ def test_prosody_and_gesture_node_turn_a_bag_into_trajectories_there(runtime_che
                            timeout=120)
     assert recorded.returncode == 0, recorded.stdout + recorded.stderr
     params = checkout / 'install' / 'cospeech_ros' / 'share' / 'cospeech_ros' / 'config' / 'gesture.yaml'
+    # the two lifecycle nodes and lifecycle_manager, which brings them to active, as the launch does
     nodes = [start(checkout, env, tmp_path / f'{name}.log', name, '--ros-args', '--params-file', str(params))
-             for name in ('prosody_node', 'gesture_node')]
+             for name in ('prosody_node', 'gesture_node', 'lifecycle_manager')]
     probe = subprocess.Popen([str(checkout / 'scripts' / 'env.sh'), 'python', '-c', PROBE], env=env,
                              cwd=checkout, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                              start_new_session=True)

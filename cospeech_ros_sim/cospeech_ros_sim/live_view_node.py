@@ -21,7 +21,8 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from cospeech_ros.motion.skeleton import BONES
-from cospeech_ros.ros.node_tools import float_param, int_param, plain_param, spin_node
+from cospeech_ros.nodes import parameters
+from cospeech_ros.ros.node_tools import spin_node
 from cospeech_ros_msgs.msg import SkeletonFrame
 from cospeech_ros_sim.transforms import RobotModel
 
@@ -42,17 +43,7 @@ def robot_description(robot: str, path: str) -> str:
 class LiveViewNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__('live_view_node', **kwargs)
-        declare = self.declare_parameter
-        declare('robot', 'sim', plain_param('robot config whose URDF is shown: sim, nao, pepper, or a '
-                                            'YAML with <name>.urdf beside it or on the canonical chain',
-                                            read_only=True))
-        declare('robot_description_file', '', plain_param(
-            'a URDF to show instead (e.g. your robot\'s full one); empty = the robot config\'s',
-            read_only=True))
-        declare('host', '127.0.0.1', plain_param('address to listen on (0.0.0.0: every interface)',
-                                                 read_only=True))
-        declare('port', 8765, int_param('WebSocket port (0 = any free port, logged at start)', 0, 65535))
-        declare('rate', 30.0, float_param('most /tf updates per second sent to viewers', 1.0, 200.0))
+        parameters.declare(self, 'live_view_node')
         p = lambda name: self.get_parameter(name).value  # noqa: E731
         try:
             import foxglove

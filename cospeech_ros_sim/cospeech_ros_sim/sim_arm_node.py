@@ -24,11 +24,12 @@ from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
+from cospeech_ros.nodes import parameters
 from cospeech_ros.retarget.limits import RateLimiter
-from cospeech_ros.retarget.playback import SEMANTICS, TrajectoryPlayback
+from cospeech_ros.retarget.playback import TrajectoryPlayback
 from cospeech_ros.retarget.robot import RobotConfig
 from cospeech_ros.ros.diagnostics import PERIOD_S, status_name
-from cospeech_ros.ros.node_tools import OncePerCause, float_param, plain_param, spin_node
+from cospeech_ros.ros.node_tools import OncePerCause, spin_node
 from cospeech_ros.ros.stamps import to_seconds
 from cospeech_ros.ros.trajectory import rejection_reason
 
@@ -38,19 +39,7 @@ VELOCITY_TOLERANCE = 1.02      # a requested segment may be 2 % over the limit (
 class SimArmNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__('sim_arm_node', **kwargs)
-        declare = self.declare_parameter
-        declare('robot', 'sim', plain_param('robot config: sim, nao, pepper or a YAML file', read_only=True))
-        declare('controller', '', plain_param("controller name (empty = the robot config's)", read_only=True))
-        declare('rate', 100.0, float_param('control rate (Hz)', 10.0, 1000.0))
-        declare('active', True, plain_param('accept trajectories (false: reject all, like an inactive '
-                                            'controller)'))
-        declare('semantics', 'jazzy', plain_param(f'whose joint_trajectory_controller to behave like: '
-                                                  f'{", ".join(SEMANTICS)}', read_only=True))
-        declare('interpolate_from_desired_state', True, plain_param(
-            'join a new trajectory from the last commanded state (true, as config/controllers.yaml '
-            'sets for streaming) or from the measured one', read_only=True))
-        declare('allow_partial_joints_goal', False, plain_param(
-            'accept trajectories for some of the joints (the others hold)', read_only=True))
+        parameters.declare(self, 'sim_arm_node')
         p = lambda name: self.get_parameter(name).value  # noqa: E731
         self.robot = RobotConfig.load(p('robot'))
         controller = p('controller') or self.robot.controller

@@ -160,6 +160,18 @@ def test_each_transition_of_prosody_node_and_gesture_node(tmp_path):
         wait_until(lambda: any(moving(m) for _, m in log.snapshot()['trajectory']), 10,
                    'gestures after activating again')
 
+        # prosody_node deactivated mid-speech: its stream ends (the last frame marked), then nothing
+        log.clear()
+        player = play_in_background(node, speech_bag(tmp_path, 'third'))
+        wait_until(lambda: len(log.snapshot()['prosody']) > 20, 20, 'Prosody streaming')
+        assert lifecycle.set('prosody_node', 'deactivate')
+        answered = time.monotonic()
+        player.join(30)
+        frames = log.snapshot()['prosody']
+        assert frames[-1][1].end_of_stream, 'the stream in progress did not end marked'
+        assert not [m for t, m in frames if t > answered + 0.3], 'Prosody after deactivate'
+        assert lifecycle.set('prosody_node', 'activate')
+
         # cleanup and shutdown, as a ROS user ends a managed node
         for transition, state in (('deactivate', 'inactive'), ('cleanup', 'unconfigured')):
             assert lifecycle.set('gesture_node', transition) and lifecycle.get('gesture_node') == state
@@ -214,12 +226,13 @@ def test_speech_node_deactivated_mid_utterance_stops_speaking(tmp_path):
 
 def test_lifecycle_manager_brings_them_up_or_ends_with_the_reason(tmp_path):
     with graph(tmp_path, 'lifecycle_manager_test') as (node, start):
-        start('prosody_node')
-        start('gesture_node')
-        manager = start('lifecycle_manager', managed=False)
+        nodes = ('prosody_node', 'gesture_node', 'speech_node')
+        for name in nodes:
+            start(name)
+        manager = start('lifecycle_manager', '-p', f'node_names:=[{", ".join(nodes)}]', managed=False)
         lifecycle = Lifecycle(node)
-        wait_until(lambda: 'every managed node is active' in manager.output(), 60, 'both nodes active')
-        assert [lifecycle.get(n) for n in ('prosody_node', 'gesture_node')] == ['active', 'active']
+        wait_until(lambda: 'every managed node is active' in manager.output(), 60, 'the nodes active')
+        assert [lifecycle.get(n) for n in nodes] == ['active'] * 3
         assert manager.alive
     failing = tmp_path / 'failing'
     failing.mkdir()

@@ -25,10 +25,11 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from trajectory_msgs.msg import JointTrajectory
 
+from cospeech_ros.nodes import parameters
 from cospeech_ros.retarget.limits import RateLimiter
 from cospeech_ros.retarget.playback import TrajectoryPlayback
 from cospeech_ros.retarget.robot import RobotConfig
-from cospeech_ros.ros.node_tools import OncePerCause, float_param, plain_param, spin_node
+from cospeech_ros.ros.node_tools import OncePerCause, spin_node
 from cospeech_ros.ros.stamps import to_seconds
 from cospeech_ros.ros.trajectory import rejection_reason
 
@@ -51,13 +52,7 @@ def speed_fraction(step: np.ndarray, period: float, velocity: np.ndarray,
 class NaoqiBridgeNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__('naoqi_bridge_node', **kwargs)
-        declare = self.declare_parameter
-        declare('robot', 'nao', plain_param('robot config: nao, pepper or a YAML file', read_only=True))
-        declare('controller', '', plain_param("trajectories come on <controller>/joint_trajectory "
-                                              "(empty = the robot config's)", read_only=True))
-        declare('head', True, plain_param('send the head joints too (false: leave them to a gaze '
-                                          'or attention system)', read_only=True))
-        declare('rate', 20.0, float_param('joint_angles messages per second', 5.0, 50.0))
+        parameters.declare(self, 'naoqi_bridge_node')
         p = lambda name: self.get_parameter(name).value  # noqa: E731
         try:
             from naoqi_bridge_msgs.msg import JointAnglesWithSpeed

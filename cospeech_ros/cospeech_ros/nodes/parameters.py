@@ -1,4 +1,4 @@
-"""Every parameter of the managed nodes and lifecycle_manager, declared once.
+"""Every parameter of every node of the package, declared once.
 
 Each entry says the name, the default (and with it the type), the range or the choices, whether it
 is read-only, and what it does. The nodes declare their parameters from here (ranges and read-only
@@ -24,6 +24,7 @@ from cospeech_ros.features.streaming import (
     MIN_CONTEXT,
 )
 from cospeech_ros.model.generate import MODEL_CHUNK_FRAMES
+from cospeech_ros.retarget.playback import SEMANTICS
 from cospeech_ros.ros.audio import AUDIO_MESSAGES
 from cospeech_ros.speech.playout import SPEECH_LATENCY
 from cospeech_ros.streaming.gesture_stream import StreamSettings
@@ -152,6 +153,38 @@ NODES: dict[str, tuple[Parameter, ...]] = {
                   'before its sound starts (gesture_node/generate_gesture); stream: the audio streamed '
                   'to prosody_node as it is spoken, its sound played gesture_node/latency later',
                   choices=GESTURES, read_only=True),
+    ),
+    'naoqi_bridge_node': (
+        Parameter('robot', 'nao', 'robot config: nao, pepper or a YAML file', read_only=True),
+        Parameter('controller', '', 'trajectories come on <controller>/joint_trajectory (empty = the '
+                  'robot config\'s)', read_only=True),
+        Parameter('head', True, 'send the head joints too (false: leave them to a gaze or attention '
+                  'system)', read_only=True),
+        Parameter('rate', 20.0, 'joint_angles messages per second', 5.0, 50.0),
+    ),
+    'sim_arm_node': (
+        Parameter('robot', 'sim', 'robot config: sim, nao, pepper or a YAML file', read_only=True),
+        Parameter('controller', '', 'controller name (empty = the robot config\'s)', read_only=True),
+        Parameter('rate', 100.0, 'control rate of the simulated controller (Hz)', 10.0, 1000.0),
+        Parameter('active', True, 'accept trajectories (false: reject all, like an inactive '
+                  'controller)'),
+        Parameter('semantics', 'jazzy', 'whose joint_trajectory_controller to behave like',
+                  choices=SEMANTICS, read_only=True),
+        Parameter('interpolate_from_desired_state', True, 'join a new trajectory from the last '
+                  'commanded state (true, as config/controllers.yaml sets for streaming) or from the '
+                  'measured one', read_only=True),
+        Parameter('allow_partial_joints_goal', False, 'accept trajectories for some of the joints '
+                  '(the others hold)', read_only=True),
+    ),
+    'live_view_node': (
+        Parameter('robot', 'sim', 'robot config whose URDF is shown: sim, nao, pepper, or a YAML with '
+                  '<name>.urdf beside it or on the canonical chain', read_only=True),
+        Parameter('robot_description_file', '', 'a URDF to show instead (e.g. your robot\'s full '
+                  'one); empty = the robot config\'s', read_only=True),
+        Parameter('host', '127.0.0.1', 'address to listen on (0.0.0.0: every interface)',
+                  read_only=True),
+        Parameter('port', 8765, 'WebSocket port (0 = any free port, logged at start)', 0, 65535),
+        Parameter('rate', 30.0, 'most /tf updates per second sent to viewers', 1.0, 200.0),
     ),
     'lifecycle_manager': (
         Parameter('node_names', ['prosody_node', 'gesture_node'], 'the managed nodes, configured then '

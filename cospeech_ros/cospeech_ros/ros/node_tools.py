@@ -1,4 +1,4 @@
-"""Small pieces every node uses: parameter descriptors, log-once-per-cause, spinning.
+"""Small pieces every node uses: log-once-per-cause and spinning.
 
 Also the QoS of the latency gesture_node publishes for speech_node.
 """
@@ -8,27 +8,11 @@ from __future__ import annotations
 import threading
 import time
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 # gesture_node/latency (std_msgs/Float64, s): latched, so speech_node has it whenever it starts
 LATENCY_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-def float_param(description: str, low: float, high: float, step: float = 0.0,
-                read_only: bool = False) -> ParameterDescriptor:
-    return ParameterDescriptor(description=description, read_only=read_only, floating_point_range=[
-        FloatingPointRange(from_value=float(low), to_value=float(high), step=float(step))])
-
-
-def int_param(description: str, low: int, high: int) -> ParameterDescriptor:
-    return ParameterDescriptor(description=description, integer_range=[
-        IntegerRange(from_value=int(low), to_value=int(high), step=1)])
-
-
-def plain_param(description: str, read_only: bool = False) -> ParameterDescriptor:
-    return ParameterDescriptor(description=description, read_only=read_only)
 
 
 class OncePerCause:

@@ -1,0 +1,118 @@
+"""The model's liveliness on voices it was not trained on, beside its own test speech and people's.
+
+Three speech sets through the same model (generate_poses, the model's own F, seeded):
+
+* in-domain: the benchmark's test takes, as the training voices spoke them;
+* unseen voices: the same sentences (the corpus's meta.json) re-spoken by espeak-ng voices and
+  pitches outside the training set's (voices en-us+f1, en-gb+m7, en-029, ja+f4; pitch 5 or 95);
+* human: the BEAT take (../shared/data), a person's speech;
+
+each measured by evaluation/liveliness.py (hand speed, hand-height range, gesturing share), with
+the benchmark's truth and the BEAT motion capture beside them, and the ratio to the in-domain
+figure (target: within 25 %). `--normalise` also runs every set with the speaker-normalised
+input (pitch and energy medians moved to the training speech's).
+
+    scripts/env.sh python bench/bench_liveliness.py --corpus out/model/corpus --dataset out/model/data.npz
+    scripts/env.sh python bench/bench_liveliness.py --corpus C --dataset D --normalise --json out.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from cospeech_ros_training.data.dataset import Dataset
+from cospeech_ros_training.data.prepare import Take, prepare_take
+from cospeech_ros_training.evaluation.liveliness import mean_liveliness, speaker_normalised, voiced_medians
+from cospeech_ros_training.synth.speech import UtteranceSpec, render
+from tqdm import tqdm
+
+from cospeech_ros.features.audio import read_wav
+from cospeech_ros.features.prosody import extract_prosody
+from cospeech_ros.model.generate import generate_poses, load_model
+
+UNSEEN = {'en': ['en-us+f1', 'en-gb+m7', 'en-029'], 'ja': ['ja+f4']}
+UNSEEN_PITCHES = (5, 95)
+REPO = Path(__file__).resolve().parents[1]
+BEAT = REPO.parent / 'shared' / 'data' / 'beat_2_scott_0_1_1' / '2_scott_0_1_1.wav'
+FIGURES = ('hand_speed_cm_s', 'hand_height_range_cm', 'gesturing_share')
+TARGET = 0.25
+
+
+def unseen_spec(entry: dict, k: int) -> UtteranceSpec:
+    u = entry['utterance']
+    voices = UNSEEN[u['language']]
+    spec = UtteranceSpec(u['language'], u['voice'], tuple(u['phrases']), tuple(u['pauses_ms']),
+                         u['pitch'], u['speed'], u['amplitude'])
+    return dataclasses.replace(spec, voice=voices[k % len(voices)], pitch=UNSEEN_PITCHES[k % 2])
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    p.add_argument('--corpus', required=True, type=Path, help='the cospeech-synth-corpus folder')
+    p.add_argument('--dataset', required=True, type=Path, help='its cospeech-prepare dataset')
+    p.add_argument('--model', default='', help='bundle (default: the shipped model)')
+    p.add_argument('--beat', type=Path, default=BEAT, help='a human take: WAV with its BVH beside it')
+    p.add_argument('--beat-fps', type=float, default=15.0, help="the BVH's true frame rate")
+    p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--normalise', action='store_true', help='also with speaker-normalised input')
+    p.add_argument('--json', type=Path, help='write the figures here too')
+    args = p.parse_args(argv)
+
+    bundle = load_model(args.model or None)
+    dataset = Dataset.load(args.dataset)
+    meta = {u['take']: u for u in json.loads((args.corpus / 'truth' / 'meta.json').read_text())['utterances']}
+    test = [i for i in dataset.indices('test') if dataset.names[i] in meta]
+    target = voiced_medians([dataset.features[i] for i in dataset.indices('train')])
+
+    speech: dict[str, list[np.ndarray]] = {'in-domain': [dataset.features[i] for i in test]}
+    with tempfile.TemporaryDirectory() as tmp:
+        unseen = []
+        for k, i in enumerate(tqdm(test, desc='unseen voices', unit='take')):
+            wav = render(unseen_spec(meta[dataset.names[i]], k), Path(tmp) / f'{k}.wav')
+            unseen.append(extract_prosody(read_wav(wav)).features)
+        speech['unseen voices'] = unseen
+    human_features, human_poses, _ = prepare_take(Take('beat', args.beat, args.beat.with_suffix('.bvh'),
+                                                       args.beat_fps))
+    speech['human (BEAT)'] = [human_features]
+    people = {'in-domain': mean_liveliness([dataset.poses[i] for i in test]),
+              'human (BEAT)': mean_liveliness([human_poses])}
+
+    rows = {}
+    for inputs in ('as spoken', 'speaker-normalised') if args.normalise else ('as spoken',):
+        for name, takes in speech.items():
+            if inputs == 'speaker-normalised':
+                takes = [speaker_normalised(f, target) for f in takes]
+            poses = [generate_poses(bundle, f, args.seed + k) for k, f in enumerate(takes)]
+            rows[(inputs, name)] = mean_liveliness(poses)
+    results = []
+    print(f'model: {bundle.path} ({bundle.description}); {len(test)} test takes; target: within '
+          f'{TARGET:.0%} of the model\'s in-domain figure')
+    print(f'{"input":<20} {"speech":<15} {"hand cm/s":>10} {"height cm":>10} {"gesturing":>10}   '
+          f'ratios to in-domain')
+    for (inputs, name), figures in rows.items():
+        base = rows[(inputs, 'in-domain')]
+        ratios = {k: figures[k] / base[k] if base[k] else float('nan') for k in FIGURES}
+        met = all(abs(ratios[k] - 1) <= TARGET for k in ('hand_speed_cm_s', 'gesturing_share'))
+        print(f'{inputs:<20} {name:<15} {figures["hand_speed_cm_s"]:10.1f} '
+              f'{figures["hand_height_range_cm"]:10.1f} {figures["gesturing_share"]:10.2f}   '
+              + ' '.join(f'{ratios[k]:.2f}' for k in FIGURES)
+              + ('' if name == 'in-domain' else ('  met' if met else '  missed')))
+        results.append({'input': inputs, 'speech': name, **figures, 'ratios': ratios,
+                        'target_met': met if name != 'in-domain' else None})
+    for name, figures in people.items():
+        label = 'truth' if name == 'in-domain' else 'motion capture'
+        print(f'{label:<20} {name:<15} {figures["hand_speed_cm_s"]:10.1f} '
+              f'{figures["hand_height_range_cm"]:10.1f} {figures["gesturing_share"]:10.2f}')
+        results.append({'input': label, 'speech': name, **figures})
+    if args.json:
+        args.json.write_text(json.dumps({'model': bundle.path, 'test_takes': len(test), 'rows': results},
+                                        indent=1))
+
+
+if __name__ == '__main__':
+    main()
