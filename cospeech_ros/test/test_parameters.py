@@ -11,7 +11,6 @@ from cospeech_ros.launch_description import default_params_file
 from cospeech_ros.nodes import parameters
 
 REPO = Path(__file__).resolve().parents[2]
-ROS_OWN = {'use_sim_time', 'start_type_description_service'}     # rclpy's, on every node
 
 
 def test_docs_hold_every_table_as_written_from_the_declarations():
@@ -42,41 +41,21 @@ def test_every_declaration_is_complete(name):
 
 
 def test_the_nodes_declare_exactly_these_with_their_ranges(tmp_path):
-    """Each node's declared parameters, as `ros2 param describe` sees them, are the table's."""
-    rclpy = pytest.importorskip('rclpy', reason='rclpy is not importable: run the tests through make test')
-    import os
-
-    from cospeech_ros_sim.live_view_node import LiveViewNode
-    from cospeech_ros_sim.sim_arm_node import SimArmNode
-    from ros_env import isolated_ros_env
+    """Each node's declared parameters, as `ros2 param describe` sees them, are the table's
+    (naoqi_bridge_node needs naoqi_bridge_msgs built; cospeech_ros_sim's nodes: their own tests)."""
+    pytest.importorskip('rclpy', reason='rclpy is not importable: run the tests through make test')
+    from declared_parameters import assert_declares_its_table, rclpy_in
 
     from cospeech_ros.nodes.gesture_node import GestureNode
     from cospeech_ros.nodes.lifecycle_manager import LifecycleManager
     from cospeech_ros.nodes.prosody_node import ProsodyNode
     from cospeech_ros.nodes.speech_node import SpeechNode
 
-    saved = dict(os.environ)
-    os.environ.update(isolated_ros_env(tmp_path))
-    rclpy.init()
-    try:
-        # (naoqi_bridge_node needs naoqi_bridge_msgs to be built: its table is checked above)
-        for cls in (ProsodyNode, GestureNode, SpeechNode, LifecycleManager, SimArmNode, LiveViewNode):
-            node = cls(cli_args=['--ros-args', '-p', 'port:=0']) if cls is LiveViewNode else cls()
-            declared = {p.name: p for p in parameters.NODES[node.get_name()]}
-            own = {name for name in node._parameters if name not in ROS_OWN
-                   and not name.startswith('qos_overrides')}
-            assert own == set(declared), (node.get_name(), own ^ set(declared))
-            for name, p in declared.items():
-                descriptor = node.describe_parameter(name)
-                assert descriptor.read_only == p.read_only and p.description in descriptor.description
-                if p.low is not None:
-                    limits = descriptor.floating_point_range or descriptor.integer_range
-                    assert (limits[0].from_value, limits[0].to_value) == (p.low, p.high), (name, limits)
+    with rclpy_in(tmp_path):
+        for cls in (ProsodyNode, GestureNode, SpeechNode, LifecycleManager):
+            node = cls()
+            assert_declares_its_table(node)
             node.destroy_node()
         with pytest.raises(ValueError, match='utterance_output must be one of topic, action'):
             parameters.check_choices(
                 GestureNode(cli_args=['--ros-args', '-p', 'utterance_output:=service']), 'gesture_node')
-    finally:
-        rclpy.try_shutdown()
-        os.environ.clear()
-        os.environ.update(saved)

@@ -183,3 +183,13 @@ def test_the_controller_example_is_the_sim_body_with_the_streaming_settings():
     sim = yaml.safe_load(default_params_file().read_text())['sim_arm_node']['ros__parameters']
     assert sim['interpolate_from_desired_state'] == controller['interpolate_from_desired_state']
     assert sim['allow_partial_joints_goal'] == controller['allow_partial_joints_goal']
+
+
+def test_sim_arm_node_and_live_view_node_declare_their_tables(tmp_path):
+    from cospeech_ros_sim.live_view_node import LiveViewNode
+    from declared_parameters import assert_declares_its_table, rclpy_in
+
+    with rclpy_in(tmp_path):
+        for node in (SimArmNode(), LiveViewNode(cli_args=['--ros-args', '-p', 'port:=0'])):
+            assert_declares_its_table(node)
+            node.destroy_node()

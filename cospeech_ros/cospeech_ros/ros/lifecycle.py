@@ -81,11 +81,14 @@ class ManagedNode(LifecycleNode):
                                 lambda: (self._drop_live(), super(ManagedNode, self).on_deactivate(state)))
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        # the last messages (the arm's way to rest) leave before the publishers close
-        result = self._transition('deactivate', self.deactivate, 'inactive', lambda: SUCCESS)
+        # The last messages (the arm's way to rest) leave before the publishers close. The node
+        # stops even when its own step failed (the failure stays on /diagnostics): a node that
+        # cannot be silenced would be worse.
+        self._transition('deactivate', self.deactivate, 'inactive', lambda: SUCCESS)
         self._drop_live()
         super().on_deactivate(state)
-        return result
+        self.state = 'inactive'
+        return SUCCESS
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
         return self._transition('cleanup', self.cleanup, 'unconfigured',
