@@ -64,7 +64,6 @@ class GestureNode(ManagedNode):
     def __init__(self, **kwargs) -> None:
         super().__init__('gesture_node', **kwargs)
         self.session: GestureSession | None = None
-        self.publishers_made: list = []
         self.action_client = None
         # A callback group of its own: with utterance_output:=action the service waits (awaits)
         # for the controller's result, and in the node's default (mutually exclusive) group that
@@ -83,6 +82,8 @@ class GestureNode(ManagedNode):
         self.robot = robot if p('head') else robot.without_head()
         self.controller = p('controller') or self.robot.controller
         self.action_client = self._action_client(p('utterance_output'))
+        if self.action_client is not None:
+            self.made(self.action_client)
         self.session = GestureSession(self.bundle, self.robot, self._settings(), self.once)
         self.hop_latency = 0.0
         self.published = 0
@@ -91,12 +92,12 @@ class GestureNode(ManagedNode):
         self.utterance_frames: deque = deque()   # a published utterance's skeleton frames to come
         self.utterance_hop: Hop | None = None
         self.latency_published: float | None = None
-        made = self.create_lifecycle_publisher
-        self.trajectory_pub = made(JointTrajectory, f'{self.controller}/joint_trajectory', RELIABLE)
-        self.skeleton_pub = made(SkeletonFrame, 'skeleton', 10)
-        self.marker_pub = made(MarkerArray, 'visualization_marker_array', 10)
-        self.latency_pub = made(Float64, '~/latency', LATENCY_QOS)
-        self.publishers_made = [self.trajectory_pub, self.skeleton_pub, self.marker_pub, self.latency_pub]
+        def publisher(*args):
+            return self.made(self.create_lifecycle_publisher(*args))
+        self.trajectory_pub = publisher(JointTrajectory, f'{self.controller}/joint_trajectory', RELIABLE)
+        self.skeleton_pub = publisher(SkeletonFrame, 'skeleton', 10)
+        self.marker_pub = publisher(MarkerArray, 'visualization_marker_array', 10)
+        self.latency_pub = publisher(Float64, '~/latency', LATENCY_QOS)
         self.get_logger().info(f'model {self.bundle.path} ({self.bundle.description}), robot '
                                f'{self.robot.name}, trajectories on '
                                f'{self.trajectory_pub.topic_name}')
@@ -127,11 +128,6 @@ class GestureNode(ManagedNode):
             self.get_logger().info('deactivated: sent the arm to rest')
 
     def cleanup(self) -> None:
-        for publisher in self.publishers_made:
-            self.destroy_lifecycle_publisher(publisher)
-        self.publishers_made = []
-        if self.action_client is not None:
-            self.action_client.destroy()
         self.action_client = None
         self.session = None
 

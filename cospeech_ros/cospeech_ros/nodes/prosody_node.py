@@ -80,7 +80,7 @@ class ProsodyNode(ManagedNode):
     # -- lifecycle -----------------------------------------------------------------------------
     def configure(self) -> None:
         self.message_type = audio_message_type(self.audio_message)     # ValueError: what to install
-        self.publisher = self.create_lifecycle_publisher(Prosody, 'prosody', PROSODY_QOS)
+        self.publisher = self.made(self.create_lifecycle_publisher(Prosody, 'prosody', PROSODY_QOS))
 
     def activate(self) -> None:
         callback = {'AudioChunk': self.on_chunk, 'AudioDataStamped': self.on_audio_data_stamped,
@@ -101,8 +101,6 @@ class ProsodyNode(ManagedNode):
         self.audio_sub = None
 
     def cleanup(self) -> None:
-        if self.publisher is not None:
-            self.destroy_lifecycle_publisher(self.publisher)
         self.publisher = None
 
     def _on_parameters(self, params):

@@ -66,7 +66,6 @@ class SpeechNode(ManagedNode):
         self.generation_rate = GENERATION_RATE    # s per s of speech the service took lately
         self.lock = threading.Lock()
         self.current: dict | None = None          # the utterance playing: player, goal, priority
-        self.made: list = []                      # what configure created, for cleanup
 
     # -- lifecycle -----------------------------------------------------------------------------
     def configure(self) -> None:
@@ -77,15 +76,13 @@ class SpeechNode(ManagedNode):
             raise ValueError(str(err)) from err
         self.new_sink = self._sink_factory(p('playback'))
         gesture = p('gesture_node')
-        self.audio_pub = self.create_lifecycle_publisher(AudioChunk, 'robot_speech', AUDIO_QOS)
-        self.stop_pub = self.create_lifecycle_publisher(Header, f'{gesture}/stop', 10)
-        self.made += [self.audio_pub, self.stop_pub,
-                      self.create_subscription(Float64, f'{gesture}/latency',
-                                               lambda msg: setattr(self, 'gesture_latency', msg.data),
-                                               LATENCY_QOS)]
-        self.seed_client = self._seed_client(gesture)
-        self.generate_client = self.create_client(GenerateGesture, f'{gesture}/generate_gesture')
-        self.made += [self.seed_client, self.generate_client]
+        made = self.made
+        self.audio_pub = made(self.create_lifecycle_publisher(AudioChunk, 'robot_speech', AUDIO_QOS))
+        self.stop_pub = made(self.create_lifecycle_publisher(Header, f'{gesture}/stop', 10))
+        made(self.create_subscription(Float64, f'{gesture}/latency',
+                                      lambda msg: setattr(self, 'gesture_latency', msg.data), LATENCY_QOS))
+        self.seed_client = made(self._seed_client(gesture))
+        self.generate_client = made(self.create_client(GenerateGesture, f'{gesture}/generate_gesture'))
 
     def activate(self) -> None:
         group = ReentrantCallbackGroup()
@@ -104,16 +101,6 @@ class SpeechNode(ManagedNode):
         if playing is not None:
             self.interrupt(playing, 'stopped: deactivated')
 
-    def cleanup(self) -> None:
-        for entity in reversed(self.made):
-            if hasattr(entity, 'is_activated'):
-                self.destroy_lifecycle_publisher(entity)
-            elif entity in self.clients:
-                self.destroy_client(entity)
-            else:
-                self.destroy_subscription(entity)
-        self.made = []
-
     def _sink_factory(self, playback: str):
         """A Sink per utterance: an interrupted one may still be closing when the next starts.
 
@@ -126,14 +113,12 @@ class SpeechNode(ManagedNode):
             return NullSink
         if playback == 'AudioStamped':
             kind = audio_message_type('AudioStamped')                # ValueError: what to install
-            pub = self.create_lifecycle_publisher(kind, 'speaker', AUDIO_QOS)
-            self.made.append(pub)
+            pub = self.made(self.create_lifecycle_publisher(kind, 'speaker', AUDIO_QOS))
             return lambda: CallbackSink(lambda samples, rate: pub.publish(encode_audio_stamped(
                 kind, samples, rate, self.get_clock().now().to_msg())))
         audio_message_type('AudioDataStamped')             # AudioData; ValueError: what to install
         from audio_common_msgs.msg import AudioData
-        pub = self.create_lifecycle_publisher(AudioData, 'speaker', AUDIO_QOS)
-        self.made.append(pub)
+        pub = self.made(self.create_lifecycle_publisher(AudioData, 'speaker', AUDIO_QOS))
         return lambda: CallbackSink(lambda samples, rate: pub.publish(
             AudioData(data=encode_pcm(samples, 'S16LE'))))
 

@@ -16,10 +16,10 @@ from __future__ import annotations
 import traceback
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.action import ActionServer
+from rclpy.action import ActionClient, ActionServer
 from rclpy.client import Client
 from rclpy.exceptions import ParameterException
-from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.lifecycle import LifecycleNode, LifecyclePublisher, LifecycleState, TransitionCallbackReturn
 from rclpy.service import Service
 from rclpy.subscription import Subscription
 from rclpy.timer import Timer
@@ -40,8 +40,9 @@ class ManagedNode(LifecycleNode):
 
     Its parameters are those of nodes/parameters.py under its name, declared here. Subclasses
     implement `configure()`, `activate()`, `deactivate()`, `cleanup()` (raise ValueError with the
-    reason to fail one) and `status()` for /diagnostics; what `activate()` creates goes through
-    `live()` and is destroyed on deactivate.
+    reason to fail one) and `status()` for /diagnostics. What `configure()` creates goes through
+    `made()` and is destroyed on cleanup (or when configure fails half-way); what `activate()`
+    creates goes through `live()` and is destroyed on deactivate.
     """
 
     def __init__(self, name: str, **kwargs) -> None:
@@ -51,6 +52,7 @@ class ManagedNode(LifecycleNode):
         self.once = OncePerCause(self.get_logger())
         self.state = 'unconfigured'
         self.failure = ''
+        self._made: list = []
         self._live: list = []
         # a plain publisher: the node reports in every state, a failed transition too
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
@@ -91,7 +93,7 @@ class ManagedNode(LifecycleNode):
         return SUCCESS
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
-        return self._transition('cleanup', self.cleanup, 'unconfigured',
+        return self._transition('cleanup', self._cleanup, 'unconfigured',
                                 lambda: super(ManagedNode, self).on_cleanup(state))
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -129,25 +131,40 @@ class ManagedNode(LifecycleNode):
         parameters.check_choices(self, self.parameters_of)
         self.configure()
 
+    def _cleanup(self) -> None:
+        self.cleanup()
+        self._destroy(self._made)
+
     def _undo_configure(self) -> None:
         try:
-            self.cleanup()
+            self._cleanup()
         except Exception:  # configure stopped half-way: its reason is the one to report
             self.get_logger().debug(f'cleanup after a failed configure: {traceback.format_exc()}')
 
-    # -- what activate creates ---------------------------------------------------------------------
+    # -- what configure and activate create ------------------------------------------------------
+    def made(self, entity):
+        """Keep a publisher, subscription or client that configure made, for cleanup to destroy."""
+        self._made.append(entity)
+        return entity
+
     def live(self, entity):
         """Keep a subscription, timer, service or action server for deactivate to destroy."""
         self._live.append(entity)
         return entity
 
     def _drop_live(self) -> None:
-        destroy = {Subscription: self.destroy_subscription, Timer: self.destroy_timer,
+        self._destroy(self._live)
+
+    def _destroy(self, entities: list) -> None:
+        """Destroy `entities`, the newest first, and forget them."""
+        destroy = {LifecyclePublisher: self.destroy_lifecycle_publisher,
+                   Subscription: self.destroy_subscription, Timer: self.destroy_timer,
                    Service: self.destroy_service, Client: self.destroy_client,
-                   ActionServer: lambda server: server.destroy()}
-        for entity in reversed(self._live):
+                   ActionServer: lambda server: server.destroy(),
+                   ActionClient: lambda client: client.destroy()}
+        for entity in reversed(entities):
             next(f for kind, f in destroy.items() if isinstance(entity, kind))(entity)
-        self._live.clear()
+        entities.clear()
 
     # -- without a manager -----------------------------------------------------------------------
     @property

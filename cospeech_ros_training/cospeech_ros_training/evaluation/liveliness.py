@@ -14,11 +14,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from cospeech_ros.motion.skeleton import JOINT_NAMES, as_joints
+from cospeech_ros.motion.skeleton import as_joints
 from cospeech_ros.timebase import FRAME_RATE
+from cospeech_ros_training.evaluation.known_answer import HANDS as HAND_BY_SIDE
+from cospeech_ros_training.evaluation.known_answer import RAISED_ABOVE_REST_CM
 
-HANDS = [JOINT_NAMES.index('LeftHand'), JOINT_NAMES.index('RightHand')]
-RAISED_CM = 8.0          # above its resting level, a hand is gesturing (known_answer's threshold)
+HANDS = list(HAND_BY_SIDE.values())
 ENERGY, PITCH = 0, 3     # columns of the authors' features
 
 
@@ -35,7 +36,7 @@ def liveliness(poses: np.ndarray) -> dict[str, float]:
     low, high = np.percentile(height, [5, 95], axis=0)
     return {'hand_speed_cm_s': float(speed.mean()) if len(speed) else 0.0,
             'hand_height_range_cm': float((high - low).max()),
-            'gesturing_share': float(np.mean(np.any(height >= rest + RAISED_CM, axis=1)))}
+            'gesturing_share': float(np.mean(np.any(height >= rest + RAISED_ABOVE_REST_CM, axis=1)))}
 
 
 def mean_liveliness(takes: list[np.ndarray]) -> dict[str, float]:

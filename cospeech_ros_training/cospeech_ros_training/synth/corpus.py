@@ -10,6 +10,7 @@ speech/audio<ID>.wav and motion/gesture<ID>.bvh as the authors' corpus, and in t
 from __future__ import annotations
 
 import json
+import multiprocessing
 import os
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict
@@ -109,7 +110,9 @@ def build_corpus(root: str | Path, settings: CorpusSettings = CorpusSettings(),
     for sub in ('speech', 'motion', 'truth'):
         (root / sub).mkdir(parents=True, exist_ok=True)
     workers = workers or min(2, os.cpu_count() or 1)
-    with ProcessPoolExecutor(workers) as pool:
+    # forkserver, not fork: a caller with threads (rclpy's middleware in a test process, a
+    # progress bar's monitor) would hand its workers locks held by threads that do not exist there
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context('forkserver')) as pool:
         futures = [pool.submit(build_utterance, root, i, settings) for i in range(settings.utterances)]
         entries = [f.result() for f in tqdm(futures, desc='synth corpus', unit='utt',
                                              disable=not progress)]
