@@ -5,12 +5,16 @@ Three speech sets through the same model (generate_poses, the model's own F, see
 * in-domain: the benchmark's test takes, as the training voices spoke them;
 * unseen voices: the same sentences (the corpus's meta.json) re-spoken by espeak-ng voices and
   pitches outside the training set's (voices en-us+f1, en-gb+m7, en-029, ja+f4; pitch 5 or 95);
-* human: the BEAT take (../shared/data), a person's speech;
+* human: the BEAT take (../shared/data), a person's speech; and, where its word alignment
+  (TextGrid) lies beside it, the same take with the frames of its pauses (gaps of 250 ms or more
+  between words) made silent, as the benchmark's synthetic pauses are;
 
 each measured by evaluation/liveliness.py (hand speed, hand-height range, gesturing share), with
 the benchmark's truth and the BEAT motion capture beside them, and the ratio to the in-domain
 figure (target: within 25 %). `--normalise` also runs every set with the speaker-normalised
-input (pitch and energy medians moved to the training speech's).
+input (pitch and energy medians moved to the training speech's); `--silence-gate DB` (one or
+more) with frames DB under the utterance's voiced median intensity made silent, as the training
+speech's pauses are (evaluation/liveliness.py).
 
     scripts/env.sh python bench/bench_liveliness.py --corpus out/model/corpus --dataset out/model/data.npz
     scripts/env.sh python bench/bench_liveliness.py --corpus C --dataset D --normalise --json out.json
@@ -27,13 +31,20 @@ from pathlib import Path
 import numpy as np
 from cospeech_ros_training.data.dataset import Dataset
 from cospeech_ros_training.data.prepare import Take, prepare_take
-from cospeech_ros_training.evaluation.liveliness import mean_liveliness, speaker_normalised, voiced_medians
+from cospeech_ros_training.evaluation.liveliness import (
+    ENERGY,
+    mean_liveliness,
+    silence_gated,
+    speaker_normalised,
+    voiced_medians,
+)
 from cospeech_ros_training.synth.speech import UtteranceSpec, render
 from tqdm import tqdm
 
 from cospeech_ros.features.audio import read_wav
 from cospeech_ros.features.prosody import extract_prosody
 from cospeech_ros.model.generate import generate_poses, load_model
+from cospeech_ros.timebase import FRAME_PERIOD
 
 UNSEEN = {'en': ['en-us+f1', 'en-gb+m7', 'en-029'], 'ja': ['ja+f4']}
 UNSEEN_PITCHES = (5, 95)
@@ -51,6 +62,21 @@ def unseen_spec(entry: dict, k: int) -> UtteranceSpec:
     return dataclasses.replace(spec, voice=voices[k % len(voices)], pitch=UNSEEN_PITCHES[k % 2])
 
 
+def aligned_pauses(textgrid: Path, frames: int, min_gap_s: float = 0.25) -> np.ndarray:
+    """(frames,) bool: the 20 fps frames whose centre lies in a word gap of `min_gap_s` or more."""
+    import parselmouth
+    from parselmouth.praat import call
+
+    grid = parselmouth.read(str(textgrid))
+    centres = (np.arange(frames) + 0.5) * FRAME_PERIOD
+    inside = np.zeros(frames, dtype=bool)
+    for i in range(1, call(grid, 'Get number of intervals', 1) + 1):
+        start, end = (call(grid, f'Get {edge} time of interval', 1, i) for edge in ('start', 'end'))
+        if not call(grid, 'Get label of interval', 1, i).strip() and end - start >= min_gap_s:
+            inside |= (centres >= start) & (centres < end)
+    return inside
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     p.add_argument('--corpus', required=True, type=Path, help='the cospeech-synth-corpus folder')
@@ -60,6 +86,8 @@ def main(argv=None) -> None:
     p.add_argument('--beat-fps', type=float, default=15.0, help="the BVH's true frame rate")
     p.add_argument('--seed', type=int, default=0)
     p.add_argument('--normalise', action='store_true', help='also with speaker-normalised input')
+    p.add_argument('--silence-gate', type=float, nargs='+', default=[], metavar='DB',
+                   help='also with frames DB under the voiced median intensity made silent')
     p.add_argument('--json', type=Path, help='write the figures here too')
     args = p.parse_args(argv)
 
@@ -79,26 +107,34 @@ def main(argv=None) -> None:
     human_features, human_poses, _ = prepare_take(Take('beat', args.beat, args.beat.with_suffix('.bvh'),
                                                        args.beat_fps))
     speech['human (BEAT)'] = [human_features]
+    textgrid = args.beat.with_suffix('.TextGrid')
+    if textgrid.is_file():
+        silent = human_features.copy()
+        silent[aligned_pauses(textgrid, len(silent)), ENERGY] = 0.0
+        speech['human, pauses silent'] = [silent]
     people = {'in-domain': mean_liveliness([dataset.poses[i] for i in test]),
               'human (BEAT)': mean_liveliness([human_poses])}
 
+    conditioning = {'as spoken': lambda f: f}
+    if args.normalise:
+        conditioning['speaker-normalised'] = lambda f: speaker_normalised(f, target)
+    for db in args.silence_gate:
+        conditioning[f'silence gate {db:g} dB'] = lambda f, db=db: silence_gated(f, db)
     rows = {}
-    for inputs in ('as spoken', 'speaker-normalised') if args.normalise else ('as spoken',):
+    for inputs, condition in conditioning.items():
         for name, takes in speech.items():
-            if inputs == 'speaker-normalised':
-                takes = [speaker_normalised(f, target) for f in takes]
-            poses = [generate_poses(bundle, f, args.seed + k) for k, f in enumerate(takes)]
+            poses = [generate_poses(bundle, condition(f), args.seed + k) for k, f in enumerate(takes)]
             rows[(inputs, name)] = mean_liveliness(poses)
     results = []
     print(f'model: {bundle.path} ({bundle.description}); {len(test)} test takes; target: within '
           f'{TARGET:.0%} of the model\'s in-domain figure')
-    print(f'{"input":<20} {"speech":<15} {"hand cm/s":>10} {"height cm":>10} {"gesturing":>10}   '
+    print(f'{"input":<20} {"speech":<21} {"hand cm/s":>10} {"height cm":>10} {"gesturing":>10}   '
           f'ratios to in-domain')
     for (inputs, name), figures in rows.items():
         base = rows[(inputs, 'in-domain')]
         ratios = {k: figures[k] / base[k] if base[k] else float('nan') for k in FIGURES}
         met = all(abs(ratios[k] - 1) <= TARGET for k in ('hand_speed_cm_s', 'gesturing_share'))
-        print(f'{inputs:<20} {name:<15} {figures["hand_speed_cm_s"]:10.1f} '
+        print(f'{inputs:<20} {name:<21} {figures["hand_speed_cm_s"]:10.1f} '
               f'{figures["hand_height_range_cm"]:10.1f} {figures["gesturing_share"]:10.2f}   '
               + ' '.join(f'{ratios[k]:.2f}' for k in FIGURES)
               + ('' if name == 'in-domain' else ('  met' if met else '  missed')))
@@ -106,7 +142,7 @@ def main(argv=None) -> None:
                         'target_met': met if name != 'in-domain' else None})
     for name, figures in people.items():
         label = 'truth' if name == 'in-domain' else 'motion capture'
-        print(f'{label:<20} {name:<15} {figures["hand_speed_cm_s"]:10.1f} '
+        print(f'{label:<20} {name:<21} {figures["hand_speed_cm_s"]:10.1f} '
               f'{figures["hand_height_range_cm"]:10.1f} {figures["gesturing_share"]:10.2f}')
         results.append({'input': label, 'speech': name, **figures})
     if args.json:

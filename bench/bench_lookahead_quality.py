@@ -89,7 +89,7 @@ def main(argv=None) -> dict:
         for name, features, poses in tqdm(list(zip(dataset.names, dataset.features, dataset.poses)),
                                           desc='streaming', unit='take'):
             audio = read_wav(wavs[name])
-            offline.append(generate_poses(bundle, features, SEED, CHUNK_FRAMES))
+            offline.append(generate_poses(bundle, features, SEED, CHUNK_FRAMES, None))
             real.append(poses)
             for la in args.lookahead_frames:
                 streamed[la].append(stream_poses(bundle, audio.samples, audio.sample_rate, la))

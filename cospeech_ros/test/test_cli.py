@@ -113,6 +113,7 @@ BAD_INPUTS = [
     ('cospeech-generate', '{wav} -o /nonexistent_dir/x.npy', 'the folder /nonexistent_dir does not exist'),
     ('cospeech-generate', '{wav} -o {root}/x.npy --preview {a_file}/x.mp4', 'does not exist'),
     ('cospeech-generate', '{wav} -o {root}/x.npy --model /nonexistent.safetensors', 'nonexistent'),
+    ('cospeech-generate', '{wav} -o {root}/x.npy --pause-frames -3', '--pause-frames -1, 0 or more'),
     ('cospeech-demo', '--wav /nonexistent.wav -o {root}/demo_out', '/nonexistent.wav does not exist'),
     ('cospeech-demo', '--wav {text} -o {root}/demo_out', 'not_a_wav.wav'),
     ('cospeech-demo', '-o {a_file}/demo_out', 'is a file'),

@@ -8,6 +8,7 @@ from untrained import UntrainedGenerator
 
 from cospeech_ros.model.bundle import build_meta, load_bundle, save_bundle
 from cospeech_ros.model.generate import generate_poses
+from cospeech_ros.model.noise import PITCH_COLUMN
 from cospeech_ros.model.scaler import MinMaxScaler
 from cospeech_ros.streaming.gesture_stream import GestureStreamer, StreamSettings
 
@@ -39,13 +40,18 @@ def run(bundle, feats, settings):
     return np.array([p for _, p in out])
 
 
-def test_long_windows_reproduce_offline_generation(bundle):
+@pytest.mark.parametrize('pause_frames', [None, 5])
+def test_long_windows_reproduce_offline_generation(bundle, pause_frames):
     feats = features(120)
+    feats[[*range(30, 37), *range(70, 78)], PITCH_COLUMN] = 0.0     # two pauses: three phrases
     settings = StreamSettings(context_frames=500, lookahead_frames=500, hop_frames=1,
-                              blend_frames=0, chunk_frames=40, seed=3)
+                              blend_frames=0, chunk_frames=40, pause_frames=pause_frames, seed=3)
     streamed = run(bundle, feats, settings)
-    offline = generate_poses(bundle, feats, seed=3, chunk_frames=40)
+    offline = generate_poses(bundle, feats, seed=3, chunk_frames=40, pause_frames=pause_frames)
     np.testing.assert_allclose(streamed, offline, atol=1e-4)
+    if pause_frames:     # the phrases' noise differs from fixed chunks', so does the motion
+        fixed = generate_poses(bundle, feats, seed=3, chunk_frames=40, pause_frames=None)
+        assert np.abs(fixed[37:] - offline[37:]).max() > 0.1
 
 
 @pytest.mark.parametrize(('lookahead', 'hop', 'blend'), [(6, 2, 4), (4, 1, 2), (10, 4, 6), (2, 2, 0)])

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +36,8 @@ from sklearn.neighbors import KernelDensity
 from cospeech_ros.features.prosody import extract_prosody
 from cospeech_ros.model.bundle import load_bundle
 from cospeech_ros.motion.skeleton import BONES, JOINT_NAMES, bone_lengths
+
+REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope='module')
@@ -367,10 +371,11 @@ def test_selection_reads_dev_only_and_writes_the_choice_with_its_chunk_length(sy
 
     def select(dataset_path):
         return selection.select_snapshot(Dataset.load(dataset_path), trainer.snapshots(), synth,
-                                         runs=1, chunk_frames=(None, 20)).as_dict()
+                                         schedules=((None, None), (20, None), (None, 5)),
+                                         runs=1).as_dict()
 
     chosen = select(tmp_path / 'data.npz')
-    assert len(chosen['candidates']) == 4 and chosen['dev_takes'] == [
+    assert len(chosen['candidates']) == 6 and chosen['dev_takes'] == [
         ds.names[i] for i in ds.indices('dev')]
     assert all(c['mode_tv'] is not None for c in chosen['candidates'])
     # the hand-height slope on f0 is reported beside them, the truth's own on dev too
@@ -405,20 +410,45 @@ def test_selection_reads_dev_only_and_writes_the_choice_with_its_chunk_length(sy
     # the CLI: the chosen bundle carries its F; the evidence beside it
     from cospeech_ros_training.cli.select import main as select_main
     select_main([str(tmp_path / 'run'), '--dataset', str(tmp_path / 'data.npz'), '--corpus',
-                 str(synth), '-o', str(tmp_path / 'chosen.safetensors'), '--runs', '1'])
+                 str(synth), '-o', str(tmp_path / 'chosen.safetensors'), '--runs', '1',
+                 '--phrase-pauses', '5'])
     evidence = json.loads((tmp_path / 'selection.json').read_text())
+    # every F with fixed chunks and with chunks at pauses of 5 frames, for each snapshot
+    assert [(c['chunk_frames'], c['pause_frames']) for c in evidence['candidates']] == 2 * [
+        *((f, None) for f in selection.CHUNK_FRAMES), *((f, 5) for f in selection.CHUNK_FRAMES)]
     printed = capsys.readouterr().out
     assert '/'.join(f'{v:.2f}' for v in evidence['truth_mode_shares'].values()) in printed
     assert '/'.join(f'{v:.2f}' for v in evidence['chosen']['mode_shares'].values()) in printed
     bundle = load_bundle(tmp_path / 'chosen.safetensors')
     assert bundle.chunk_frames == (evidence['chosen']['chunk_frames'] or 0)
+    assert bundle.pause_frames == (evidence['chosen']['pause_frames'] or 0)
     assert bundle.meta['generation']['snapshot'] == Path(evidence['chosen']['path']).name
     # beside it, never chosen: the last iterate without the weight average, at the chosen F
     (last,) = evidence['references']
     assert last['label'] == 'last iterate 2, no EMA'
     assert last['chunk_frames'] == evidence['chosen']['chunk_frames']
+    assert last['pause_frames'] == evidence['chosen']['pause_frames']
     np.testing.assert_array_equal(load_bundle(last['path']).generator.o_fc[0],
                                   trainer.G.state_dict()['o_fc.weight'].numpy().T)
+
+
+def test_the_noise_schedule_bench_measures_fixed_and_phrase_aligned_chunks(synth, tmp_path):
+    ds, _ = prepare_dataset(find_corpus_takes(synth), dev_fraction=0.3, test_fraction=0.3,
+                            progress=False)
+    ds.save(tmp_path / 'data.npz')
+    out = tmp_path / 'schedules.json'
+    result = subprocess.run([sys.executable, str(REPO / 'bench' / 'bench_noise_schedules.py'),
+                             '--corpus', str(synth), '--dataset', str(tmp_path / 'data.npz'),
+                             '--pauses', '5', '--runs', '1', '--json', str(out)],
+                            capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr[-3000:]
+    rows = json.loads(out.read_text())
+    assert [(r['chunk_frames'], r['pause_frames']) for r in rows] == [
+        *((f, None) for f in selection.CHUNK_FRAMES), *((f, 5) for f in selection.CHUNK_FRAMES)]
+    assert all(np.isfinite(list(r['kde'].values())).all() and 0 <= r['mode_tv'] <= 1 for r in rows)
+    # pauses change the noise, so the motion and its figures, unless no take pauses at all
+    assert len({r['kde']['1'] for r in rows}) > len(selection.CHUNK_FRAMES)
+    assert ' 60/P5 ' in result.stdout and 'the truth on dev' in result.stdout
 
 
 def test_the_snapshots_of_several_seeds_compete_as_one_pool(synth, tmp_path):

@@ -13,6 +13,7 @@ from cospeech_ros_training.data.prepare import find_corpus_takes, prepare_datase
 from cospeech_ros_training.evaluation.liveliness import (
     HANDS,
     liveliness,
+    silence_gated,
     speaker_normalised,
     voiced_medians,
 )
@@ -61,6 +62,24 @@ def test_speaker_normalisation_takes_out_the_voice_and_keeps_the_derivatives():
     np.testing.assert_array_equal(a[:, [1, 2, 4, 5]], features[:, [1, 2, 4, 5]])
 
 
+def test_the_silence_gate_makes_a_recordings_quiet_frames_silent_and_keeps_the_speech():
+    rng = np.random.default_rng(1)
+    features = rng.uniform(0.5, 1.5, (200, 6))
+    energy = lambda db: np.log(db) - 3.0               # noqa: E731, the authors' energy feature
+    features[:, 0] = energy(70.0)                       # voiced speech at 70 dB
+    features[100:140, 3] = 0.0                          # a pause: unvoiced, at the noise floor
+    features[100:140, 0] = energy(40.0)
+    features[140:150, 3] = 0.0                          # an unvoiced consonant at 62 dB
+    features[140:150, 0] = energy(62.0)
+    gated = silence_gated(features, 15.0)
+    np.testing.assert_array_equal(gated[100:140, 0], 0.0)
+    np.testing.assert_array_equal(gated[140:, 0], features[140:, 0])
+    np.testing.assert_array_equal(gated[:100], features[:100])
+    np.testing.assert_array_equal(gated[:, 1:], features[:, 1:])
+    np.testing.assert_array_equal(silence_gated(features, 35.0), features)   # the floor is 30 dB under
+    np.testing.assert_array_equal(silence_gated(features[100:140], 15.0), features[100:140])  # no voice
+
+
 def test_the_bench_measures_every_speech_set(tmp_path):
     corpus = tmp_path / 'corpus'
     build_corpus(corpus, CorpusSettings(utterances=12, samples=2, seed=5), workers=2, progress=False)
@@ -71,12 +90,14 @@ def test_the_bench_measures_every_speech_set(tmp_path):
     result = subprocess.run([sys.executable, str(REPO / 'bench' / 'bench_liveliness.py'),
                              '--corpus', str(corpus),
                              '--dataset', str(tmp_path / 'data.npz'), '--beat', str(beat), '--normalise',
+                             '--silence-gate', '15',
                              '--json', str(out)], capture_output=True, text=True, timeout=900)
     assert result.returncode == 0, result.stderr[-3000:]
     rows = json.loads(out.read_text())['rows']
     speech = {(r['input'], r['speech']) for r in rows}
-    for inputs in ('as spoken', 'speaker-normalised'):
-        assert {(inputs, s) for s in ('in-domain', 'unseen voices', 'human (BEAT)')} <= speech
+    for inputs in ('as spoken', 'speaker-normalised', 'silence gate 15 dB'):
+        assert {(inputs, s) for s in ('in-domain', 'unseen voices', 'human (BEAT)',
+                                      'human, pauses silent')} <= speech
     assert {('truth', 'in-domain'), ('motion capture', 'human (BEAT)')} <= speech
     for r in rows:
         assert r['hand_speed_cm_s'] > 0 and 0 <= r['gesturing_share'] <= 1

@@ -16,7 +16,7 @@ from inputs import shared_path
 from sklearn.preprocessing import MinMaxScaler as SkMinMaxScaler
 
 from cospeech_ros.model.bundle import BundleError, build_meta, load_bundle, save_bundle
-from cospeech_ros.model.noise import NoiseChunkScheduler, noise_sequence
+from cospeech_ros.model.noise import PITCH_COLUMN, NoiseChunkScheduler, noise_sequence
 from cospeech_ros.model.scaler import MinMaxScaler
 
 
@@ -74,20 +74,51 @@ def test_scaler_matches_sklearn():
     np.testing.assert_allclose(ours.transform(data).min(0)[[0, 1, 2, 4]], -1)
 
 
-@settings(max_examples=60, deadline=None)
+def voicing(voiced: list[bool]) -> np.ndarray:
+    """Prosody features whose pitch column is voiced (> 0) exactly where `voiced` says."""
+    features = np.full((len(voiced), 6), 0.5)
+    features[:, PITCH_COLUMN] = np.where(voiced, 1.2, 0.0)
+    return features
+
+
+@settings(max_examples=80, deadline=None)
 @given(frames=st.integers(0, 400), chunk=st.one_of(st.none(), st.integers(1, 80)),
-       seed=st.integers(0, 2**31), pieces=st.lists(st.integers(1, 37), min_size=1, max_size=30))
-def test_incremental_noise_equals_offline(frames, chunk, seed, pieces):
-    offline = noise_sequence(frames, 10, chunk, seed)
-    scheduler = NoiseChunkScheduler(10, chunk, seed)
+       pause=st.one_of(st.none(), st.integers(1, 8)), seed=st.integers(0, 2**31),
+       pieces=st.lists(st.integers(1, 37), min_size=1, max_size=30), voice_seed=st.integers(0, 99))
+def test_incremental_noise_equals_offline(frames, chunk, pause, seed, pieces, voice_seed):
+    """Streaming draws (any piece sizes) are the offline ones, phrase-aligned chunks included."""
+    runs = np.random.default_rng(voice_seed).integers(1, 12, size=frames + 1)
+    feats = voicing(list(np.repeat(np.arange(len(runs)) % 2 == 0, runs)[:frames]))
+    offline = noise_sequence(frames, 10, chunk, seed, pause, feats)
+    scheduler = NoiseChunkScheduler(10, chunk, seed, pause_frames=pause)
     parts, done, i = [], 0, 0
     while done < frames:
         n = min(pieces[i % len(pieces)], frames - done)
-        parts.append(scheduler.next_frames(n))
+        parts.append(scheduler.next_frames(n, feats[done:done + n]))
         done += n
         i += 1
     online = np.concatenate(parts) if parts else np.zeros((0, 10), np.float32)
     np.testing.assert_array_equal(online, offline)
+    if pause is None:               # Algorithm 1 needs no features and ignores them
+        np.testing.assert_array_equal(noise_sequence(frames, 10, chunk, seed), offline)
+
+
+def test_phrase_aligned_chunks_start_at_each_onset_after_a_long_enough_pause():
+    # speech 20, pause 6, speech 30, a short gap of 3, speech 10, pause 5, speech 12
+    pattern = [True] * 20 + [False] * 6 + [True] * 30 + [False] * 3 + [True] * 10 + [False] * 5 + [True] * 12
+    feats = voicing(pattern)
+    fresh = NoiseChunkScheduler(10, None, seed=4, keep_probability=0.0, pause_frames=5)
+    z = fresh.next_frames(len(pattern), feats)
+    starts = [0] + [k for k in range(1, len(z)) if not np.array_equal(z[k], z[k - 1])]
+    assert starts == [0, 26, 74] and fresh.chunks_started == 3      # the gap of 3 is no pause
+    capped = NoiseChunkScheduler(10, 25, seed=4, keep_probability=0.0, pause_frames=5)
+    z = capped.next_frames(len(pattern), feats)
+    starts = [0] + [k for k in range(1, len(z)) if not np.array_equal(z[k], z[k - 1])]
+    assert starts == [0, 25, 26, 51, 74]                            # at most F frames a chunk
+    with pytest.raises(ValueError, match='prosody features'):
+        NoiseChunkScheduler(10, 40, pause_frames=5).next_frames(3)
+    with pytest.raises(ValueError, match='pause_frames'):
+        NoiseChunkScheduler(10, 40, pause_frames=0)
 
 
 def test_noise_chunks_follow_algorithm_1():
@@ -188,6 +219,34 @@ def test_chunk_frames_come_from_the_request_or_the_models_choice(tmp_path):
     assert chunk_frames_for(one_vector) is None
     with pytest.raises(ValueError, match='chunk_frames'):
         chunk_frames_for(plain, -2)
+
+
+def test_a_phrase_aligned_choice_travels_with_the_bundle_into_generation_and_the_tables(tmp_path):
+    from cospeech_ros_training.evaluation.report import proposed_label, selected_labels, table_rows
+
+    from cospeech_ros.model.bundle import copy_with_meta
+    from cospeech_ros.model.generate import generate_poses, pause_frames_for
+
+    plain = load_bundle(_bundle(tmp_path)[0])
+    assert plain.pause_frames is None and pause_frames_for(plain) is None
+    chosen = load_bundle(copy_with_meta(plain.path, tmp_path / 'phrases.safetensors',
+                                        generation={'chunk_frames': 0, 'pause_frames': 5}))
+    assert pause_frames_for(chosen) == 5 and pause_frames_for(chosen, 0) is None
+    assert pause_frames_for(plain, 7) == 7 and 'per phrase (pauses >= 5 frames)' in chosen.description
+    with pytest.raises(ValueError, match='pause_frames'):
+        pause_frames_for(plain, -2)
+    features = np.full((80, 6), 0.5)
+    features[30:40, PITCH_COLUMN] = 0.0                     # a pause: the second phrase from 40
+    own = generate_poses(chosen, features, seed=2)           # the model's choice by default
+    np.testing.assert_array_equal(own, generate_poses(plain, features, 2, None, 5))
+    assert not np.array_equal(own, generate_poses(chosen, features, 2, None, None))
+    # Table 3 names and draws the model as it ships; the fixed-F rows stay Algorithm 1
+    rows = {r.label: r for r in table_rows({'unrolled': chosen, 'cgan': chosen}, (40,))}
+    label = 'Proposed (F = -, phrases P = 5) **'
+    assert proposed_label({'unrolled': chosen}) == label and rows[label].pause_frames == 5
+    assert rows['Proposed (F = 40) **'].pause_frames is None
+    assert selected_labels({'unrolled': chosen, 'cgan': chosen}) == [
+        'CGAN (F = -, phrases P = 5) **', label]
 
 
 def test_the_shipped_models_by_name():

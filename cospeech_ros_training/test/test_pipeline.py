@@ -558,6 +558,12 @@ def test_clis_end_to_end(tiny_corpus, tmp_path, speech_wav):
                        capture_output=True, text=True, timeout=600, env=without_torch)
     assert r.returncode == 0, r.stderr          # generation needs no torch (runtime profile)
     np.testing.assert_allclose(np.load(tmp_path / 'runtime.npy'), poses, rtol=0, atol=1e-9)
+    # noise chunks at the speech's pauses: other noise, so other motion, for the same seed
+    r = run_cli('cospeech_ros.cli.generate', str(speech_wav), '-o', str(tmp_path / 'phrases.npy'),
+                '--model', str(model), '--samples', '2', '--pause-frames', '2')
+    assert r.returncode == 0, r.stderr
+    assert np.load(tmp_path / 'phrases.npy').shape == poses.shape
+    assert not np.array_equal(np.load(tmp_path / 'phrases.npy'), poses)
     csv_out = tmp_path / 'f.csv'
     r = run_cli('cospeech_ros.cli.features', str(speech_wav), '-o', str(csv_out), '--raw',
                 '--streaming', '--chunk-ms', '7')

@@ -9,7 +9,13 @@ import numpy as np
 from cospeech_ros.cli.common import desktop_module, fail, input_file, output_file, parser, save_table
 from cospeech_ros.features.audio import AudioFormatError, read_wav
 from cospeech_ros.model.bundle import BundleError
-from cospeech_ros.model.generate import MODEL_CHUNK_FRAMES, chunk_frames_for, generate_from_audio, load_model
+from cospeech_ros.model.generate import (
+    MODEL_CHUNK_FRAMES,
+    chunk_frames_for,
+    generate_from_audio,
+    load_model,
+    pause_frames_for,
+)
 from cospeech_ros.motion.skeleton import JOINT_NAMES
 from cospeech_ros.timebase import FRAME_RATE
 
@@ -35,6 +41,9 @@ def build_parser():
     p.add_argument('--chunk-frames', type=int, default=MODEL_CHUNK_FRAMES,
                    help="noise chunk length F of Algorithm 1 (frames); -1 = the model's own "
                         '(chosen on dev; 40 for a bundle without one)')
+    p.add_argument('--pause-frames', type=int, default=MODEL_CHUNK_FRAMES,
+                   help='noise chunks also start at each phrase onset after a pause of this many '
+                        "unvoiced frames (5 = 250 ms); -1 = the model's own, 0 = fixed chunks only")
     p.add_argument('--replicated', action='store_true',
                    help='one noise vector for the whole utterance (F = infinity)')
     p.add_argument('--samples', type=int, default=1, help='how many motions to draw')
@@ -45,15 +54,17 @@ def build_parser():
 
 def main(argv=None) -> None:
     args = build_parser().parse_args(argv)
-    if args.samples < 1 or args.chunk_frames == 0 or args.chunk_frames < -1:
-        fail('--samples must be >= 1 and --chunk-frames -1 or >= 1 (--replicated for one vector)')
+    if args.samples < 1 or args.chunk_frames == 0 or args.chunk_frames < -1 or args.pause_frames < -1:
+        fail('--samples must be >= 1, --chunk-frames -1 or >= 1 (--replicated for one vector) and '
+             '--pause-frames -1, 0 or more')
     render_preview = desktop_module('preview', '--preview').render_preview if args.preview else None
     try:
         bundle = load_model(args.model)
         audio = read_wav(args.wav)
         poses = generate_from_audio(bundle, audio, args.seed,
                                     None if args.replicated else
-                                    chunk_frames_for(bundle, args.chunk_frames), args.samples)
+                                    chunk_frames_for(bundle, args.chunk_frames), args.samples,
+                                    pause_frames_for(bundle, args.pause_frames))
     except (BundleError, AudioFormatError, ValueError) as err:
         fail(str(err))
     header = [f'{j}_{a}' for j in JOINT_NAMES for a in 'xyz']

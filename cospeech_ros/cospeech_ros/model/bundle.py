@@ -55,8 +55,9 @@ class ModelBundle:
             training.get('variant'), 'CGAN')
         if training.get('by'):
             name += f' by {training["by"]}'
-        chunk = self.chunk_frames
-        return name + (f', F = {chunk}' if chunk else ', one noise vector' if chunk == 0 else '')
+        chunk, pause = self.chunk_frames, self.pause_frames
+        name += f', F = {chunk}' if chunk else ', one noise vector' if chunk == 0 else ''
+        return name + (f' per phrase (pauses >= {pause} frames)' if pause else '')
 
     @property
     def bone_lengths(self) -> np.ndarray | None:
@@ -81,6 +82,11 @@ class ModelBundle:
     def chunk_frames(self) -> int | None:
         """Algorithm 1's F chosen on dev by cospeech-select (0 = one noise vector); None = none."""
         return self.meta.get('generation', {}).get('chunk_frames')
+
+    @property
+    def pause_frames(self) -> int | None:
+        """The pause (frames) that starts a noise chunk at the next phrase, chosen on dev; None = off."""
+        return self.meta.get('generation', {}).get('pause_frames')
 
     def generate(self, features: np.ndarray, noise: np.ndarray | None) -> np.ndarray:
         """Unscaled features (T, 6) and per-frame noise (T, noise_size) -> poses (T, 33) cm."""

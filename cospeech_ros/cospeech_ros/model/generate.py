@@ -31,6 +31,19 @@ def chunk_frames_for(bundle: ModelBundle, requested: int = MODEL_CHUNK_FRAMES) -
     return requested or None
 
 
+def pause_frames_for(bundle: ModelBundle, requested: int = MODEL_CHUNK_FRAMES) -> int | None:
+    """The pause that starts a phrase's noise chunk (None = Algorithm 1's fixed chunks).
+
+    `requested` frames, 0 for fixed chunks, or -1 for the model's own choice on dev.
+    """
+    if requested == MODEL_CHUNK_FRAMES:
+        return bundle.pause_frames or None
+    if requested < 0:
+        raise ValueError(f'pause_frames must be -1 (the model\'s), 0 (fixed chunks) or a number '
+                         f'of frames, got {requested}')
+    return requested or None
+
+
 # the bundles shipped in the package, by the name a user may give instead of a path
 SHIPPED = {'default': DEFAULT_BUNDLE_NAME, 'baseline': 'baseline.safetensors'}
 
@@ -51,23 +64,31 @@ def load_model(path: str | Path | None = None) -> ModelBundle:
 
 
 def generate_poses(bundle: ModelBundle, features: np.ndarray, seed: int | None = None,
-                   chunk_frames: int | None = MODEL_CHUNK_FRAMES) -> np.ndarray:
+                   chunk_frames: int | None = MODEL_CHUNK_FRAMES,
+                   pause_frames: int | None = MODEL_CHUNK_FRAMES) -> np.ndarray:
     """(T, 6) unscaled features -> (T, 33) poses in cm.
 
     `chunk_frames`: Algorithm 1's F; MODEL_CHUNK_FRAMES (the default) = the model's own, as the
     nodes and cospeech-generate use it (40 for a bundle that has none); None = one noise vector.
+    `pause_frames`: chunks also start at phrase onsets after pauses this long (model/noise.py);
+    MODEL_CHUNK_FRAMES = the model's own choice, None = Algorithm 1's fixed chunks.
     """
     if chunk_frames == MODEL_CHUNK_FRAMES:
         chunk_frames = chunk_frames_for(bundle)
+    if pause_frames == MODEL_CHUNK_FRAMES:
+        pause_frames = pause_frames_for(bundle)
     noise = None
     if bundle.noise_size:
-        noise = noise_sequence(len(features), bundle.noise_size, chunk_frames, seed)
+        features = np.asarray(features)
+        noise = noise_sequence(len(features), bundle.noise_size, chunk_frames, seed, pause_frames,
+                               features if pause_frames else None)
     return bundle.generate(features, noise)
 
 
 def generate_from_audio(bundle: ModelBundle, audio: Audio, seed: int | None = None,
-                        chunk_frames: int | None = MODEL_CHUNK_FRAMES, samples: int = 1) -> np.ndarray:
+                        chunk_frames: int | None = MODEL_CHUNK_FRAMES, samples: int = 1,
+                        pause_frames: int | None = MODEL_CHUNK_FRAMES) -> np.ndarray:
     """(samples, T, 33) poses for one utterance; sample k uses seed + k (when seed is given)."""
     features = extract_prosody(audio).features
     seeds = [None if seed is None else seed + k for k in range(samples)]
-    return np.stack([generate_poses(bundle, features, s, chunk_frames) for s in seeds])
+    return np.stack([generate_poses(bundle, features, s, chunk_frames, pause_frames) for s in seeds])

@@ -34,7 +34,7 @@ from visualization_msgs.msg import MarkerArray
 
 from cospeech_ros.features.audio import Audio, AudioFormatError
 from cospeech_ros.features.prosody import ProsodyError, extract_prosody
-from cospeech_ros.model.generate import chunk_frames_for, generate_poses, load_model
+from cospeech_ros.model.generate import chunk_frames_for, generate_poses, load_model, pause_frames_for
 from cospeech_ros.motion.skeleton import to_rep103_metres
 from cospeech_ros.retarget.robot import RobotConfig
 from cospeech_ros.ros.audio import decode_chunk
@@ -154,7 +154,8 @@ class GestureNode(ManagedNode):
         lookahead = p('lookahead_frames')
         stream = StreamSettings(p('context_frames'), lookahead, p('hop_frames'),
                                 min(p('blend_frames'), lookahead),
-                                chunk_frames_for(self.bundle, p('chunk_frames')), p('seed'))
+                                chunk_frames_for(self.bundle, p('chunk_frames')),
+                                pause_frames_for(self.bundle, p('pause_frames')), p('seed'))
         return SessionSettings(stream, p('rest_after'), p('transition'), p('lead_time'),
                                p('resync_threshold'), latency=p('latency'),
                                acceleration_scale=p('acceleration_scale'))
@@ -309,7 +310,8 @@ class GestureNode(ManagedNode):
         seed = None if request.seed < 0 else int(request.seed)
         chunk_frames = int(request.chunk_frames) or \
             chunk_frames_for(self.bundle, self.get_parameter('chunk_frames').value)
-        poses = generate_poses(self.bundle, prosody.features, seed, chunk_frames)
+        poses = generate_poses(self.bundle, prosody.features, seed, chunk_frames,
+                               pause_frames_for(self.bundle, self.get_parameter('pause_frames').value))
         start_ns = to_ns(request.start_stamp)
         summary = f'{len(poses)} frames ({len(poses) * FRAME_PERIOD:.2f} s)'
         if not request.publish:

@@ -111,6 +111,9 @@ NODES: dict[str, tuple[Parameter, ...]] = {
         Parameter('blend_frames', _STREAM.blend_frames, 'cross-fade length at a seam between windows', 0, 60),
         Parameter('chunk_frames', MODEL_CHUNK_FRAMES, 'Algorithm 1\'s F in frames; -1 = the model\'s own '
                   '(chosen on dev), 0 = one noise vector per utterance', -1, 1000),
+        Parameter('pause_frames', MODEL_CHUNK_FRAMES, 'noise chunks also start at each phrase onset '
+                  'after a pause of this many unvoiced frames; -1 = the model\'s own (chosen on dev), '
+                  '0 = Algorithm 1\'s fixed chunks only', -1, 100),
         Parameter('seed', _STREAM.seed, 'seed of the noise the generator draws', 0, 2**31 - 1),
         Parameter('rest_after', _SESSION.rest_after, 's without voice before gliding to rest', 0.1, 30.0),
         Parameter('transition', _SESSION.transition, 's to glide to or from rest', 0.05, 5.0),

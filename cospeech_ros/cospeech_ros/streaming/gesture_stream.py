@@ -9,8 +9,9 @@ the step between two consecutive output frames is at most the larger of the two 
 steps plus the largest difference between the two windows over the cross-fade divided by
 (blend_frames + 1).
 
-Noise follows Algorithm 1 per absolute frame index (the incremental scheduler), so every
-window sees the same noise for the same frame and the stream is reproducible from its seed.
+Noise follows Algorithm 1 per absolute frame index (the incremental scheduler; phrase-aligned
+chunks find each onset from the frames received), so every window sees the same noise for the
+same frame, the stream is reproducible from its seed and matches offline generation.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ class StreamSettings:
     hop_frames: int = 2             # re-run every 100 ms
     blend_frames: int = 4           # cross-fade length at a seam
     chunk_frames: int | None = 40   # Algorithm 1's F (None = replicated noise)
+    pause_frames: int | None = None  # chunks also start at phrase onsets after such pauses
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -65,7 +67,8 @@ class GestureStreamer:
         self._received = 0                 # frames received
         self._emitted = 0                  # next frame index to emit
         self._previous: dict[int, np.ndarray] = {}   # last window's predictions of future frames
-        self._scheduler = NoiseChunkScheduler(self.bundle.noise_size or 1, s.chunk_frames, s.seed)
+        self._scheduler = NoiseChunkScheduler(self.bundle.noise_size or 1, s.chunk_frames, s.seed,
+                                              pause_frames=s.pause_frames)
 
     @property
     def frames_received(self) -> int:
@@ -82,7 +85,7 @@ class GestureStreamer:
             raise ValueError(f'a prosody frame needs {FEATURE_COUNT} finite features, got '
                              f'{features.shape[0]} values')
         self._features.append(features)
-        self._noise.append(self._scheduler.next_frames(1)[0])
+        self._noise.append(self._scheduler.next_frames(1, features[None])[0])
         self._received += 1
         s = self.settings
         if self._received - self._emitted < s.hop_frames + s.lookahead_frames:

@@ -93,7 +93,7 @@ def print_table(result) -> None:
     from cospeech_ros_training.evaluation import selection
 
     hs = selection.REPORTED_BANDWIDTHS_CM
-    print(f'{"candidate":<34} {"F":>4} ' + ' '.join(f'{f"KDE {h:g} cm":>11}' for h in hs)
+    print(f'{"candidate":<34} {"F":>6} ' + ' '.join(f'{f"KDE {h:g} cm":>11}' for h in hs)
           + f' {"mode TV":>8} {"r/l/b/none":>19} {"APD cm":>7} {"f0 slope":>8} {"height sd":>9}')
     rows = result.candidates + ([result.baseline] if result.baseline else []) + result.references
     for c in rows:
@@ -102,8 +102,7 @@ def print_table(result) -> None:
         apd = '' if c.apd_cm is None else f'{c.apd_cm:.1f}'
         f0 = '' if c.f0_slope is None else f'{c.f0_slope:.2f}'
         sd = '' if c.raised_height_sd_cm is None else f'{c.raised_height_sd_cm:.1f}'
-        f = '-' if c.chunk_frames is None else str(c.chunk_frames)
-        print(f'{c.label:<34} {f:>4} ' + ' '.join(f'{c.kde[h]:11.1f}' for h in hs)
+        print(f'{c.label:<34} {c.schedule:>6} ' + ' '.join(f'{c.kde[h]:11.1f}' for h in hs)
               + f' {tv:>8} {shares_text(c.mode_shares):>19} {apd:>7} {f0:>8} {sd:>9}{mark}')
     truth = result.truth_metrics
     if truth:
@@ -130,6 +129,9 @@ def build_parser():
     p.add_argument('-o', '--output', required=True, type=output_file('.safetensors'),
                    help='the chosen bundle to write (.safetensors)')
     p.add_argument('--runs', type=int, default=3, help='draws per dev take for the KDE')
+    p.add_argument('--phrase-pauses', type=int, metavar='P',
+                   help='also measure noise chunks that start at phrase onsets after pauses of P '
+                        'frames (5 = 250 ms), at every F')
     p.add_argument('--warm-start', action='store_true',
                    help="also measure every snapshot of the warm start (reported with the "
                         "chosen F, never chosen): e.g. how the f0 slope changes in it")
@@ -138,6 +140,8 @@ def build_parser():
 
 def main(argv=None) -> None:
     args = build_parser().parse_args(argv)
+    if args.phrase_pauses is not None and args.phrase_pauses < 1:
+        fail('--phrase-pauses must be >= 1 frame')
     from tqdm import tqdm
 
     from cospeech_ros_training.data.dataset import Dataset
@@ -159,11 +163,13 @@ def main(argv=None) -> None:
             compared |= {(selection.pooled_label(run.name, label) if pooled else label): path
                          for label, path in references(run, trainings, args.warm_start).items()}
         result = selection.select_snapshot(
-            Dataset.load(args.dataset), snapshots, args.corpus, args.baseline, runs=args.runs,
+            Dataset.load(args.dataset), snapshots, args.corpus, args.baseline,
+            selection.noise_schedules(args.phrase_pauses), runs=args.runs,
             progress=lambda jobs: tqdm(jobs, desc='dev', unit='candidate'), references=compared)
         chosen = result.chosen
         copy_with_meta(chosen.path, args.output, generation={
-            'chunk_frames': chosen.chunk_frames or 0, 'selected_on': 'dev',
+            'chunk_frames': chosen.chunk_frames or 0, 'pause_frames': chosen.pause_frames or 0,
+            'selected_on': 'dev',
             'snapshot': Path(chosen.path).name, 'criterion': result.as_dict()['criterion']})
     except (BundleError, ValueError) as err:
         fail(str(err))
@@ -172,7 +178,8 @@ def main(argv=None) -> None:
     print_table(result)
     verdict = {True: 'beats the baseline on dev at every bandwidth',
                False: 'does NOT beat the baseline on dev at every bandwidth', None: ''}
-    print(f'{args.output}: {chosen.label}, F = {chosen.chunk_frames or "one vector"} '
+    pauses = f' per phrase (P = {chosen.pause_frames})' if chosen.pause_frames else ''
+    print(f'{args.output}: {chosen.label}, F = {chosen.chunk_frames or "one vector"}{pauses} '
           f'{verdict[result.beats_baseline]} (evidence: {evidence})')
 
 

@@ -8,6 +8,12 @@ and needs no rest pose: a hand's resting level is the 10th percentile of its hei
 `speaker_normalised` is an input lever for voices outside the training set: the utterance's
 pitch and energy features shifted (in their log domain, unvoiced frames left at 0) so that their
 medians over voiced frames equal the training speech's. The derivatives do not change.
+
+`silence_gated` is one for recordings with a noise floor: the benchmark's synthetic speech is
+digitally silent between phrases (energy feature 0, under 20 dB), a microphone's never is (a
+person's pauses sit some 30 dB under the speech, still above 20 dB). Frames more than `below_db`
+under the utterance's median voiced intensity read as silence (energy 0); the derivatives do not
+change.
 """
 
 from __future__ import annotations
@@ -51,6 +57,18 @@ def voiced_medians(features: list[np.ndarray]) -> tuple[float, float]:
     rows = np.concatenate(features)
     voiced = rows[:, PITCH] > 0
     return float(np.median(rows[voiced, PITCH])), float(np.median(rows[voiced, ENERGY]))
+
+
+def silence_gated(features: np.ndarray, below_db: float) -> np.ndarray:
+    """`features` (T, 6) with frames quieter than the voiced median intensity - `below_db` silent."""
+    out = np.array(features, dtype=float)
+    voiced = out[:, PITCH] > 0
+    if not voiced.any():
+        return out
+    intensity_db = np.exp(out[:, ENERGY] + 3.0)        # energy = log(intensity dB) - 3
+    quiet = (out[:, ENERGY] > 0) & (intensity_db < np.median(intensity_db[voiced]) - below_db)
+    out[quiet, ENERGY] = 0.0
+    return out
 
 
 def speaker_normalised(features: np.ndarray, target: tuple[float, float]) -> np.ndarray:

@@ -47,7 +47,7 @@ def probe(bundle: ModelBundle, kind: str, seeds: int = 10, chunk_frames: int | N
     for level in levels:
         audio = tone(level, 70.0) if kind == 'f0' else tone(150.0, level)
         features = extract_prosody(audio).features
-        runs = [generate_poses(bundle, features, seed, chunk_frames) for seed in range(seeds)]
+        runs = [generate_poses(bundle, features, seed, chunk_frames, None) for seed in range(seeds)]
         hs = np.array([hand_height_and_size(p) for p in runs])
         out['height'].append((float(hs[:, 0].mean()), float(hs[:, 0].std())))
         out['size'].append((float(hs[:, 1].mean()), float(hs[:, 1].std())))
@@ -94,7 +94,7 @@ def plot_noise_effect(bundle: ModelBundle, features: np.ndarray, out: str | Path
     frames = list(range(0, len(features), step))[:8]
     fig, axes = plt.subplots(vectors, 1, figsize=(12, 1.6 * vectors), dpi=90)
     for row, ax in enumerate(np.atleast_1d(axes)):
-        joints = as_joints(generate_poses(bundle, features, seed=row, chunk_frames=None))
+        joints = as_joints(generate_poses(bundle, features, seed=row, chunk_frames=None, pause_frames=None))
         for k, frame in enumerate(frames):
             draw_skeleton(ax, joints[frame], offset=70.0 * k, lw=1.2)
         ax.set_ylabel(f'noise {row + 1}', rotation=0, ha='right', va='center')

@@ -34,6 +34,13 @@ class Row:
     bundle: ModelBundle | None          # None = the ground truth (or the oracle)
     chunk_frames: int | None = None
     oracle: bool = False                # fitted on the truth's other draws (known answer)
+    pause_frames: int | None = None     # chunks also start at phrase onsets (model/noise.py)
+
+
+def phrase_label(name: str, bundle: ModelBundle) -> str:
+    """The row of a GAN whose noise schedule, chosen on dev, follows the speech's phrases."""
+    f = bundle.chunk_frames or '-'
+    return f'{name} (F = {f}, phrases P = {bundle.pause_frames}) **'
 
 
 ORACLE = 'Oracle (independent truth draws)'
@@ -49,17 +56,27 @@ def table_rows(models: dict[str, ModelBundle], chunk_frames=CHUNK_FRAMES,
         rows.append(Row('Baseline (deterministic)', models['deterministic']))
     if 'cgan' in models:
         rows.append(Row('CGAN *', models['cgan']))
-        if models['cgan'].chunk_frames:          # its F chosen on dev: Algorithm 1 on it too
-            f = models['cgan'].chunk_frames
-            rows.append(Row(f'CGAN (F = {f}) **', models['cgan'], f))
+        cgan = models['cgan']
+        if cgan.pause_frames:                     # its phrase-aligned schedule chosen on dev
+            rows.append(Row(phrase_label('CGAN', cgan), cgan, cgan.chunk_frames or None,
+                            pause_frames=cgan.pause_frames))
+        elif cgan.chunk_frames:                   # its F chosen on dev: Algorithm 1 on it too
+            f = cgan.chunk_frames
+            rows.append(Row(f'CGAN (F = {f}) **', cgan, f))
     if 'unrolled' in models:
         rows.append(Row('Unrolled-CGAN *', models['unrolled']))
         rows += [Row(f'Proposed (F = {f}) **', models['unrolled'], f) for f in chunk_frames]
+        unrolled = models['unrolled']
+        if unrolled.pause_frames:
+            rows.append(Row(phrase_label('Proposed', unrolled), unrolled,
+                            unrolled.chunk_frames or None, pause_frames=unrolled.pause_frames))
     return rows
 
 
-def _generate(bundle: ModelBundle, features: list[np.ndarray], chunk_frames, seed: int):
-    return [generate_poses(bundle, f, seed + 7919 * i, chunk_frames) for i, f in enumerate(features)]
+def _generate(bundle: ModelBundle, features: list[np.ndarray], chunk_frames, seed: int,
+              pause_frames: int | None = None):
+    return [generate_poses(bundle, f, seed + 7919 * i, chunk_frames, pause_frames)
+            for i, f in enumerate(features)]
 
 
 def proposed_label(models: dict[str, ModelBundle]) -> str | None:
@@ -69,6 +86,8 @@ def proposed_label(models: dict[str, ModelBundle]) -> str | None:
     """
     if 'unrolled' not in models:
         return None
+    if models['unrolled'].pause_frames:
+        return phrase_label('Proposed', models['unrolled'])
     chosen = models['unrolled'].chunk_frames
     if chosen == 0:
         return 'Unrolled-CGAN *'
@@ -78,7 +97,9 @@ def proposed_label(models: dict[str, ModelBundle]) -> str | None:
 def selected_labels(models: dict[str, ModelBundle]) -> list[str]:
     """The rows of the GANs as they ship (with the F chosen on dev)."""
     labels = []
-    if 'cgan' in models and models['cgan'].chunk_frames is not None:
+    if 'cgan' in models and models['cgan'].pause_frames:
+        labels.append(phrase_label('CGAN', models['cgan']))
+    elif 'cgan' in models and models['cgan'].chunk_frames is not None:
         f = models['cgan'].chunk_frames
         labels.append(f'CGAN (F = {f}) **' if f else 'CGAN *')
     proposed = proposed_label(models)
@@ -124,7 +145,7 @@ def evaluate(dataset: Dataset, models: dict[str, ModelBundle], out_dir: str | Pa
             elif row.bundle is None:
                 fit = real_frames
             else:
-                seqs = _generate(row.bundle, features, row.chunk_frames, seed)
+                seqs = _generate(row.bundle, features, row.chunk_frames, seed, row.pause_frames)
                 fit = np.concatenate(seqs)
                 if run == 0:
                     generated_40.setdefault(row.label, seqs)
@@ -166,7 +187,8 @@ def evaluate(dataset: Dataset, models: dict[str, ModelBundle], out_dir: str | Pa
                                       and row.label not in selected):
                 continue
             generated = {t.name: np.stack([generate_poses(row.bundle, by_name[t.name],
-                                                          settings.seed + k, row.chunk_frames)
+                                                          settings.seed + k, row.chunk_frames,
+                                                          row.pause_frames)
                                            for k in range(settings.samples)]) for t in takes}
             result['known_answer'][row.label] = known_answer_metrics(takes, generated)
         labels = np.concatenate([frame_labels(t, len(r)) for t, r in zip(takes, real)])

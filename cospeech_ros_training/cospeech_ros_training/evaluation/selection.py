@@ -37,6 +37,17 @@ MODE_TV_TOLERANCE = 0.05
 CHUNK_FRAMES = (None, 20, 30, 40, 50, 60)      # None = one noise vector per take
 
 
+def noise_schedules(pause_frames: int | None = None) -> tuple[tuple[int | None, int | None], ...]:
+    """The noise schedules measured per snapshot, (F, P).
+
+    Algorithm 1's fixed chunks at every F, and with `pause_frames` also chunks that start at
+    phrase onsets after pauses of P frames (model/noise.py) at every F (at most F frames; None:
+    one chunk per phrase).
+    """
+    fixed = tuple((f, None) for f in CHUNK_FRAMES)
+    return fixed + (tuple((f, pause_frames) for f in CHUNK_FRAMES) if pause_frames else ())
+
+
 @dataclass
 class Candidate:
     label: str                    # the snapshot (<run>/<snapshot> in a pool of runs), 'baseline'
@@ -48,6 +59,13 @@ class Candidate:
     f0_slope: float | None = None  # hand height on f0, cm/semitone: reported, not a criterion
     mode_shares: dict[str, float] | None = None     # reported beside the TV they make
     raised_height_sd_cm: float | None = None         # reported beside the f0 slope
+    pause_frames: int | None = None   # chunks start at phrase onsets (None: fixed chunks)
+
+    @property
+    def schedule(self) -> str:
+        """The noise schedule, as the table prints it: F, and P when chunks follow phrases."""
+        f = '-' if self.chunk_frames is None else str(self.chunk_frames)
+        return f if self.pause_frames is None else f'{f}/P{self.pause_frames}'
 
     @property
     def score(self) -> float:
@@ -74,6 +92,7 @@ class Selection:
     def as_dict(self) -> dict:
         def row(c: Candidate) -> dict:
             return {'label': c.label, 'path': c.path, 'chunk_frames': c.chunk_frames,
+                    'pause_frames': c.pause_frames,
                     'kde': {f'{h:g}': v for h, v in c.kde.items()}, 'mode_tv': c.mode_tv,
                     'apd_cm': c.apd_cm, 'f0_slope': c.f0_slope, 'mode_shares': c.mode_shares,
                     'raised_height_sd_cm': c.raised_height_sd_cm}
@@ -108,21 +127,24 @@ class DevJudge:
             self.truth = load_truth(corpus, self.names)
             self.truth_metrics = sample_metrics(self.truth, {t.name: t.samples for t in self.truth})
 
-    def measure(self, bundle: ModelBundle, label: str, chunk_frames: int | None) -> Candidate:
+    def measure(self, bundle: ModelBundle, label: str, chunk_frames: int | None,
+                pause_frames: int | None = None) -> Candidate:
         kde = {h: [] for h in REPORTED_BANDWIDTHS_CM}
         for run in range(self.runs):
             seed = self.seed + 1000 * run
-            fit = np.concatenate([generate_poses(bundle, f, seed + 7919 * i, chunk_frames)
+            fit = np.concatenate([generate_poses(bundle, f, seed + 7919 * i, chunk_frames,
+                                                 pause_frames)
                                   for i, f in enumerate(self.features)])
             for h in kde:
                 kde[h].append(metrics.kde_log_likelihood(fit, self.real, len(self.names),
                                                          bandwidth=h).mean)
         candidate = Candidate(label, bundle.path, chunk_frames,
-                              {h: float(np.mean(v)) for h, v in kde.items()})
+                              {h: float(np.mean(v)) for h, v in kde.items()},
+                              pause_frames=pause_frames)
         if self.truth is not None:
             by_name = dict(zip(self.names, self.features))
             generated = {t.name: np.stack([generate_poses(bundle, by_name[t.name], self.seed + k,
-                                                          chunk_frames)
+                                                          chunk_frames, pause_frames)
                                            for k in range(self.samples)]) for t in self.truth}
             known = known_answer_metrics(self.truth, generated)
             candidate.mode_tv = known['mode_total_variation']
@@ -149,29 +171,31 @@ def choose(candidates: list[Candidate]) -> Candidate:
 
 
 def select_snapshot(dataset: Dataset, snapshots: list[str | Path], corpus=None,
-                    baseline: str | Path | None = None, chunk_frames=CHUNK_FRAMES,
+                    baseline: str | Path | None = None, schedules=None,
                     runs: int = 3, progress=None,
                     references: dict[str, str | Path] | None = None) -> Selection:
-    """Measure every (snapshot, F) on dev and choose; `progress` wraps an iterable (tqdm).
+    """Measure every (snapshot, (F, P)) on dev and choose; `progress` wraps an iterable (tqdm).
+
+    `schedules`: the (F, P) pairs to try (default: noise_schedules(), Algorithm 1 at every F).
 
     Snapshots of several runs (e.g. seeds) compete as one pool, each labelled with its run.
 
-    `references` ({label: bundle}) are measured with the chosen F beside the candidates (e.g.
+    `references` ({label: bundle}) are measured with the chosen schedule beside the candidates (e.g.
     the last iterate without the weight average) and never chosen.
     """
     judge = DevJudge(dataset, corpus, runs)
-    jobs = [(Path(s), f) for s in snapshots for f in chunk_frames]
+    jobs = [(Path(s), schedule) for s in snapshots for schedule in schedules or noise_schedules()]
     pooled = len({path.parent.parent for path, _ in jobs}) > 1
     candidates = []
     bundles: dict[Path, ModelBundle] = {}
-    for path, f in (progress(jobs) if progress else jobs):
+    for path, (f, pause) in (progress(jobs) if progress else jobs):
         bundle = bundles.setdefault(path, load_bundle(path))
-        if not bundle.noise_size and f is not None:
+        if not bundle.noise_size and (f, pause) != (None, None):
             continue              # a deterministic snapshot has no noise to schedule
         label = pooled_label(path.parent.parent.name, path.stem) if pooled else path.stem
-        candidates.append(judge.measure(bundle, label, f))
+        candidates.append(judge.measure(bundle, label, f, pause))
     reference = judge.measure(load_bundle(baseline), 'baseline', None) if baseline else None
     chosen = choose(candidates)
-    others = [judge.measure(load_bundle(path), label, chosen.chunk_frames)
+    others = [judge.measure(load_bundle(path), label, chosen.chunk_frames, chosen.pause_frames)
               for label, path in (references or {}).items()]
     return Selection(chosen, candidates, reference, judge.names, others, judge.truth_metrics)
