@@ -22,15 +22,16 @@ from safetensors.numpy import load_file
 from cospeech_ros.model.bundle import read_meta
 
 REPO = Path(__file__).resolve().parents[2]
-# a few iterations of every phase; a snapshot every 2 so that each GAN has candidates
-TINY = {'DET_ITERATIONS': '6', 'L1_WARM': '2', 'PRETRAIN': '2', 'CGAN_ITERATIONS': '8',
-        'UNROLLED_ITERATIONS': '8', 'SNAPSHOT_EVERY': '2', 'VARIETY': '2', 'SEED': '0'}
+# a few iterations of every phase; snapshots every 2, so each GAN has one after its warm start
+TINY = {'DET_ITERATIONS': '6', 'L1_WARM': '2', 'PRETRAIN': '2', 'CGAN_ITERATIONS': '6',
+        'UNROLLED_ITERATIONS': '6', 'SNAPSHOT_EVERY': '2', 'VARIETY': '2', 'SEED': '0'}
 
 
 @pytest.fixture(scope='module')
 def corpus(tmp_path_factory):
     root = tmp_path_factory.mktemp('corpus') / 'corpus'
-    build_corpus(root, CorpusSettings(utterances=14, samples=2, seed=3), workers=2, progress=False)
+    # 28 utterances (takes 20 … 47): take 46 is the first whose name hashes into the dev split
+    build_corpus(root, CorpusSettings(utterances=28, samples=2, seed=3), workers=2, progress=False)
     return root
 
 
