@@ -19,10 +19,12 @@ def features(frames: int = 300) -> np.ndarray:
 
 def test_by_default_the_shipped_model_draws_with_its_own_f():
     bundle = load_model()
-    assert bundle.chunk_frames == 60
+    own = bundle.chunk_frames or None          # chosen on dev; 0 = one noise vector per utterance
+    assert bundle.chunk_frames is not None
     f = features()
-    np.testing.assert_array_equal(generate_poses(bundle, f, seed=3), generate_poses(bundle, f, 3, 60))
-    assert not np.allclose(generate_poses(bundle, f, seed=3), generate_poses(bundle, f, 3, 40))
+    np.testing.assert_array_equal(generate_poses(bundle, f, seed=3), generate_poses(bundle, f, 3, own))
+    other = 20 if own != 20 else 40
+    assert not np.allclose(generate_poses(bundle, f, seed=3), generate_poses(bundle, f, 3, other))
 
 
 def test_a_bundle_without_an_f_draws_with_the_default_one(tmp_path):

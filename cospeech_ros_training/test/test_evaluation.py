@@ -19,11 +19,12 @@ from cospeech_ros_training.evaluation.known_answer import (
     known_answer_metrics,
     load_truth,
 )
-from cospeech_ros_training.evaluation.page import summary, write_markdown
+from cospeech_ros_training.evaluation.page import TABLE3_BANDWIDTH, summary, write_markdown
 from cospeech_ros_training.evaluation.probes import hand_height_and_size, tone
 from cospeech_ros_training.evaluation.report import (
     EvaluationSettings,
     evaluate,
+    proposed_label,
 )
 from cospeech_ros_training.model.train import TrainConfig, Trainer
 from cospeech_ros_training.motion.bvh import read_bvh
@@ -35,6 +36,7 @@ from sklearn.neighbors import KernelDensity
 
 from cospeech_ros.features.prosody import extract_prosody
 from cospeech_ros.model.bundle import load_bundle
+from cospeech_ros.model.generate import load_model
 from cospeech_ros.motion.skeleton import BONES, JOINT_NAMES, bone_lengths
 
 REPO = Path(__file__).resolve().parents[2]
@@ -301,16 +303,24 @@ def test_the_page_leads_with_the_shipped_models_against_the_targets():
     """docs/evaluation.md's first table, from docs/evaluation.json, checked cell by cell."""
     result = json.loads((Path(__file__).resolve().parents[2] / 'docs' / 'evaluation.json').read_text())
     header, rows = summary(result)
-    assert header[3:] == ['Ground truth', 'CGAN (F = 20) **', 'Proposed (F = 60) **',
-                          'Baseline (deterministic)']
+    cgan, gan = header[4:6]            # the two GANs as make model selected them, then the baseline
+    assert header[3] == 'Ground truth' and header[6:] == ['Baseline (deterministic)']
+    assert cgan.startswith('CGAN') and gan.startswith(('Proposed', 'Unrolled-CGAN'))
+    # the page evaluates the shipped default: its row is the default's noise schedule
+    default = load_model('default')
+    if default.meta['training']['variant'] == 'unrolled':
+        assert proposed_label({'unrolled': default}) == gan
     by_name = {r[0]: r for r in rows}
     table3 = {r['model']: r['log_likelihood'] for r in result['table3']}
+    versus = {c['model']: c['holds'] for c in result['versus_baseline']
+              if c['bandwidth'] == TABLE3_BANDWIDTH}
+    mark = {'yes': ' ✓'}
     assert by_name['Table 3 log-likelihood (nats per frame)'][3:] == [
-        f'{table3["Ground truth"]:.0f}', f'{table3["CGAN (F = 20) **"]:.0f} ✓',
-        f'{table3["Proposed (F = 60) **"]:.0f} ✓', f'{table3["Baseline (deterministic)"]:.0f}']
+        f'{table3["Ground truth"]:.0f}', f'{table3[cgan]:.0f}' + mark.get(versus[cgan], ' ✗'),
+        f'{table3[gan]:.0f}' + mark.get(versus[gan], ' ✗'), f'{table3["Baseline (deterministic)"]:.0f}']
     known = result['known_answer']
-    truth = known['Proposed (F = 60) **']['truth']
-    proposed = known['Proposed (F = 60) **']
+    truth = known[gan]['truth']
+    proposed = known[gan]
     baseline = known['Baseline (deterministic)']['model']
     expected = {
         'mode shares: TV to the truth': proposed['mode_total_variation'] <= 0.10,

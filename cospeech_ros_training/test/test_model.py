@@ -257,12 +257,12 @@ def test_the_shipped_models_by_name():
     default, baseline = load_model(None), load_model('baseline')
     assert load_model('default').path == default.path
     assert default.kind in ('cgan', 'unrolled') and default.noise_size > 0
-    assert chunk_frames_for(default) == default.chunk_frames is not None
+    assert default.chunk_frames is not None and chunk_frames_for(default) == (default.chunk_frames or None)
     assert baseline.kind == 'deterministic' and load_model(baseline.path).kind == 'deterministic'
     # named for people by their training variant (both GANs' kind is cgan) and F
     variant = {'unrolled': 'unrolled CGAN (Algorithm 2)', 'cgan': 'plain CGAN'}
-    assert default.description == (f'{variant[default.meta["training"]["variant"]]}, '
-                                    f'F = {default.chunk_frames}')
+    schedule = f'F = {default.chunk_frames}' if default.chunk_frames else 'one noise vector'
+    assert default.description == f'{variant[default.meta["training"]["variant"]]}, {schedule}'
     assert baseline.description == 'deterministic baseline (L1)'
     features = np.random.default_rng(0).normal(0, 0.01, (60, 6))
     a, b = (generate_poses(default, features, seed, chunk_frames_for(default)) for seed in (1, 2))
