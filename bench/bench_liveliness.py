@@ -33,6 +33,7 @@ from cospeech_ros_training.data.dataset import Dataset
 from cospeech_ros_training.data.prepare import Take, prepare_take
 from cospeech_ros_training.evaluation.liveliness import (
     ENERGY,
+    PITCH,
     mean_liveliness,
     silence_gated,
     speaker_normalised,
@@ -145,6 +146,19 @@ def main(argv=None) -> None:
         print(f'{label:<20} {name:<21} {figures["hand_speed_cm_s"]:10.1f} '
               f'{figures["hand_height_range_cm"]:10.1f} {figures["gesturing_share"]:10.2f}')
         results.append({'input': label, 'speech': name, **figures})
+    # what the input looks like: the benchmark's speech falls silent between phrases, a recording
+    silent = {name: float(np.mean(np.concatenate([f[:, ENERGY] == 0 for f in takes])))
+              for name, takes in speech.items()}
+    print('silent frames (energy feature 0, under 20 dB), as spoken: '
+          + ', '.join(f'{name} {share:.2f}' for name, share in silent.items()))
+    if textgrid.is_file():
+        pauses = aligned_pauses(textgrid, len(human_features))
+        intensity = np.exp(human_features[:, ENERGY] + 3.0)       # energy = log(intensity dB) - 3
+        voiced = human_features[:, PITCH] > 0
+        print(f'human: its aligned pauses are {pauses.mean():.2f} of the frames, at a median '
+              f'{np.median(intensity[pauses]):.1f} dB against {np.median(intensity[voiced]):.1f} dB '
+              f'voiced; energy feature sd {human_features[:, ENERGY].std():.3f} (in-domain '
+              f'{np.concatenate(speech["in-domain"])[:, ENERGY].std():.3f})')
     if args.json:
         args.json.write_text(json.dumps({'model': bundle.path, 'test_takes': len(test), 'rows': results},
                                         indent=1))

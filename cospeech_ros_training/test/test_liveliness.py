@@ -101,4 +101,5 @@ def test_the_bench_measures_every_speech_set(tmp_path):
     assert {('truth', 'in-domain'), ('motion capture', 'human (BEAT)')} <= speech
     for r in rows:
         assert r['hand_speed_cm_s'] > 0 and 0 <= r['gesturing_share'] <= 1
-    assert 'ratios to in-domain' in result.stdout
+    assert 'ratios to in-domain' in result.stdout and 'silent frames (energy feature 0' in result.stdout
+    assert 'human: its aligned pauses are' in result.stdout
