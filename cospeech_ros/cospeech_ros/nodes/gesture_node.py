@@ -154,8 +154,8 @@ class GestureNode(ManagedNode):
         lookahead = p('lookahead_frames')
         stream = StreamSettings(p('context_frames'), lookahead, p('hop_frames'),
                                 min(p('blend_frames'), lookahead),
-                                chunk_frames_for(self.bundle, p('chunk_frames')),
-                                pause_frames_for(self.bundle, p('pause_frames')), p('seed'))
+                                chunk_frames_for(self.bundle, p('chunk_frames')), p('seed'),
+                                pause_frames_for(self.bundle, p('pause_frames')))
         return SessionSettings(stream, p('rest_after'), p('transition'), p('lead_time'),
                                p('resync_threshold'), latency=p('latency'),
                                acceleration_scale=p('acceleration_scale'))

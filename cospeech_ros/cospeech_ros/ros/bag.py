@@ -17,7 +17,9 @@ import time
 from pathlib import Path
 
 import numpy as np
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException
 from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
@@ -260,7 +262,13 @@ class BagPlayer:
                 if delay > 0:
                     time.sleep(delay)
                 upgrade = self.upgrades.get(connection.id)
-                self.publishers[connection.id].publish(data if upgrade is None else upgrade(data))
+                try:
+                    self.publishers[connection.id].publish(data if upgrade is None else upgrade(data))
+                except RCLError:
+                    if self.node.context.ok():
+                        raise
+                    # Ctrl-C or a kill mid-play: rclpy's signal handler shut the context down
+                    raise ExternalShutdownException() from None
                 sent += 1
                 bar.update(1)
         return sent

@@ -33,8 +33,8 @@ class StreamSettings:
     hop_frames: int = 2             # re-run every 100 ms
     blend_frames: int = 4           # cross-fade length at a seam
     chunk_frames: int | None = 40   # Algorithm 1's F (None = replicated noise)
-    pause_frames: int | None = None  # chunks also start at phrase onsets after such pauses
     seed: int = 0
+    pause_frames: int | None = None  # chunks also start at phrase onsets after such pauses
 
     def __post_init__(self) -> None:
         if self.context_frames < 0 or self.lookahead_frames < 0:
