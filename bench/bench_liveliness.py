@@ -34,6 +34,7 @@ from cospeech_ros_training.data.prepare import Take, prepare_take
 from cospeech_ros_training.evaluation.liveliness import (
     ENERGY,
     PITCH,
+    intensity_db,
     mean_liveliness,
     silence_gated,
     speaker_normalised,
@@ -109,9 +110,10 @@ def main(argv=None) -> None:
                                                        args.beat_fps))
     speech['human (BEAT)'] = [human_features]
     textgrid = args.beat.with_suffix('.TextGrid')
-    if textgrid.is_file():
+    pauses = aligned_pauses(textgrid, len(human_features)) if textgrid.is_file() else None
+    if pauses is not None:
         silent = human_features.copy()
-        silent[aligned_pauses(textgrid, len(silent)), ENERGY] = 0.0
+        silent[pauses, ENERGY] = 0.0
         speech['human, pauses silent'] = [silent]
     people = {'in-domain': mean_liveliness([dataset.poses[i] for i in test]),
               'human (BEAT)': mean_liveliness([human_poses])}
@@ -151,9 +153,8 @@ def main(argv=None) -> None:
               for name, takes in speech.items()}
     print('silent frames (energy feature 0, under 20 dB), as spoken: '
           + ', '.join(f'{name} {share:.2f}' for name, share in silent.items()))
-    if textgrid.is_file():
-        pauses = aligned_pauses(textgrid, len(human_features))
-        intensity = np.exp(human_features[:, ENERGY] + 3.0)       # energy = log(intensity dB) - 3
+    if pauses is not None:
+        intensity = intensity_db(human_features)
         voiced = human_features[:, PITCH] > 0
         print(f'human: its aligned pauses are {pauses.mean():.2f} of the frames, at a median '
               f'{np.median(intensity[pauses]):.1f} dB against {np.median(intensity[voiced]):.1f} dB '

@@ -59,14 +59,19 @@ def voiced_medians(features: list[np.ndarray]) -> tuple[float, float]:
     return float(np.median(rows[voiced, PITCH])), float(np.median(rows[voiced, ENERGY]))
 
 
+def intensity_db(features: np.ndarray) -> np.ndarray:
+    """(T,) each frame's intensity in dB from its energy feature (log(dB) - 3; 0 reads as 20 dB)."""
+    return np.exp(np.asarray(features)[:, ENERGY] + 3.0)
+
+
 def silence_gated(features: np.ndarray, below_db: float) -> np.ndarray:
     """`features` (T, 6) with frames quieter than the voiced median intensity - `below_db` silent."""
     out = np.array(features, dtype=float)
     voiced = out[:, PITCH] > 0
     if not voiced.any():
         return out
-    intensity_db = np.exp(out[:, ENERGY] + 3.0)        # energy = log(intensity dB) - 3
-    quiet = (out[:, ENERGY] > 0) & (intensity_db < np.median(intensity_db[voiced]) - below_db)
+    level = intensity_db(out)
+    quiet = (out[:, ENERGY] > 0) & (level < np.median(level[voiced]) - below_db)
     out[quiet, ENERGY] = 0.0
     return out
 
