@@ -15,6 +15,11 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-out/model}
 SEED=${SEED:-0}
+# Another training seed on the same benchmark (the seed-to-seed spread, docs/notes.md):
+# CORPUS_SEED=0 SEED=1 OUT=out/seed1 MODELS=out/seed1/models make model, then
+# OUT=out/seed1 DOCS=out/seed1/eval make eval; the shipped bundles and docs/ stay as they are.
+CORPUS_SEED=${CORPUS_SEED:-$SEED}
+MODELS=${MODELS:-cospeech_ros/cospeech_ros/models}
 DET_ITERATIONS=${DET_ITERATIONS:-2000}
 L1_WARM=${L1_WARM:-800}
 CGAN_ITERATIONS=${CGAN_ITERATIONS:-$((550 + L1_WARM))}
@@ -51,7 +56,7 @@ if [[ "$BF16" == 1 ]]; then GAN_FLAGS+=(--bf16); fi
 echo "[model] bfloat16 autocast: $([[ "$BF16" == 1 ]] && echo yes || echo "no (fp32)")"
 mkdir -p "$OUT"
 if [[ ! -f "$OUT/corpus/truth/meta.json" ]]; then
-  cospeech-synth-corpus "$OUT/corpus" --seed "$SEED"
+  cospeech-synth-corpus "$OUT/corpus" --seed "$CORPUS_SEED"
 fi
 [[ -f "$OUT/data.npz" ]] || cospeech-prepare "$OUT/corpus" -o "$OUT/data.npz"
 # One thread per training, two at a time: on a 2-core machine that is how docs/evaluation.md's
@@ -107,6 +112,7 @@ if [[ "$DEFAULT" == auto ]]; then
   echo "[model] beats the baseline on dev and ships: $DEFAULT"
 fi
 SHIPPED="$OUT/runs/$DEFAULT/$([[ "$DEFAULT" == deterministic ]] && echo model || echo selected).safetensors"
-cp "$SHIPPED" cospeech_ros/cospeech_ros/models/default.safetensors
-cp "$BASELINE" cospeech_ros/cospeech_ros/models/baseline.safetensors     # model:=baseline
-echo "[model] cospeech_ros/cospeech_ros/models/default.safetensors <- $SHIPPED, baseline.safetensors <- $BASELINE (rebuild: make setup)"
+mkdir -p "$MODELS"
+cp "$SHIPPED" "$MODELS/default.safetensors"
+cp "$BASELINE" "$MODELS/baseline.safetensors"     # model:=baseline
+echo "[model] $MODELS/default.safetensors <- $SHIPPED, baseline.safetensors <- $BASELINE (rebuild: make setup)"

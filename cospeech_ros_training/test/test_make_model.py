@@ -35,23 +35,26 @@ def corpus(tmp_path_factory):
     return root
 
 
-def make_model(tree: Path, corpus: Path) -> subprocess.CompletedProcess:
+def make_model(tree: Path, corpus: Path, **settings: str) -> subprocess.CompletedProcess:
     (tree / 'scripts').mkdir(parents=True)
     shutil.copy(REPO / 'scripts' / 'make_model.sh', tree / 'scripts')
     (tree / 'cospeech_ros' / 'cospeech_ros' / 'models').mkdir(parents=True)
     shutil.copytree(corpus, tree / 'out' / 'model' / 'corpus')    # the script keeps a corpus it finds
-    env = {k: v for k, v in os.environ.items() if k not in ('OUT', 'CGAN_SEEDS', 'DEFAULT')}
+    env = {k: v for k, v in os.environ.items()
+           if k not in ('OUT', 'CGAN_SEEDS', 'DEFAULT', 'CORPUS_SEED', 'MODELS')}
     return subprocess.run(['bash', str(tree / 'scripts' / 'make_model.sh')], cwd=tree,
-                          env=env | TINY, capture_output=True, text=True, timeout=1200)
+                          env=env | TINY | settings, capture_output=True, text=True, timeout=1200)
 
 
 def test_two_runs_with_one_seed_write_the_same_bundles_and_make_the_same_choice(corpus, tmp_path):
     runs = [tmp_path / name for name in ('first', 'second')]
-    for tree in runs:
-        result = make_model(tree, corpus)
+    # the second run writes its bundles elsewhere (MODELS), as a spread run does
+    models = [runs[0] / 'cospeech_ros' / 'cospeech_ros' / 'models', tmp_path / 'second_models']
+    for tree, settings in zip(runs, ({}, {'MODELS': str(models[1])})):
+        result = make_model(tree, corpus, **settings)
         assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-3000:]
         assert 'beats the baseline on dev and ships' in result.stdout
-    models = [tree / 'cospeech_ros' / 'cospeech_ros' / 'models' for tree in runs]
+    assert not list((runs[1] / 'cospeech_ros' / 'cospeech_ros' / 'models').iterdir())
     for name in ('default.safetensors', 'baseline.safetensors'):
         first, second = (load_file(m / name) for m in models)
         assert sorted(first) == sorted(second)
