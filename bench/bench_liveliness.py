@@ -13,8 +13,9 @@ each measured by evaluation/liveliness.py (hand speed, hand-height range, gestur
 the benchmark's truth and the BEAT motion capture beside them, and the ratio to the in-domain
 figure (target: within 25 %). `--normalise` also runs every set with the speaker-normalised
 input (pitch and energy medians moved to the training speech's); `--silence-gate DB` (one or
-more) with frames DB under the utterance's voiced median intensity made silent, as the training
-speech's pauses are (evaluation/liveliness.py).
+more) through the silence gate the nodes offer (`silence_gate_db`; features/silence_gate.py:
+frames DB under the voiced median intensity so far read as silence, as the training speech's
+pauses are).
 
     scripts/env.sh python bench/bench_liveliness.py --corpus out/model/corpus --dataset out/model/data.npz
     scripts/env.sh python bench/bench_liveliness.py --corpus C --dataset D --normalise --json out.json
@@ -32,11 +33,7 @@ import numpy as np
 from cospeech_ros_training.data.dataset import Dataset
 from cospeech_ros_training.data.prepare import Take, prepare_take
 from cospeech_ros_training.evaluation.liveliness import (
-    ENERGY,
-    PITCH,
-    intensity_db,
     mean_liveliness,
-    silence_gated,
     speaker_normalised,
     voiced_medians,
 )
@@ -44,7 +41,8 @@ from cospeech_ros_training.synth.speech import UtteranceSpec, render
 from tqdm import tqdm
 
 from cospeech_ros.features.audio import read_wav
-from cospeech_ros.features.prosody import extract_prosody
+from cospeech_ros.features.prosody import ENERGY, PITCH, extract_prosody, intensity_db
+from cospeech_ros.features.silence_gate import silence_gated
 from cospeech_ros.model.generate import generate_poses, load_model
 from cospeech_ros.timebase import FRAME_PERIOD
 

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from untrained import UntrainedGenerator
 
+from cospeech_ros.features.prosody import ENERGY, PITCH
 from cospeech_ros.model.bundle import build_meta, load_bundle, save_bundle
 from cospeech_ros.model.generate import generate_poses
-from cospeech_ros.model.noise import PITCH_COLUMN
 from cospeech_ros.model.scaler import MinMaxScaler
 from cospeech_ros.streaming.gesture_stream import GestureStreamer, StreamSettings
 
@@ -40,18 +40,24 @@ def run(bundle, feats, settings):
     return np.array([p for _, p in out])
 
 
-@pytest.mark.parametrize('pause_frames', [None, 5])
-def test_long_windows_reproduce_offline_generation(bundle, pause_frames):
+@pytest.mark.parametrize(('pause_frames', 'gate_db'), [(None, None), (5, None), (None, 6.0)])
+def test_long_windows_reproduce_offline_generation(bundle, pause_frames, gate_db):
     feats = features(120)
-    feats[[*range(30, 37), *range(70, 78)], PITCH_COLUMN] = 0.0     # two pauses: three phrases
+    pauses = [*range(30, 37), *range(70, 78)]
+    feats[pauses, PITCH] = 0.0                              # two pauses: three phrases
+    feats[pauses, ENERGY] = 0.1                             # at a noise floor of 22 dB
     settings = StreamSettings(context_frames=500, lookahead_frames=500, hop_frames=1,
-                              blend_frames=0, chunk_frames=40, pause_frames=pause_frames, seed=3)
+                              blend_frames=0, chunk_frames=40, pause_frames=pause_frames, seed=3,
+                              silence_gate_db=gate_db)
     streamed = run(bundle, feats, settings)
-    offline = generate_poses(bundle, feats, seed=3, chunk_frames=40, pause_frames=pause_frames)
+    offline = generate_poses(bundle, feats, seed=3, chunk_frames=40, pause_frames=pause_frames,
+                             silence_gate_db=gate_db)
     np.testing.assert_allclose(streamed, offline, atol=1e-4)
+    plain = generate_poses(bundle, feats, seed=3, chunk_frames=40, pause_frames=None)
     if pause_frames:     # the phrases' noise differs from fixed chunks', so does the motion
-        fixed = generate_poses(bundle, feats, seed=3, chunk_frames=40, pause_frames=None)
-        assert np.abs(fixed[37:] - offline[37:]).max() > 0.1
+        assert np.abs(plain[37:] - offline[37:]).max() > 0.1
+    if gate_db:          # the pauses read as silence, so the motion changes
+        assert np.abs(plain - offline).max() > 0.1
 
 
 @pytest.mark.parametrize(('lookahead', 'hop', 'blend'), [(6, 2, 4), (4, 1, 2), (10, 4, 6), (2, 2, 0)])

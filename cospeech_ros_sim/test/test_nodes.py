@@ -265,6 +265,7 @@ def test_prosody_with_a_wrong_feature_count_is_dropped_with_one_message(pipeline
 
 
 def test_generate_gesture_service(pipeline, speech):
+    from rclpy.parameter import Parameter
     client = pipeline.test.create_client(GenerateGesture, '/gesture_node/generate_gesture')
     assert client.wait_for_service(timeout_sec=20)
     audio = read_wav(speech)
@@ -294,6 +295,17 @@ def test_generate_gesture_service(pipeline, speech):
     once, again = client.call(request, timeout_sec=30), client.call(request, timeout_sec=30)
     np.testing.assert_array_equal([p.positions for p in again.trajectory.points],
                                   [p.positions for p in once.trajectory.points])
+    # a noise floor under the same speech (a microphone's): silence_gate_db makes its pauses
+    # silent again, so the motion changes
+    noisy = audio.samples + np.random.default_rng(0).normal(0.0, 1e-3, len(audio.samples))
+    request.audio.data = encode_pcm(noisy.astype(np.float32), 'F32LE')
+    ungated = client.call(request, timeout_sec=30)
+    pipeline.nodes[1].set_parameters([Parameter('silence_gate_db', value=10.0)])
+    gated = client.call(request, timeout_sec=30)
+    assert ungated.success and gated.success, (ungated.message, gated.message)
+    difference = np.abs(np.subtract([p.positions for p in gated.trajectory.points],
+                                    [p.positions for p in ungated.trajectory.points]))
+    assert difference.max() > 0.05
     bad = GenerateGesture.Request()
     bad.audio = AudioChunk(sample_rate=16000, channels=1, encoding='MP3', data=b'\x00' * 10)
     refused = client.call(bad, timeout_sec=30)

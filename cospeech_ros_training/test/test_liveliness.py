@@ -13,7 +13,6 @@ from cospeech_ros_training.data.prepare import find_corpus_takes, prepare_datase
 from cospeech_ros_training.evaluation.liveliness import (
     HANDS,
     liveliness,
-    silence_gated,
     speaker_normalised,
     voiced_medians,
 )
@@ -60,24 +59,6 @@ def test_speaker_normalisation_takes_out_the_voice_and_keeps_the_derivatives():
     assert voiced_medians([a]) == pytest.approx(target)
     np.testing.assert_array_equal(a[::7, 3], 0.0)
     np.testing.assert_array_equal(a[:, [1, 2, 4, 5]], features[:, [1, 2, 4, 5]])
-
-
-def test_the_silence_gate_makes_a_recordings_quiet_frames_silent_and_keeps_the_speech():
-    rng = np.random.default_rng(1)
-    features = rng.uniform(0.5, 1.5, (200, 6))
-    energy = lambda db: np.log(db) - 3.0               # noqa: E731, the authors' energy feature
-    features[:, 0] = energy(70.0)                       # voiced speech at 70 dB
-    features[100:140, 3] = 0.0                          # a pause: unvoiced, at the noise floor
-    features[100:140, 0] = energy(40.0)
-    features[140:150, 3] = 0.0                          # an unvoiced consonant at 62 dB
-    features[140:150, 0] = energy(62.0)
-    gated = silence_gated(features, 15.0)
-    np.testing.assert_array_equal(gated[100:140, 0], 0.0)
-    np.testing.assert_array_equal(gated[140:, 0], features[140:, 0])
-    np.testing.assert_array_equal(gated[:100], features[:100])
-    np.testing.assert_array_equal(gated[:, 1:], features[:, 1:])
-    np.testing.assert_array_equal(silence_gated(features, 35.0), features)   # the floor is 30 dB under
-    np.testing.assert_array_equal(silence_gated(features[100:140], 15.0), features[100:140])  # no voice
 
 
 def test_the_bench_measures_every_speech_set(tmp_path):

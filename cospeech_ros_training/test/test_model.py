@@ -15,8 +15,9 @@ from hypothesis import strategies as st
 from inputs import shared_path
 from sklearn.preprocessing import MinMaxScaler as SkMinMaxScaler
 
+from cospeech_ros.features.prosody import PITCH
 from cospeech_ros.model.bundle import BundleError, build_meta, load_bundle, save_bundle
-from cospeech_ros.model.noise import PITCH_COLUMN, NoiseChunkScheduler, noise_sequence
+from cospeech_ros.model.noise import NoiseChunkScheduler, noise_sequence
 from cospeech_ros.model.scaler import MinMaxScaler
 
 
@@ -77,7 +78,7 @@ def test_scaler_matches_sklearn():
 def voicing(voiced: list[bool]) -> np.ndarray:
     """Prosody features whose pitch column is voiced (> 0) exactly where `voiced` says."""
     features = np.full((len(voiced), 6), 0.5)
-    features[:, PITCH_COLUMN] = np.where(voiced, 1.2, 0.0)
+    features[:, PITCH] = np.where(voiced, 1.2, 0.0)
     return features
 
 
@@ -236,7 +237,7 @@ def test_a_phrase_aligned_choice_travels_with_the_bundle_into_generation_and_the
     with pytest.raises(ValueError, match='pause_frames'):
         pause_frames_for(plain, -2)
     features = np.full((80, 6), 0.5)
-    features[30:40, PITCH_COLUMN] = 0.0                     # a pause: the second phrase from 40
+    features[30:40, PITCH] = 0.0                     # a pause: the second phrase from 40
     own = generate_poses(chosen, features, seed=2)           # the model's choice by default
     np.testing.assert_array_equal(own, generate_poses(plain, features, 2, None, 5))
     assert not np.array_equal(own, generate_poses(chosen, features, 2, None, None))

@@ -44,6 +44,9 @@ def build_parser():
     p.add_argument('--pause-frames', type=int, default=MODEL_CHUNK_FRAMES,
                    help='noise chunks also start at each phrase onset after a pause of this many '
                         "unvoiced frames (5 = 250 ms); -1 = the model's own, 0 = fixed chunks only")
+    p.add_argument('--silence-gate', type=float, default=0.0, metavar='DB',
+                   help='unvoiced frames more than DB under the voiced median intensity read as '
+                        'silence, for speech with a noise floor (a microphone, a recording); 0 = off')
     p.add_argument('--replicated', action='store_true',
                    help='one noise vector for the whole utterance (F = infinity)')
     p.add_argument('--samples', type=int, default=1, help='how many motions to draw')
@@ -54,9 +57,10 @@ def build_parser():
 
 def main(argv=None) -> None:
     args = build_parser().parse_args(argv)
-    if args.samples < 1 or args.chunk_frames == 0 or args.chunk_frames < -1 or args.pause_frames < -1:
-        fail('--samples must be >= 1, --chunk-frames -1 or >= 1 (--replicated for one vector) and '
-             '--pause-frames -1, 0 or more')
+    if args.samples < 1 or args.chunk_frames == 0 or args.chunk_frames < -1 or args.pause_frames < -1 \
+            or not 0 <= args.silence_gate < float('inf'):
+        fail('--samples must be >= 1, --chunk-frames -1 or >= 1 (--replicated for one vector), '
+             '--pause-frames -1, 0 or more and --silence-gate 0 (off) or more dB')
     render_preview = desktop_module('preview', '--preview').render_preview if args.preview else None
     try:
         bundle = load_model(args.model)
@@ -64,7 +68,8 @@ def main(argv=None) -> None:
         poses = generate_from_audio(bundle, audio, args.seed,
                                     None if args.replicated else
                                     chunk_frames_for(bundle, args.chunk_frames), args.samples,
-                                    pause_frames_for(bundle, args.pause_frames))
+                                    pause_frames_for(bundle, args.pause_frames),
+                                    args.silence_gate or None)
     except (BundleError, AudioFormatError, ValueError) as err:
         fail(str(err))
     header = [f'{j}_{a}' for j in JOINT_NAMES for a in 'xyz']

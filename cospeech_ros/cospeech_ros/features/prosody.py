@@ -26,6 +26,8 @@ STEP_MS = 5.0                # the derivatives are per millisecond
 SAMPLES_PER_FRAME = 10       # 5 ms samples averaged into one 20 fps frame
 FEATURE_NAMES = ('energy', 'd_energy', 'dd_energy', 'pitch', 'd_pitch', 'dd_pitch')
 FEATURE_COUNT = len(FEATURE_NAMES)
+ENERGY = FEATURE_NAMES.index('energy')
+PITCH = FEATURE_NAMES.index('pitch')       # 0 exactly where a frame is unvoiced
 _EPS = np.finfo(np.float64).eps
 # The shortest sound Praat analyses with the defaults the authors use: To Pitch needs 3 periods
 # of its 75 Hz floor, To Intensity 6.4 periods of its 100 Hz floor.
@@ -61,6 +63,11 @@ class ProsodyFrames:
             return ProsodyFrames.empty()
         return ProsodyFrames(*(np.concatenate([getattr(p, f) for p in parts])
                                for f in ('features', 'f0', 'intensity', 'voiced')))
+
+
+def intensity_db(features: np.ndarray) -> np.ndarray:
+    """(T,) each frame's intensity in dB from its energy feature (log(dB) - 3; 0 reads as 20 dB)."""
+    return np.exp(np.asarray(features)[:, ENERGY] + 3.0)
 
 
 def sample_times(duration: float) -> np.ndarray:

@@ -9,6 +9,7 @@ import numpy as np
 
 from cospeech_ros.features.audio import Audio
 from cospeech_ros.features.prosody import extract_prosody
+from cospeech_ros.features.silence_gate import silence_gated
 from cospeech_ros.model.bundle import BundleError, ModelBundle, load_bundle
 from cospeech_ros.model.noise import noise_sequence
 
@@ -65,14 +66,18 @@ def load_model(path: str | Path | None = None) -> ModelBundle:
 
 def generate_poses(bundle: ModelBundle, features: np.ndarray, seed: int | None = None,
                    chunk_frames: int | None = MODEL_CHUNK_FRAMES,
-                   pause_frames: int | None = MODEL_CHUNK_FRAMES) -> np.ndarray:
+                   pause_frames: int | None = MODEL_CHUNK_FRAMES,
+                   silence_gate_db: float | None = None) -> np.ndarray:
     """(T, 6) unscaled features -> (T, 33) poses in cm.
 
     `chunk_frames`: Algorithm 1's F; MODEL_CHUNK_FRAMES (the default) = the model's own, as the
     nodes and cospeech-generate use it (40 for a bundle that has none); None = one noise vector.
     `pause_frames`: chunks also start at phrase onsets after pauses this long (model/noise.py);
     MODEL_CHUNK_FRAMES = the model's own choice, None = Algorithm 1's fixed chunks.
+    `silence_gate_db`: frames this far under the voiced median intensity read as silence
+    (features/silence_gate.py); None = the features as they are.
     """
+    features = silence_gated(features, silence_gate_db)
     if chunk_frames == MODEL_CHUNK_FRAMES:
         chunk_frames = chunk_frames_for(bundle)
     if pause_frames == MODEL_CHUNK_FRAMES:
@@ -87,8 +92,10 @@ def generate_poses(bundle: ModelBundle, features: np.ndarray, seed: int | None =
 
 def generate_from_audio(bundle: ModelBundle, audio: Audio, seed: int | None = None,
                         chunk_frames: int | None = MODEL_CHUNK_FRAMES, samples: int = 1,
-                        pause_frames: int | None = MODEL_CHUNK_FRAMES) -> np.ndarray:
+                        pause_frames: int | None = MODEL_CHUNK_FRAMES,
+                        silence_gate_db: float | None = None) -> np.ndarray:
     """(samples, T, 33) poses for one utterance; sample k uses seed + k (when seed is given)."""
     features = extract_prosody(audio).features
     seeds = [None if seed is None else seed + k for k in range(samples)]
-    return np.stack([generate_poses(bundle, features, s, chunk_frames, pause_frames) for s in seeds])
+    return np.stack([generate_poses(bundle, features, s, chunk_frames, pause_frames, silence_gate_db)
+                     for s in seeds])

@@ -18,9 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cospeech_ros.features.prosody import FEATURE_NAMES
-
-PITCH_COLUMN = FEATURE_NAMES.index('pitch')      # 0 exactly where a frame is unvoiced
+from cospeech_ros.features.prosody import PITCH
 
 
 class NoiseChunkScheduler:
@@ -72,7 +70,7 @@ class NoiseChunkScheduler:
             if features is None or len(features) != count:
                 raise ValueError('phrase-aligned noise needs the prosody features of the frames '
                                  'it is drawn for')
-            onsets = self._onsets(np.asarray(features)[:, PITCH_COLUMN] > 0)
+            onsets = self._onsets(np.asarray(features)[:, PITCH] > 0)
         out = np.empty((count, self.noise_size), dtype=np.float32)
         done = 0
         while done < count:

@@ -155,7 +155,8 @@ class GestureNode(ManagedNode):
         stream = StreamSettings(p('context_frames'), lookahead, p('hop_frames'),
                                 min(p('blend_frames'), lookahead),
                                 chunk_frames_for(self.bundle, p('chunk_frames')), p('seed'),
-                                pause_frames_for(self.bundle, p('pause_frames')))
+                                pause_frames_for(self.bundle, p('pause_frames')),
+                                p('silence_gate_db') or None)
         return SessionSettings(stream, p('rest_after'), p('transition'), p('lead_time'),
                                p('resync_threshold'), latency=p('latency'),
                                acceleration_scale=p('acceleration_scale'))
@@ -311,7 +312,8 @@ class GestureNode(ManagedNode):
         chunk_frames = int(request.chunk_frames) or \
             chunk_frames_for(self.bundle, self.get_parameter('chunk_frames').value)
         poses = generate_poses(self.bundle, prosody.features, seed, chunk_frames,
-                               pause_frames_for(self.bundle, self.get_parameter('pause_frames').value))
+                               pause_frames_for(self.bundle, self.get_parameter('pause_frames').value),
+                               self.get_parameter('silence_gate_db').value or None)
         start_ns = to_ns(request.start_stamp)
         summary = f'{len(poses)} frames ({len(poses) * FRAME_PERIOD:.2f} s)'
         if not request.publish:

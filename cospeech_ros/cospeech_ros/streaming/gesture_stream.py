@@ -9,9 +9,11 @@ the step between two consecutive output frames is at most the larger of the two 
 steps plus the largest difference between the two windows over the cross-fade divided by
 (blend_frames + 1).
 
-Noise follows Algorithm 1 per absolute frame index (the incremental scheduler; phrase-aligned
-chunks find each onset from the frames received), so every window sees the same noise for the
-same frame, the stream is reproducible from its seed and matches offline generation.
+The silence gate (features/silence_gate.py), when set, is causal and applied as frames arrive,
+so it gates each frame as offline generation does. Noise follows Algorithm 1 per absolute frame
+index (the incremental scheduler; phrase-aligned chunks find each onset from the frames
+received), so every window sees the same noise for the same frame, the stream is reproducible
+from its seed and matches offline generation.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cospeech_ros.features.prosody import FEATURE_COUNT
+from cospeech_ros.features.silence_gate import SilenceGate
 from cospeech_ros.model.bundle import ModelBundle
 from cospeech_ros.model.noise import NoiseChunkScheduler
 
@@ -35,6 +38,7 @@ class StreamSettings:
     chunk_frames: int | None = 40   # Algorithm 1's F (None = replicated noise)
     seed: int = 0
     pause_frames: int | None = None  # chunks also start at phrase onsets after such pauses
+    silence_gate_db: float | None = None  # frames this far under the voiced median read as silence
 
     def __post_init__(self) -> None:
         if self.context_frames < 0 or self.lookahead_frames < 0:
@@ -69,6 +73,7 @@ class GestureStreamer:
         self._previous: dict[int, np.ndarray] = {}   # last window's predictions of future frames
         self._scheduler = NoiseChunkScheduler(self.bundle.noise_size or 1, s.chunk_frames, s.seed,
                                               pause_frames=s.pause_frames)
+        self._gate = None if s.silence_gate_db is None else SilenceGate(s.silence_gate_db)
 
     @property
     def frames_received(self) -> int:
@@ -84,6 +89,8 @@ class GestureStreamer:
         if features.shape != (FEATURE_COUNT,) or not np.all(np.isfinite(features)):
             raise ValueError(f'a prosody frame needs {FEATURE_COUNT} finite features, got '
                              f'{features.shape[0]} values')
+        if self._gate is not None:
+            features = self._gate.apply(features[None])[0]
         self._features.append(features)
         self._noise.append(self._scheduler.next_frames(1, features[None])[0])
         self._received += 1

@@ -9,24 +9,23 @@ and needs no rest pose: a hand's resting level is the 10th percentile of its hei
 pitch and energy features shifted (in their log domain, unvoiced frames left at 0) so that their
 medians over voiced frames equal the training speech's. The derivatives do not change.
 
-`silence_gated` is one for recordings with a noise floor: the benchmark's synthetic speech is
-digitally silent between phrases (energy feature 0, under 20 dB), a microphone's never is (a
-person's pauses sit some 30 dB under the speech, still above 20 dB). Frames more than `below_db`
-under the utterance's median voiced intensity read as silence (energy 0); the derivatives do not
-change.
+The silence gate (cospeech_ros.features.silence_gate, which the nodes and cospeech-generate
+offer) is one for recordings with a noise floor: the benchmark's synthetic speech is digitally
+silent between phrases (energy feature 0, under 20 dB), a microphone's never is (a person's
+pauses sit some 30 dB under the speech, still above 20 dB).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from cospeech_ros.features.prosody import ENERGY, PITCH
 from cospeech_ros.motion.skeleton import as_joints
 from cospeech_ros.timebase import FRAME_RATE
 from cospeech_ros_training.evaluation.known_answer import HANDS as HAND_BY_SIDE
 from cospeech_ros_training.evaluation.known_answer import RAISED_ABOVE_REST_CM
 
 HANDS = list(HAND_BY_SIDE.values())
-ENERGY, PITCH = 0, 3     # columns of the authors' features
 
 
 def liveliness(poses: np.ndarray) -> dict[str, float]:
@@ -57,23 +56,6 @@ def voiced_medians(features: list[np.ndarray]) -> tuple[float, float]:
     rows = np.concatenate(features)
     voiced = rows[:, PITCH] > 0
     return float(np.median(rows[voiced, PITCH])), float(np.median(rows[voiced, ENERGY]))
-
-
-def intensity_db(features: np.ndarray) -> np.ndarray:
-    """(T,) each frame's intensity in dB from its energy feature (log(dB) - 3; 0 reads as 20 dB)."""
-    return np.exp(np.asarray(features)[:, ENERGY] + 3.0)
-
-
-def silence_gated(features: np.ndarray, below_db: float) -> np.ndarray:
-    """`features` (T, 6) with frames quieter than the voiced median intensity - `below_db` silent."""
-    out = np.array(features, dtype=float)
-    voiced = out[:, PITCH] > 0
-    if not voiced.any():
-        return out
-    level = intensity_db(out)
-    quiet = (out[:, ENERGY] > 0) & (level < np.median(level[voiced]) - below_db)
-    out[quiet, ENERGY] = 0.0
-    return out
 
 
 def speaker_normalised(features: np.ndarray, target: tuple[float, float]) -> np.ndarray:
