@@ -95,10 +95,23 @@ def build_parser():
 
 def main(argv=None) -> None:
     args = build_parser().parse_args(argv)
-    from cospeech_ros_training.data.dataset import Dataset
-    from cospeech_ros_training.model.train import Trainer, distributed, init_distributed
+    from cospeech_ros_training.model.train import distributed, init_distributed, shutdown_distributed
 
     init_distributed()
+    try:
+        bundle, trainer = train(args)
+        if distributed()[0] == 0:
+            print(f'{bundle}: {args.variant} model after {trainer.iteration} iterations '
+                  f'(losses in {trainer.out_dir / "losses.csv"})')
+    finally:
+        shutdown_distributed()
+
+
+def train(args):
+    """The trained bundle's path and the trainer, or exit with the reason the settings fail."""
+    from cospeech_ros_training.data.dataset import Dataset
+    from cospeech_ros_training.model.train import Trainer
+
     try:
         config = TrainConfig(variant=args.variant, iterations=args.iterations,
                              batch_size=args.batch_size, lr_g=args.lr_g, lr_d=args.lr_d,
@@ -117,13 +130,10 @@ def main(argv=None) -> None:
                              checkpoint_every=args.checkpoint_every)
         trainer = Trainer(Dataset.load(args.dataset), config, args.output,
                           progress=not args.no_progress)
-        bundle = trainer.run(resume=args.resume, branch=args.branch_from,
-                             keep=tuple(args.keep_checkpoint))
+        return trainer.run(resume=args.resume, branch=args.branch_from,
+                           keep=tuple(args.keep_checkpoint)), trainer
     except ValueError as err:
         fail(str(err))
-    if distributed()[0] == 0:
-        print(f'{bundle}: {config.variant} model after {trainer.iteration} iterations '
-              f'(losses in {trainer.out_dir / "losses.csv"})')
 
 
 if __name__ == '__main__':

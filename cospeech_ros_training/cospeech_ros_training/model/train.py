@@ -65,6 +65,17 @@ def init_distributed() -> None:
         dist.init_process_group('gloo')
 
 
+def shutdown_distributed() -> None:
+    """Leave the process group before the interpreter exits.
+
+    A gloo process group still alive at exit can abort the process ("terminate called without
+    an active exception", SIGABRT) when its worker threads are torn down with the interpreter:
+    seen here on a loaded machine, and pytorch/pytorch#190489.
+    """
+    if dist.is_available() and dist.is_initialized():
+        dist.destroy_process_group()
+
+
 def native_bf16(device: torch.device) -> bool:
     """Whether bfloat16 autocast runs on the device's own bf16 units.
 
