@@ -301,6 +301,7 @@ def test_generate_gesture_service(pipeline, speech):
     request.audio.data = encode_pcm(noisy.astype(np.float32), 'F32LE')
     ungated = client.call(request, timeout_sec=30)
     pipeline.nodes[1].set_parameters([Parameter('silence_gate_db', value=10.0)])
+    assert pipeline.nodes[1].session.settings.stream.silence_gate_db == 10.0   # the live streams' too
     gated = client.call(request, timeout_sec=30)
     assert ungated.success and gated.success, (ungated.message, gated.message)
     difference = np.abs(np.subtract([p.positions for p in gated.trajectory.points],
