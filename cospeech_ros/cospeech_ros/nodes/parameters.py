@@ -115,9 +115,10 @@ NODES: dict[str, tuple[Parameter, ...]] = {
                   'after a pause of this many unvoiced frames; -1 = the model\'s own (chosen on dev), '
                   '0 = Algorithm 1\'s fixed chunks only', -1, 100),
         Parameter('silence_gate_db', 0.0, 'unvoiced frames more than this many dB under the voiced '
-                  'median intensity so far (the last 60 s of voice) read as silence, as the training '
-                  'speech\'s pauses are: for speech with a noise floor (a microphone, a recording, a '
-                  'neural voice); 0 = off, the features as they are', 0.0, 60.0),
+                  'median intensity so far in the stream (its last 60 s of voice) read as silence, '
+                  'as the training speech\'s pauses are: for speech with a noise floor (a '
+                  'microphone, a recording, a neural voice); 0 = off, the features as they are',
+                  0.0, 60.0),
         Parameter('seed', _STREAM.seed, 'seed of the noise the generator draws', 0, 2**31 - 1),
         Parameter('rest_after', _SESSION.rest_after, 's without voice before gliding to rest', 0.1, 30.0),
         Parameter('transition', _SESSION.transition, 's to glide to or from rest', 0.05, 5.0),
