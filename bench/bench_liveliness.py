@@ -9,13 +9,16 @@ Three speech sets through the same model (generate_poses, the model's own F, see
   (TextGrid) lies beside it, the same take with the frames of its pauses (gaps of 250 ms or more
   between words) made silent, as the benchmark's synthetic pauses are;
 
-each measured by evaluation/liveliness.py (hand speed, hand-height range, gesturing share), with
-the benchmark's truth and the BEAT motion capture beside them, and the ratio to the in-domain
-figure (target: within 25 %). `--normalise` also runs every set with the speaker-normalised
+and the in-domain takes joined into one stream (as long as a monologue: what the utterance's
+length alone does, since one noise vector then lasts the whole stream); each measured by
+evaluation/liveliness.py (hand speed, hand-height range, gesturing share), with the benchmark's
+truth and the BEAT motion capture beside them, and the ratio to the in-domain figure (target:
+within 25 %). `--normalise` also runs every set with the speaker-normalised
 input (pitch and energy medians moved to the training speech's); `--silence-gate DB` (one or
 more) through the silence gate the nodes offer (`silence_gate_db`; features/silence_gate.py:
 frames DB under the voiced median intensity so far read as silence, as the training speech's
-pauses are).
+pauses are); `--chunk-frames F` (one or more) also with Algorithm 1's noise chunks of F frames
+(0 = one noise vector) in place of the model's own F; `--draws N` averages N noise draws per take.
 
     scripts/env.sh python bench/bench_liveliness.py --corpus out/model/corpus --dataset out/model/data.npz
     scripts/env.sh python bench/bench_liveliness.py --corpus C --dataset D --normalise --json out.json
@@ -43,7 +46,7 @@ from tqdm import tqdm
 from cospeech_ros.features.audio import read_wav
 from cospeech_ros.features.prosody import ENERGY, PITCH, extract_prosody, intensity_db
 from cospeech_ros.features.silence_gate import silence_gated
-from cospeech_ros.model.generate import generate_poses, load_model
+from cospeech_ros.model.generate import MODEL_CHUNK_FRAMES, generate_poses, load_model
 from cospeech_ros.timebase import FRAME_PERIOD
 
 UNSEEN = {'en': ['en-us+f1', 'en-gb+m7', 'en-029'], 'ja': ['ja+f4']}
@@ -88,8 +91,13 @@ def main(argv=None) -> None:
     p.add_argument('--normalise', action='store_true', help='also with speaker-normalised input')
     p.add_argument('--silence-gate', type=float, nargs='+', default=[], metavar='DB',
                    help='also with frames DB under the voiced median intensity made silent')
+    p.add_argument('--chunk-frames', type=int, nargs='+', default=[], metavar='F',
+                   help="also with Algorithm 1's chunks of F frames (0 = one noise vector)")
+    p.add_argument('--draws', type=int, default=1, help='noise draws per take, figures averaged')
     p.add_argument('--json', type=Path, help='write the figures here too')
     args = p.parse_args(argv)
+    if args.draws < 1 or any(f < 0 for f in args.chunk_frames):
+        p.error('--draws needs 1 or more; --chunk-frames needs 0 (one noise vector) or more frames')
 
     bundle = load_model(args.model or None)
     dataset = Dataset.load(args.dataset)
@@ -98,6 +106,7 @@ def main(argv=None) -> None:
     target = voiced_medians([dataset.features[i] for i in dataset.indices('train')])
 
     speech: dict[str, list[np.ndarray]] = {'in-domain': [dataset.features[i] for i in test]}
+    speech['in-domain, one stream'] = [np.concatenate(speech['in-domain'])]
     with tempfile.TemporaryDirectory() as tmp:
         unseen = []
         for k, i in enumerate(tqdm(test, desc='unseen voices', unit='take')):
@@ -121,29 +130,41 @@ def main(argv=None) -> None:
         conditioning['speaker-normalised'] = lambda f: speaker_normalised(f, target)
     for db in args.silence_gate:
         conditioning[f'silence gate {db:g} dB'] = lambda f, db=db: silence_gated(f, db)
+    schedules = {"model's F": MODEL_CHUNK_FRAMES,
+                 **{f'F = {f}' if f else 'one vector': f or None for f in args.chunk_frames}}
     rows = {}
-    for inputs, condition in conditioning.items():
-        for name, takes in speech.items():
-            poses = [generate_poses(bundle, condition(f), args.seed + k) for k, f in enumerate(takes)]
-            rows[(inputs, name)] = mean_liveliness(poses)
+    for noise, chunk_frames in schedules.items():
+        for inputs, condition in conditioning.items():
+            label = inputs if len(schedules) == 1 else f'{inputs}, {noise}'
+            for name, takes in speech.items():
+                draws = [mean_liveliness([generate_poses(bundle, condition(f),
+                                                         args.seed + draw * len(takes) + k,
+                                                         chunk_frames)
+                                          for k, f in enumerate(takes)])
+                         for draw in range(args.draws)]
+                rows[(label, name)] = {k: float(np.mean([d[k] for d in draws])) for k in draws[0]}
+                rows[(label, name)]['hand_speed_draw_sd'] = float(np.std(
+                    [d['hand_speed_cm_s'] for d in draws]))
     results = []
-    print(f'model: {bundle.path} ({bundle.description}); {len(test)} test takes; target: within '
-          f'{TARGET:.0%} of the model\'s in-domain figure')
-    print(f'{"input":<20} {"speech":<21} {"hand cm/s":>10} {"height cm":>10} {"gesturing":>10}   '
-          f'ratios to in-domain')
+    print(f'model: {bundle.path} ({bundle.description}); {len(test)} test takes; {args.draws} '
+          f'draw(s) each; target: within {TARGET:.0%} of the model\'s in-domain figure')
+    width = max(20, *(len(inputs) for inputs, _ in rows))
+    print(f'{"input":<{width}} {"speech":<21} {"hand cm/s":>10} {"draw sd":>8} {"height cm":>10} '
+          f'{"gesturing":>10}   ratios to in-domain (speed / height / gesturing)')
     for (inputs, name), figures in rows.items():
         base = rows[(inputs, 'in-domain')]
         ratios = {k: figures[k] / base[k] if base[k] else float('nan') for k in FIGURES}
         met = all(abs(ratios[k] - 1) <= TARGET for k in ('hand_speed_cm_s', 'gesturing_share'))
-        print(f'{inputs:<20} {name:<21} {figures["hand_speed_cm_s"]:10.1f} '
-              f'{figures["hand_height_range_cm"]:10.1f} {figures["gesturing_share"]:10.2f}   '
+        print(f'{inputs:<{width}} {name:<21} {figures["hand_speed_cm_s"]:10.1f} '
+              f'{figures["hand_speed_draw_sd"]:8.1f} {figures["hand_height_range_cm"]:10.1f} '
+              f'{figures["gesturing_share"]:10.2f}   '
               + ' '.join(f'{ratios[k]:.2f}' for k in FIGURES)
               + ('' if name == 'in-domain' else ('  met' if met else '  missed')))
         results.append({'input': inputs, 'speech': name, **figures, 'ratios': ratios,
                         'target_met': met if name != 'in-domain' else None})
     for name, figures in people.items():
         label = 'truth' if name == 'in-domain' else 'motion capture'
-        print(f'{label:<20} {name:<21} {figures["hand_speed_cm_s"]:10.1f} '
+        print(f'{label:<{width}} {name:<21} {figures["hand_speed_cm_s"]:10.1f} {"":8} '
               f'{figures["hand_height_range_cm"]:10.1f} {figures["gesturing_share"]:10.2f}')
         results.append({'input': label, 'speech': name, **figures})
     # what the input looks like: the benchmark's speech falls silent between phrases, a recording
