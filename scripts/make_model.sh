@@ -36,6 +36,10 @@ PRETRAIN=${PRETRAIN:-300}
 VARIETY=${VARIETY:-6}
 VARIETY_WEIGHT=${VARIETY_WEIGHT:-10}
 NOISE_CHUNK_FRAMES=${NOISE_CHUNK_FRAMES:-40}
+# NOISE_PAUSE_FRAMES=P: the GANs' training noise also starts a chunk at each phrase onset (P
+# unvoiced frames before it; with NOISE_CHUNK_FRAMES=0 one vector per phrase), and the dev
+# selection adds the phrase-aligned schedules (cospeech-select --phrase-pauses P). 0 = off.
+NOISE_PAUSE_FRAMES=${NOISE_PAUSE_FRAMES:-0}
 LR_G=${LR_G:-3e-4}
 EMA=${EMA:-0.99}
 SNAPSHOT_EVERY=${SNAPSHOT_EVERY:-50}
@@ -48,7 +52,8 @@ if [[ "$BF16" == auto ]]; then
 print(int(native_bf16(resolve_device('auto'))))")
 fi
 GAN_FLAGS=(--variety-samples "$VARIETY" --variety-weight "$VARIETY_WEIGHT"
-           --noise-chunk-frames "$NOISE_CHUNK_FRAMES" --lr-g "$LR_G"
+           --noise-chunk-frames "$NOISE_CHUNK_FRAMES" --noise-pause-frames "$NOISE_PAUSE_FRAMES"
+           --lr-g "$LR_G"
            --pretrain-iterations $((PRETRAIN + L1_WARM)) --l1-warm-start "$L1_WARM"
            --ema-decay "$EMA" --snapshot-every "$SNAPSHOT_EVERY" --resume
            --keep-checkpoint "$L1_WARM" --keep-checkpoint $((PRETRAIN + L1_WARM)))
@@ -94,6 +99,7 @@ trap - EXIT
 # kept in $OUT/runs/<run>/selection.json.
 BASELINE="$OUT/runs/deterministic/model.safetensors"
 SELECT=(--dataset "$OUT/data.npz" --corpus "$OUT/corpus" --baseline "$BASELINE")
+if [[ "$NOISE_PAUSE_FRAMES" != 0 ]]; then SELECT+=(--phrase-pauses "$NOISE_PAUSE_FRAMES"); fi
 echo "[model] plain CGAN: the seed, snapshot and F chosen on the dev split"
 cospeech-select "${CGAN_RUNS[@]}" "${SELECT[@]}" -o "$OUT/runs/cgan/selected.safetensors"
 echo "[model] unrolled: the snapshot and F chosen on the dev split"

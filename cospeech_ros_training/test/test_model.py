@@ -17,7 +17,7 @@ from sklearn.preprocessing import MinMaxScaler as SkMinMaxScaler
 
 from cospeech_ros.features.prosody import PITCH
 from cospeech_ros.model.bundle import BundleError, build_meta, load_bundle, save_bundle
-from cospeech_ros.model.noise import NoiseChunkScheduler, noise_sequence
+from cospeech_ros.model.noise import NoiseChunkScheduler, chunk_index, noise_sequence
 from cospeech_ros.model.scaler import MinMaxScaler
 
 
@@ -102,6 +102,20 @@ def test_incremental_noise_equals_offline(frames, chunk, pause, seed, pieces, vo
     np.testing.assert_array_equal(online, offline)
     if pause is None:               # Algorithm 1 needs no features and ignores them
         np.testing.assert_array_equal(noise_sequence(frames, 10, chunk, seed), offline)
+
+
+@settings(max_examples=60, deadline=None)
+@given(frames=st.integers(1, 300), chunk=st.one_of(st.none(), st.integers(1, 80)),
+       pause=st.one_of(st.none(), st.integers(1, 8)), voice_seed=st.integers(0, 99))
+def test_chunk_index_cuts_where_the_scheduler_does(frames, chunk, pause, voice_seed):
+    """Training's chunk numbers are the chunks generation draws (a fresh vector each here)."""
+    runs = np.random.default_rng(voice_seed).integers(1, 12, size=frames + 1)
+    feats = voicing(list(np.repeat(np.arange(len(runs)) % 2 == 0, runs)[:frames]))
+    scheduler = NoiseChunkScheduler(10, chunk, 0, keep_probability=0.0, pause_frames=pause)
+    z = scheduler.next_frames(frames, feats if pause else None)
+    changes = np.concatenate([[0], np.cumsum(np.any(z[1:] != z[:-1], axis=1))])
+    np.testing.assert_array_equal(chunk_index(feats, chunk, pause), changes)
+    assert chunk_index(feats, chunk, pause)[-1] + 1 == scheduler.chunks_started
 
 
 def test_phrase_aligned_chunks_start_at_each_onset_after_a_long_enough_pause():

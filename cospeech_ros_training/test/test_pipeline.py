@@ -30,6 +30,7 @@ from cospeech_ros.features.audio import read_wav
 from cospeech_ros.features.prosody import extract_prosody
 from cospeech_ros.model.bundle import load_bundle
 from cospeech_ros.model.generate import generate_from_audio
+from cospeech_ros.model.noise import chunk_index
 from cospeech_ros.motion.skeleton import bone_lengths
 
 ALL_TRAIN = {'dev_fraction': 0.0, 'test_fraction': 0.0}
@@ -213,6 +214,46 @@ def test_variety_loss_is_the_l1_of_the_closest_draw(dataset, tmp_path, chunk):
         TrainConfig(variety_samples=-1)
     with pytest.raises(ValueError, match='noise_chunk_frames'):
         TrainConfig(noise_chunk_frames=-1)
+    # a bundle trained with fixed chunks does not name the phrase option (the file it always was)
+    assert 'noise_pause_frames' not in load_bundle(trainer.export_bundle()).meta['training']
+
+
+def test_phrase_aligned_training_draws_and_scores_one_chunk_per_phrase(dataset, tmp_path):
+    """With noise_pause_frames the noise changes exactly at chunk_index's cuts (phrase onsets and
+    every F frames) and the variety term is an independent best-of-K L1 per such chunk."""
+    data = Dataset.load(dataset)
+    config = TrainConfig(variant='cgan', iterations=1, batch_size=4, variety_samples=3,
+                         variety_weight=0.5, noise_chunk_frames=40, noise_pause_frames=3)
+    trainer = Trainer(data, config, tmp_path, progress=False)
+    before = copy.deepcopy(trainer.G)
+    rng_state = copy.deepcopy(trainer.rng.bit_generator.state)
+    loss, variety = trainer._g_step()
+
+    trainer.rng.bit_generator.state = rng_state
+    speech, real, lengths = trainer.batcher.sample(4)
+    noise = trainer.batcher.noise(config.noise_size, 40, draws=3).numpy()
+    takes = [data.indices('train')[i] for i in trainer.batcher._idx]
+    ids = [chunk_index(data.features[i], 40, 3) for i in takes]
+    assert any(np.any(np.diff(np.flatnonzero(np.diff(c)) + 1, prepend=0) % 40) for c in ids), \
+        'the tiny corpus has no phrase onset inside a 40-frame chunk: the test would not tell'
+    with torch.no_grad():
+        fake = before(speech.repeat(1, 3, 1), torch.as_tensor(noise), lengths.repeat(3)).numpy()
+    real, lengths = real.numpy(), lengths.numpy()
+    best = []
+    for b, chunks in enumerate(ids):
+        n = lengths[b]
+        for j in range(3):
+            column = noise[:n, j * 4 + b]
+            np.testing.assert_array_equal(np.any(column[1:] != column[:-1], axis=1),
+                                          chunks[1:] != chunks[:-1])
+        per_frame = np.stack([np.abs(fake[:n, j * 4 + b] - real[:n, b]).mean(-1) for j in range(3)])
+        per_chunk = np.stack([per_frame[:, chunks == c].sum(1) for c in np.unique(chunks)], 1)
+        best.append(per_chunk.min(0).sum() / n)
+    assert variety == pytest.approx(np.mean(best), rel=1e-5)
+    assert loss > 0.5 * variety
+    assert load_bundle(trainer.export_bundle()).meta['training']['noise_pause_frames'] == 3
+    with pytest.raises(ValueError, match='noise_pause_frames'):
+        TrainConfig(noise_pause_frames=-1)
 
 
 def _warm_start_step(dataset, tmp_path, **terms):

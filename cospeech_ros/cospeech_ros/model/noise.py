@@ -12,6 +12,8 @@ streaming and offline generation agree.
 
 The scheduler is incremental (`next_frames`) and the offline call is the same code from a fresh
 state, so streaming and offline generation see the identical noise for the same seed.
+`chunk_index` numbers the chunks of an utterance the same way (training draws one vector per
+chunk and takes the variety loss's closest draw per chunk).
 """
 
 from __future__ import annotations
@@ -19,6 +21,41 @@ from __future__ import annotations
 import numpy as np
 
 from cospeech_ros.features.prosody import PITCH
+
+
+def phrase_onsets(voiced: np.ndarray, pause_frames: int, unvoiced_run: int = 0
+                  ) -> tuple[np.ndarray, int]:
+    """Which frames start a phrase (voiced after >= `pause_frames` unvoiced ones).
+
+    Also returns the unvoiced run at the end; `unvoiced_run` carries it from the frames before.
+    """
+    onsets = np.zeros(len(voiced), dtype=bool)
+    run = unvoiced_run
+    for i, v in enumerate(voiced):
+        onsets[i] = v and run >= pause_frames
+        run = 0 if v else run + 1
+    return onsets, run
+
+
+def chunk_index(features: np.ndarray, chunk_frames: int | None, pause_frames: int | None
+                ) -> np.ndarray:
+    """(T,) int: each frame's noise chunk, numbered from 0, as NoiseChunkScheduler cuts them.
+
+    A chunk starts at frame 0, at each phrase onset (with `pause_frames`) and after
+    `chunk_frames` frames of the chunk (None: no length limit).
+    """
+    frames = len(features)
+    starts = np.zeros(frames, dtype=bool)
+    if pause_frames is not None:
+        starts = phrase_onsets(np.asarray(features)[:, PITCH] > 0, pause_frames)[0]
+    index = np.empty(frames, dtype=np.int64)
+    chunk, length = -1, 0
+    for t in range(frames):
+        if t == 0 or starts[t] or (chunk_frames is not None and length >= chunk_frames):
+            chunk, length = chunk + 1, 0
+        index[t] = chunk
+        length += 1
+    return index
 
 
 class NoiseChunkScheduler:
@@ -50,16 +87,6 @@ class NoiseChunkScheduler:
         self._left_in_chunk = self.chunk_frames if self.chunk_frames is not None else np.inf
         self.chunks_started += 1
 
-    def _onsets(self, voiced: np.ndarray) -> np.ndarray:
-        """Which of these frames start a phrase, carrying the unvoiced run across calls."""
-        onsets = np.zeros(len(voiced), dtype=bool)
-        run = self._unvoiced_run
-        for i, v in enumerate(voiced):
-            onsets[i] = v and run >= self.pause_frames
-            run = 0 if v else run + 1
-        self._unvoiced_run = run
-        return onsets
-
     def next_frames(self, count: int, features: np.ndarray | None = None) -> np.ndarray:
         """The noise of the next `count` frames, (count, noise_size) float32.
 
@@ -70,7 +97,8 @@ class NoiseChunkScheduler:
             if features is None or len(features) != count:
                 raise ValueError('phrase-aligned noise needs the prosody features of the frames '
                                  'it is drawn for')
-            onsets = self._onsets(np.asarray(features)[:, PITCH] > 0)
+            onsets, self._unvoiced_run = phrase_onsets(np.asarray(features)[:, PITCH] > 0,
+                                                       self.pause_frames, self._unvoiced_run)
         out = np.empty((count, self.noise_size), dtype=np.float32)
         done = 0
         while done < count:

@@ -61,6 +61,10 @@ def build_parser():
     p.add_argument('--noise-chunk-frames', type=int, default=defaults.noise_chunk_frames,
                    help='training noise re-drawn every N frames (0 = one vector per take, the '
                         'paper); with the variety loss the closest draw is chosen per chunk')
+    p.add_argument('--noise-pause-frames', type=int, default=defaults.noise_pause_frames,
+                   help='a noise chunk also starts at each phrase onset after this many unvoiced '
+                        'frames (0 = fixed chunks; select such a model with cospeech-select '
+                        '--phrase-pauses)')
     p.add_argument('--pretrain-iterations', type=int, default=defaults.pretrain_iterations,
                    help='first N iterations: G alone on the variety loss (a warm start; not in '
                         'the paper; needs --variety-samples)')
@@ -122,6 +126,7 @@ def train(args):
                              draw_mean_weight=args.draw_mean_weight,
                              cross_covariance_weight=args.cross_covariance_weight,
                              noise_chunk_frames=args.noise_chunk_frames,
+                             noise_pause_frames=args.noise_pause_frames,
                              pretrain_iterations=args.pretrain_iterations,
                              l1_warm_start_iterations=args.l1_warm_start,
                              ema_decay=args.ema_decay, snapshot_every=args.snapshot_every,

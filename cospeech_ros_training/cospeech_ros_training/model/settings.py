@@ -61,6 +61,12 @@ class TrainConfig:
     # p = 0.5 of keeping the last). With the variety loss the closest draw is then chosen per
     # N-frame chunk, so one take's phrases can each find their own mode. Not in the paper.
     noise_chunk_frames: int = 0
+    # Phrase-aligned training noise: P > 0 = a chunk also starts at each phrase onset (the
+    # first voiced frame after P unvoiced ones, model/noise.py's chunk_index, as generation
+    # with pause_frames = P cuts them), so a fresh vector and the variety loss's closest draw
+    # go with each phrase, as the benchmark's teacher picks a gesture mode per phrase; chunks
+    # are then at most noise_chunk_frames long (0: no limit). 0 = fixed chunks. Not in the paper.
+    noise_pause_frames: int = 0
     # Warm start: the first N iterations train G alone on the variety loss (the closest of
     # `variety_samples` draws, per noise chunk; no D). That is multiple-choice learning: the
     # draws learn the modes and how each follows the prosody within minutes, as the L1 baseline
@@ -105,6 +111,8 @@ class TrainConfig:
                              f'{self.variety_samples} and {self.variety_weight}')
         if self.noise_chunk_frames < 0:
             raise ValueError(f'noise_chunk_frames must be >= 0, got {self.noise_chunk_frames}')
+        if self.noise_pause_frames < 0:
+            raise ValueError(f'noise_pause_frames must be >= 0, got {self.noise_pause_frames}')
         if not 0 <= self.variety_relaxation < 1:
             raise ValueError(f'variety_relaxation must be in [0, 1), got {self.variety_relaxation}')
         if self.draw_mean_weight < 0 or (self.draw_mean_weight and self.variety_samples < 2):

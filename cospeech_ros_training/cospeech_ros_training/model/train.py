@@ -32,6 +32,7 @@ from torch.nn.parallel import DistributedDataParallel
 from tqdm import tqdm
 
 from cospeech_ros.model.bundle import build_meta, save_bundle
+from cospeech_ros.model.noise import chunk_index
 from cospeech_ros_training.data.dataset import Dataset, fit_scalers
 from cospeech_ros_training.model.networks import Discriminator, Generator
 from cospeech_ros_training.model.settings import TrainConfig
@@ -134,12 +135,16 @@ class SequenceBatcher:
     Takes are grouped by length into `buckets`; a batch comes from one group, chosen with
     probability proportional to its size, so every take is still drawn uniformly. With
     `shard = (rank, world)` the global batch is drawn and this process gets its share.
+    `chunks`: each take's (T,) noise chunk numbers (model/noise.py's chunk_index) for
+    phrase-aligned noise; None = the fixed chunks `noise` is asked for.
     """
 
     def __init__(self, speech: list[np.ndarray], poses: list[np.ndarray], device: torch.device,
-                 rng: np.random.Generator, buckets: int = 1, shard: tuple[int, int] = (0, 1)
-                 ) -> None:
+                 rng: np.random.Generator, buckets: int = 1, shard: tuple[int, int] = (0, 1),
+                 chunks: list[np.ndarray] | None = None) -> None:
         self.rank, self.world = shard
+        self.chunks = chunks
+        self._idx = np.zeros(0, dtype=np.int64)
         self._steps = self._local_steps = self._batch = 0
         self.speech = [torch.as_tensor(s, dtype=torch.float32, device=device) for s in speech]
         self.poses = [torch.as_tensor(p, dtype=torch.float32, device=device) for p in poses]
@@ -161,6 +166,7 @@ class SequenceBatcher:
         bucket = self.buckets[self.rng.choice(len(self.buckets), p=self._bucket_p)] \
             if len(self.buckets) > 1 else self.buckets[0]
         idx = bucket[self.rng.integers(0, len(bucket), size=batch_size)]
+        self._idx = idx
         self._steps, self._batch = int(self.lengths[idx].max()), batch_size
         share = self.local_size(batch_size)
         idx = idx[self.rank * share:(self.rank + 1) * share]
@@ -173,18 +179,43 @@ class SequenceBatcher:
     def noise(self, noise_size: int, chunk_frames: int = 0, draws: int = 1) -> torch.Tensor:
         """Noise for the last batch: (T, draws * B, noise), draw j of take b at column j * B + b.
 
-        One vector per take, or a fresh one every `chunk_frames`. The global batch's noise is
-        drawn and this process's columns and padded length are kept.
+        One vector per take, a fresh one every `chunk_frames`, or (with `chunks`) one per
+        numbered chunk of each take. The global batch's noise is drawn and this process's
+        columns and padded length are kept.
         """
         steps = self._steps
+        share = self.local_size(self._batch)
+        if self.chunks is not None:
+            ids = self.chunk_ids()
+            z = self.rng.standard_normal((int(ids.max()) + 1, draws, self._batch, noise_size))
+            z = z[:, :, self.rank * share:(self.rank + 1) * share]
+            local = ids[:self._local_steps, self.rank * share:(self.rank + 1) * share]
+            z = z[local[:, None, :], np.arange(draws)[None, :, None], np.arange(share)[None, None, :]]
+            return torch.as_tensor(z.reshape(len(local), draws * share, noise_size),
+                                   dtype=torch.float32, device=self.device)
         chunk = chunk_frames or steps
         chunks = -(-steps // chunk)
         z = self.rng.standard_normal((chunks, draws * self._batch, noise_size))
-        share = self.local_size(self._batch)
         z = z.reshape(chunks, draws, self._batch, noise_size)[
             :, :, self.rank * share:(self.rank + 1) * share].reshape(chunks, -1, noise_size)
         z = torch.as_tensor(z, dtype=torch.float32, device=self.device)
         return z.repeat_interleave(chunk, dim=0)[:self._local_steps]
+
+    def chunk_ids(self) -> np.ndarray:
+        """(T, B) the last global batch's chunk numbers, padding frames in their take's last chunk."""
+        ids = np.zeros((self._steps, len(self._idx)), dtype=np.int64)
+        for b, i in enumerate(self._idx):
+            ids[:self.lengths[i], b] = self.chunks[i]
+            ids[self.lengths[i]:, b] = self.chunks[i][-1]
+        return ids
+
+    def local_chunk_ids(self) -> torch.Tensor | None:
+        """The last batch's (T, B) chunk numbers in this process's share (None: fixed chunks)."""
+        if self.chunks is None:
+            return None
+        share = self.local_size(self._batch)
+        ids = self.chunk_ids()[:self._local_steps, self.rank * share:(self.rank + 1) * share]
+        return torch.as_tensor(ids, device=self.device)
 
 
 def frame_mask(steps: int, lengths: torch.Tensor) -> torch.Tensor:
@@ -201,20 +232,27 @@ def masked_mean(per_frame: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
 
 
 def closest_draw_l1(fake: torch.Tensor, real: torch.Tensor, lengths: torch.Tensor, draws: int,
-                    chunk_frames: int = 0, relaxation: float = 0.0) -> torch.Tensor:
+                    chunk_frames: int = 0, relaxation: float = 0.0,
+                    chunk_ids: torch.Tensor | None = None) -> torch.Tensor:
     """Best-of-K L1: fake (T, K*B, D) with draw j of take b at column j * B + b, real (T, B, D).
 
-    Per chunk of `chunk_frames` (0 = the whole take) the draw nearest the real motion counts
-    (with 1 - `relaxation`, the others with `relaxation` / (K - 1)); the result is the mean over
-    each take's real frames, then over the batch.
+    Per chunk of `chunk_frames` (0 = the whole take), or per numbered chunk of `chunk_ids`
+    (T, B), the draw nearest the real motion counts (with 1 - `relaxation`, the others with
+    `relaxation` / (K - 1)); the result is the mean over each take's real frames, then over the
+    batch.
     """
     steps, batch = real.shape[0], real.shape[1]
     per_frame = (fake - real.repeat(1, draws, 1)).abs().mean(-1)                  # (T, K*B)
     per_frame = per_frame.view(steps, draws, batch) * frame_mask(steps, lengths).unsqueeze(1)
-    chunk = chunk_frames or steps
-    chunks = -(-steps // chunk)
-    per_frame = F.pad(per_frame, (0, 0, 0, 0, 0, chunks * chunk - steps))
-    per_chunk = per_frame.view(chunks, chunk, draws, batch).sum(1)                # (C, K, B)
+    if chunk_ids is not None:
+        index = chunk_ids.unsqueeze(1).expand(steps, draws, batch)
+        per_chunk = per_frame.new_zeros((int(chunk_ids.max()) + 1, draws, batch)).scatter_add(
+            0, index, per_frame)                                                  # (C, K, B)
+    else:
+        chunk = chunk_frames or steps
+        chunks = -(-steps // chunk)
+        per_frame = F.pad(per_frame, (0, 0, 0, 0, 0, chunks * chunk - steps))
+        per_chunk = per_frame.view(chunks, chunk, draws, batch).sum(1)            # (C, K, B)
     best = per_chunk.min(1).values
     if relaxation and draws > 1:
         others = (per_chunk.sum(1) - best) / (draws - 1)
@@ -298,7 +336,10 @@ class Trainer:
             [self.speech_scaler.transform(dataset.features[i]) for i in train],
             [self.pose_scaler.transform(dataset.poses[i]) for i in train], self.device, self.rng,
             config.length_buckets or max(1, len(train) // (2 * config.batch_size)),
-            (self.rank, self.world))
+            (self.rank, self.world),
+            [chunk_index(dataset.features[i], config.noise_chunk_frames or None,
+                         config.noise_pause_frames) for i in train]
+            if config.noise_pause_frames else None)
         self.batcher.local_size(config.batch_size)      # fails early when it does not split
         noise = 0 if config.variant == 'deterministic' else config.noise_size
         self.G = Generator(noise_size=noise, hidden_size=config.hidden_size).to(self.device)
@@ -382,7 +423,8 @@ class Trainer:
             loss = masked_bce(logits, 1.0, lengths) if adversarial else 0.0
             if draws:
                 variety = closest_draw_l1(fake.float(), real, lengths[:real.shape[1]], draws,
-                                          cfg.noise_chunk_frames, cfg.variety_relaxation)
+                                          cfg.noise_chunk_frames, cfg.variety_relaxation,
+                                          self.batcher.local_chunk_ids())
                 loss = loss + cfg.variety_weight * variety
                 if cfg.draw_mean_weight and draws > 1:
                     loss = loss + cfg.draw_mean_weight * draw_mean_l1(
@@ -556,6 +598,10 @@ class Trainer:
         kind = 'deterministic' if self.config.variant == 'deterministic' else 'cgan'
         training = dataclasses.asdict(self.config) | {'iterations_done': self.iteration,
                                                       'weights': 'ema' if self.G_ema else 'last'}
+        if not self.config.noise_pause_frames:
+            # written only when set: a bundle trained with fixed chunks stays the very file it was
+            # before the option existed (the shipped bundles are make model's, byte for byte)
+            del training['noise_pause_frames']
         if self.branched_from:
             training['branched_from'] = self.branched_from
         provenance = {'dataset': self.dataset.provenance.get('settings', {}),
