@@ -515,12 +515,15 @@ def test_warm_start_trains_g_alone_on_the_variety_loss_then_the_gan(dataset, tmp
         TrainConfig(pretrain_iterations=5)
 
 
-@pytest.mark.parametrize('variant', ['unrolled', 'deterministic'])
+@pytest.mark.parametrize('variant', ['unrolled', 'unrolled-phrases', 'deterministic'])
 def test_torchrun_with_two_processes_trains_what_one_process_does(dataset, tmp_path, variant):
-    """DDP (gloo) over 2 processes, each on half the global batch = one process on all of it."""
-    flags = ['--variant', variant, '--iterations', '3', '--batch-size', '4', '--seed', '3',
-             '--no-progress', '--checkpoint-every', '1']
-    if variant == 'unrolled':
+    """DDP (gloo) over 2 processes, each on half the global batch = one process on all of it
+    (with phrase-aligned noise too: each process keeps its share of the global batch's chunks)."""
+    flags = ['--variant', variant.split('-')[0], '--iterations', '3', '--batch-size', '4',
+             '--seed', '3', '--no-progress', '--checkpoint-every', '1']
+    if variant == 'unrolled-phrases':
+        flags += ['--noise-pause-frames', '3']
+    if variant.startswith('unrolled'):
         # (the cross-covariance term is not a mean over frames: it is reduced over the processes)
         flags += ['--unroll-steps', '1', '--variety-samples', '2', '--noise-chunk-frames', '7',
                   '--pretrain-iterations', '1', '--ema-decay', '0.5',
