@@ -132,19 +132,19 @@ def main(argv=None) -> None:
         conditioning[f'silence gate {db:g} dB'] = lambda f, db=db: silence_gated(f, db)
     schedules = {"model's F": MODEL_CHUNK_FRAMES,
                  **{f'F = {f}' if f else 'one vector': f or None for f in args.chunk_frames}}
+    conditioned = {(inputs, name): [condition(f) for f in takes]
+                   for inputs, condition in conditioning.items() for name, takes in speech.items()}
     rows = {}
     for noise, chunk_frames in schedules.items():
-        for inputs, condition in conditioning.items():
+        for (inputs, name), takes in conditioned.items():
             label = inputs if len(schedules) == 1 else f'{inputs}, {noise}'
-            for name, takes in speech.items():
-                draws = [mean_liveliness([generate_poses(bundle, condition(f),
-                                                         args.seed + draw * len(takes) + k,
-                                                         chunk_frames)
-                                          for k, f in enumerate(takes)])
-                         for draw in range(args.draws)]
-                rows[(label, name)] = {k: float(np.mean([d[k] for d in draws])) for k in draws[0]}
-                rows[(label, name)]['hand_speed_draw_sd'] = float(np.std(
-                    [d['hand_speed_cm_s'] for d in draws]))
+            draws = [mean_liveliness([generate_poses(bundle, f, args.seed + draw * len(takes) + k,
+                                                     chunk_frames)
+                                      for k, f in enumerate(takes)])
+                     for draw in range(args.draws)]
+            rows[(label, name)] = {k: float(np.mean([d[k] for d in draws])) for k in draws[0]}
+            rows[(label, name)]['hand_speed_draw_sd'] = float(np.std(
+                [d['hand_speed_cm_s'] for d in draws]))
     results = []
     print(f'model: {bundle.path} ({bundle.description}); {len(test)} test takes; {args.draws} '
           f'draw(s) each; target: within {TARGET:.0%} of the model\'s in-domain figure')

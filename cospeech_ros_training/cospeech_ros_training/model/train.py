@@ -145,6 +145,7 @@ class SequenceBatcher:
         self.rank, self.world = shard
         self.chunks = chunks
         self._idx = np.zeros(0, dtype=np.int64)
+        self._chunk_ids: np.ndarray | None = None    # (T, B) of the last global batch, with chunks
         self._steps = self._local_steps = self._batch = 0
         self.speech = [torch.as_tensor(s, dtype=torch.float32, device=device) for s in speech]
         self.poses = [torch.as_tensor(p, dtype=torch.float32, device=device) for p in poses]
@@ -168,6 +169,9 @@ class SequenceBatcher:
         idx = bucket[self.rng.integers(0, len(bucket), size=batch_size)]
         self._idx = idx
         self._steps, self._batch = int(self.lengths[idx].max()), batch_size
+        if self.chunks is not None:    # padding frames stay in their take's last chunk
+            self._chunk_ids = np.stack([np.pad(self.chunks[i], (0, self._steps - self.lengths[i]),
+                                               mode='edge') for i in idx], 1)
         share = self.local_size(batch_size)
         idx = idx[self.rank * share:(self.rank + 1) * share]
         self._local_steps = int(self.lengths[idx].max())
@@ -186,10 +190,10 @@ class SequenceBatcher:
         steps = self._steps
         share = self.local_size(self._batch)
         if self.chunks is not None:
-            ids = self.chunk_ids()
-            z = self.rng.standard_normal((int(ids.max()) + 1, draws, self._batch, noise_size))
+            z = self.rng.standard_normal((int(self._chunk_ids.max()) + 1, draws, self._batch,
+                                          noise_size))
             z = z[:, :, self.rank * share:(self.rank + 1) * share]
-            local = ids[:self._local_steps, self.rank * share:(self.rank + 1) * share]
+            local = self._local_ids()
             z = z[local[:, None, :], np.arange(draws)[None, :, None], np.arange(share)[None, None, :]]
             return torch.as_tensor(z.reshape(len(local), draws * share, noise_size),
                                    dtype=torch.float32, device=self.device)
@@ -201,21 +205,16 @@ class SequenceBatcher:
         z = torch.as_tensor(z, dtype=torch.float32, device=self.device)
         return z.repeat_interleave(chunk, dim=0)[:self._local_steps]
 
-    def chunk_ids(self) -> np.ndarray:
-        """(T, B) the last global batch's chunk numbers, padding frames in their take's last chunk."""
-        ids = np.zeros((self._steps, len(self._idx)), dtype=np.int64)
-        for b, i in enumerate(self._idx):
-            ids[:self.lengths[i], b] = self.chunks[i]
-            ids[self.lengths[i]:, b] = self.chunks[i][-1]
-        return ids
+    def _local_ids(self) -> np.ndarray:
+        """The last batch's chunk numbers in this process's share, (local T, local B)."""
+        share = self.local_size(self._batch)
+        return self._chunk_ids[:self._local_steps, self.rank * share:(self.rank + 1) * share]
 
     def local_chunk_ids(self) -> torch.Tensor | None:
         """The last batch's (T, B) chunk numbers in this process's share (None: fixed chunks)."""
         if self.chunks is None:
             return None
-        share = self.local_size(self._batch)
-        ids = self.chunk_ids()[:self._local_steps, self.rank * share:(self.rank + 1) * share]
-        return torch.as_tensor(ids, device=self.device)
+        return torch.as_tensor(self._local_ids(), device=self.device)
 
 
 def frame_mask(steps: int, lengths: torch.Tensor) -> torch.Tensor:
