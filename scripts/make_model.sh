@@ -27,19 +27,21 @@ UNROLLED_ITERATIONS=${UNROLLED_ITERATIONS:-$((450 + L1_WARM))}
 CGAN_SEEDS=${CGAN_SEEDS:-$SEED}
 # What the GANs add to the paper's objective (each a flag of cospeech-train; docs/notes.md
 # says what each did): a warm start of G alone on the variety loss, the variety loss (6 draws,
-# weight 10, the closest per 40-frame noise chunk), G's learning rate 3e-4, an EMA of G's
+# weight 10, the closest per phrase of the speech), G's learning rate 3e-4, an EMA of G's
 # weights (decay 0.99) and a snapshot every 50 iterations for the selection on dev. Both GANs'
 # warm starts begin with L1_WARM iterations of one draw per take (the L1 objective), so that
 # their draws follow the speech before the noise spreads them. PRETRAIN=0 L1_WARM=0 VARIETY=0
-# NOISE_CHUNK_FRAMES=0 LR_G=1e-4 EMA=0 trains the paper's objective.
+# NOISE_CHUNK_FRAMES=0 NOISE_PAUSE_FRAMES=0 LR_G=1e-4 EMA=0 trains the paper's objective.
 PRETRAIN=${PRETRAIN:-300}
 VARIETY=${VARIETY:-6}
 VARIETY_WEIGHT=${VARIETY_WEIGHT:-10}
-NOISE_CHUNK_FRAMES=${NOISE_CHUNK_FRAMES:-40}
-# NOISE_PAUSE_FRAMES=P: the GANs' training noise also starts a chunk at each phrase onset (P
-# unvoiced frames before it; with NOISE_CHUNK_FRAMES=0 one vector per phrase), and the dev
-# selection adds the phrase-aligned schedules (cospeech-select --phrase-pauses P). 0 = off.
-NOISE_PAUSE_FRAMES=${NOISE_PAUSE_FRAMES:-0}
+# The GANs' training noise: one vector (and one closest-of-6 draw) per phrase, a phrase starting
+# where the speech turns voiced after NOISE_PAUSE_FRAMES unvoiced frames; the dev selection adds
+# the phrase-aligned schedules (cospeech-select --phrase-pauses). NOISE_CHUNK_FRAMES=N also cuts
+# a phrase every N frames; NOISE_PAUSE_FRAMES=0 NOISE_CHUNK_FRAMES=40 trains Algorithm 1's fixed
+# 40-frame chunks (the earlier recipe; docs/notes.md compares them).
+NOISE_CHUNK_FRAMES=${NOISE_CHUNK_FRAMES:-0}
+NOISE_PAUSE_FRAMES=${NOISE_PAUSE_FRAMES:-5}
 LR_G=${LR_G:-3e-4}
 EMA=${EMA:-0.99}
 SNAPSHOT_EVERY=${SNAPSHOT_EVERY:-50}

@@ -29,9 +29,9 @@ gesture_node:
     lookahead_frames: 6     # 0.3 s of future prosody before a frame is final
     hop_frames: 2           # a trajectory every 100 ms
     blend_frames: 4
-    chunk_frames: -1        # Algorithm 1's F: -1 = the model's own (chosen on dev), 0 = one noise vector; 20 with silence_gate_db 10 for speech that is not espeak-ng's (docs/ros.md)
+    chunk_frames: -1        # Algorithm 1's F: -1 = the model's own (chosen on dev), 0 = one noise vector
     pause_frames: -1        # noise chunks also start at phrase onsets after this many unvoiced frames: -1 = the model's own, 0 = off
-    silence_gate_db: 0.0    # unvoiced frames this many dB under the voiced median read as silence (a microphone's or a recording's pauses); 0 = off
+    silence_gate_db: 0.0    # unvoiced frames this many dB under the voiced median read as silence (a microphone's or a recording's pauses): 10.0 for speech that is not espeak-ng's (docs/ros.md); 0 = off
     seed: 0
     rest_after: 1.0         # s without voice before gliding to rest
     transition: 0.6         # s to glide to or from rest
