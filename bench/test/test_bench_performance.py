@@ -110,10 +110,10 @@ def test_under_load_measures_both_paths_and_audits_every_trajectory(results):
         assert set(path['cpu_percent']) >= {'prosody_node', 'gesture_node', 'sim_arm_node'}
         audit = path['pipeline']
         assert audit['trajectories_seen'] > 5 and audit['controller']['accepted'] > 5
-        # behaviour, not timing: nothing beyond the limits or refused on an idle machine. The
-        # watcher's expiry count is judged on its own receipt clock, a timing figure the bench
-        # reports (once 4 of 18 in a test-suite run while the controller accepted all 18)
-        assert audit['limit_violations'] == 0 and audit['expired_trajectories'] >= 0
+        # behaviour, not timing: nothing beyond the limits, expired or refused on an idle machine
+        # (the watcher judges expiry by when the middleware took each message, so its own
+        # executor's lag in a busy test run does not count)
+        assert audit['limit_violations'] == 0 and audit['expired_trajectories'] == 0
         assert audit['controller']['rejected'] == 0 and audit['controller']['limit_violations'] == 0
 
 

@@ -30,7 +30,7 @@ from cospeech_ros.retarget.playback import TrajectoryPlayback
 from cospeech_ros.retarget.robot import RobotConfig
 from cospeech_ros.ros.diagnostics import PERIOD_S, status_name
 from cospeech_ros.ros.node_tools import OncePerCause, spin_node
-from cospeech_ros.ros.stamps import to_seconds
+from cospeech_ros.ros.stamps import NS_PER_S, received_ns, to_seconds
 from cospeech_ros.ros.trajectory import rejection_reason
 
 VELOCITY_TOLERANCE = 1.02      # a requested segment may be 2 % over the limit (float noise)
@@ -145,11 +145,9 @@ class SimArmNode(Node):
         callback can come much later, and the join would be judged from a state the controller
         would have left.
         """
-        now = self.now()
-        if info is None or self.get_parameter('use_sim_time').value:
-            return now              # (receive times are on the system clock, not /clock)
-        received = info['received_timestamp'] / 1e9
-        return received if now - 1.0 <= received <= now else now
+        if self.get_parameter('use_sim_time').value:
+            info = None
+        return received_ns(info, self.get_clock().now().nanoseconds) / NS_PER_S
 
     def accept(self, msg: JointTrajectory, now: float | None = None) -> None:
         now = self.now() if now is None else now

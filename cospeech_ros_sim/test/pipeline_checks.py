@@ -26,7 +26,7 @@ from cospeech_ros.nodes.prosody_node import IDLE_FLUSH_S
 from cospeech_ros.retarget.robot import RobotConfig
 from cospeech_ros.ros.bag import BagPlayer
 from cospeech_ros.ros.diagnostics import status_values
-from cospeech_ros.ros.stamps import to_ns, to_seconds
+from cospeech_ros.ros.stamps import NS_PER_S, received_ns, to_ns, to_seconds
 from cospeech_ros.ros.trajectory import rejection_reason
 from cospeech_ros_msgs.msg import Prosody, SkeletonFrame
 
@@ -69,11 +69,10 @@ class TopicLog:
                 return              # another node's diagnostics
             # when the middleware took it (the system clock, as the stamps): what the
             # controller's callback would see, not when this test's executor got to it
-            now = time.time()
-            delivered = info['received_timestamp'] / 1e9
+            delivered = received_ns(info, time.time_ns()) / NS_PER_S
             with self.lock:
                 self.got[key].append((time.monotonic(), msg))
-                self.delivered[key].append(delivered if now - 1.0 <= delivered <= now else now)
+                self.delivered[key].append(delivered)
         return keep
 
     def wait_for_publishers(self, timeout: float = 60.0) -> None:

@@ -17,7 +17,7 @@ import numpy as np
 
 from cospeech_ros.retarget.audit import LimitAudit
 from cospeech_ros.retarget.robot import RobotConfig
-from cospeech_ros.ros.stamps import to_ns, to_seconds
+from cospeech_ros.ros.stamps import received_ns, to_ns, to_seconds
 
 GESTURE_COUNTS = ('late_hops', 'skipped_frames', 'replanned', 'not_sent')
 CONTROLLER_COUNTS = ('accepted', 'rejected', 'limit_violations')
@@ -43,9 +43,8 @@ class PipelineWatch:
         node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 100)
 
     def _on_trajectory(self, msg, info) -> None:
-        now = self.node.get_clock().now().nanoseconds
-        received = info['received_timestamp']
-        arrival = received if now - 10**9 <= received <= now else now   # (a clock other than the system's)
+        on_clock_topic = self.node.get_parameter('use_sim_time').value
+        arrival = received_ns(None if on_clock_topic else info, self.node.get_clock().now().nanoseconds)
         positions = np.tile(self.robot.rest, (len(msg.points), 1))
         try:
             order = [self.index[name] for name in msg.joint_names]
