@@ -79,3 +79,16 @@ def test_landing_on_the_running_path_does_not_shorten_its_segment():
     positions = (0.004 * np.arange(1, 21) ** 1.5)[:, None] / 4
     assert a.receive(1.0, 1.0, times, positions) == []
     assert a.receive(1.249, 1.0, times, positions) == []
+
+
+def test_before_the_first_knot_the_controller_holds_where_it_started():
+    a = audit(0.3)
+    # lands at 1.0 and starts at 1.5: the controller holds 0.3 until then
+    assert a.receive(1.0, 1.5, [0.0, 0.5], [[0.3], [0.32]]) == []
+    position, velocity, _ = a.state(0.5)
+    np.testing.assert_array_equal(position, [0.3])
+    np.testing.assert_array_equal(velocity, [0.0])
+    # another landing a hair earlier (two messages' receive times out of order) is judged from
+    # there too: 0.3 -> 0.9 at once is a jump, not a comparison with NaN that finds nothing
+    found = a.receive(0.9999, 0.9, [0.0, 0.2], [[0.9], [0.9]])
+    assert 'jump' in kinds(found)

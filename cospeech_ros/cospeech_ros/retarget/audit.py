@@ -61,6 +61,8 @@ class LimitAudit:
         if t >= ts[-1]:
             return qs[-1].copy(), np.zeros(len(qs[-1])), np.inf
         i = int(np.searchsorted(ts, t, side='right')) - 1
+        if not np.isfinite(ts[i]):      # holding the initial position until the first knot
+            return qs[i].copy(), np.zeros(len(qs[i])), np.inf
         span = ts[i + 1] - ts[i]
         v = (qs[i + 1] - qs[i]) / span
         return qs[i] + v * (t - ts[i]), v, span
