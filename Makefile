@@ -11,7 +11,7 @@ help:
 	@echo "make demo    the main job on the bundled default"
 	@echo "make demo-speech  text -> the robot's speech (WAV) and its gestures, in sync, with the offsets"
 	@echo "make lint    ruff + xmllint only"
-	@echo "make model   rebuild the shipped models from scratch (CPU: 1 h 47 min measured on 2 AVX2 cores)"
+	@echo "make model   rebuild the shipped models from scratch (CPU: 2 h 16 min measured on 2 AVX2 cores)"
 	@echo "make eval    the paper's evaluation of those models -> docs/evaluation.md"
 	@echo "make bench   latency, quality vs lookahead, RTF, footprint, training speed -> docs/performance.md"
 

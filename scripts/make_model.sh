@@ -8,9 +8,9 @@
 # its checkpoint; it trains beside the baseline, then the unrolled run beside the plain CGAN,
 # one thread each. CGAN_SEEDS="0 1 2" adds plain-CGAN seeds (each with its own warm start) that
 # compete as one pool on dev. Each training resumes from its checkpoint, so an interrupted
-# `make model` continues. Its time depends on the CPU: 1 h 47 min measured (time make model)
-# on a 2-core AVX2-only EPYC in fp32 (docs/notes.md); `bench/bench_training.py --recipe`
-# adds it up on yours.
+# `make model` continues. Its time depends on the CPU: 2 h 16 min measured (time make model,
+# from a fresh clone, with the test suite running beside its first 48 minutes) on a 2-core
+# AVX2-only EPYC in fp32 (docs/notes.md); `bench/bench_training.py --recipe` adds it up on yours.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-out/model}
