@@ -18,6 +18,8 @@ from cospeech_ros_training.evaluation.known_answer import (
     frame_labels,
     known_answer_metrics,
     load_truth,
+    slope,
+    within_mode_slope,
 )
 from cospeech_ros_training.evaluation.page import TABLE3_BANDWIDTH, summary, write_markdown
 from cospeech_ros_training.evaluation.probes import hand_height_and_size, tone
@@ -209,6 +211,35 @@ def test_known_answer_metrics_detect_a_single_mode_model(synth):
     assert m['detector_accuracy_on_truth'] > 0.9
 
 
+def test_the_height_slope_on_f0_is_fitted_within_each_mode():
+    """A mode chosen by f0 with a fixed height per mode has a pooled slope and none within the
+    modes; heights that follow f0 alike in every mode, at other heights per mode, have that slope
+    within them whatever the pooled one."""
+    semitones = np.linspace(-6, 6, 13)
+    by_f0 = [(x, 90.0 if x > 0 else 80.0, 'right' if x > 0 else 'both') for x in semitones]
+    assert slope([(x, y) for x, y, _ in by_f0]) > 0.8
+    assert within_mode_slope(by_f0) == pytest.approx(0.0, abs=1e-12)
+    follows = [(x, 80.0 + 10 * (k % 2) + 1.2 * x, ('both', 'right')[k % 2])
+               for k, x in enumerate(semitones)]
+    assert within_mode_slope(follows) == pytest.approx(1.2)
+    assert np.isnan(within_mode_slope(follows[:2])) and np.isnan(within_mode_slope([]))
+
+
+def test_the_truths_raised_hands_follow_f0_within_every_mode(synth):
+    """The benchmark's teacher: the truth's within-mode slope is its hold height's 1.2 cm per
+    semitone (the hold key's +-2 cm jitter and the median over a phrase's frames aside)."""
+    meta = json.loads((synth / 'truth' / 'meta.json').read_text())
+    takes = load_truth(synth, [u['take'] for u in meta['utterances']])
+    truth = known_answer_metrics(takes, {t.name: t.samples for t in takes})['truth']
+    assert truth['height_slope_cm_per_semitone'] == pytest.approx(
+        gestures.HEIGHT_CM_PER_SEMITONE, abs=0.3)
+    assert np.isfinite(truth['pooled_height_slope_cm_per_semitone'])
+    # its strokes: 6 cm at 65 dB and more above, 0.8 of it downward, minus the hold's jitter
+    assert 3.0 < truth['stroke_size_cm'] < 12.0
+    held = {t.name: np.repeat(t.samples[:, 40:41], t.samples.shape[1], axis=1) for t in takes}
+    assert known_answer_metrics(takes, held)['model']['stroke_size_cm'] < 0.5
+
+
 def test_probe_tones_have_the_stated_prosody():
     for db in (40, 60, 75, 90):
         frames = extract_prosody(tone(150, db))
@@ -396,7 +427,7 @@ def test_selection_reads_dev_only_and_writes_the_choice_with_its_chunk_length(sy
     # and the mode shares behind each TV, the spread of the raised hands' heights beside the slope
     assert chosen['truth_mode_shares'] == pytest.approx(own['mode_shares'])
     heights = [h for t in truth for k in range(len(t.samples))
-               for _, h in _phrase_rows(t.samples[k, :len(t.prosody)], t)[0]]
+               for _, h, _ in _phrase_rows(t.samples[k, :len(t.prosody)], t)[0]]
     assert chosen['truth_raised_height_sd_cm'] == pytest.approx(np.std(heights)) and heights
     for c in chosen['candidates']:
         assert sum(c['mode_shares'].values()) == pytest.approx(1.0)
@@ -539,3 +570,25 @@ def test_warm_start_snapshots_are_reported_beside_the_choice_and_never_chosen(sy
     branched = {r['label']: r for r in evidence['references']}
     assert set(branched) == set(references)
     assert Path(branched['end of the warm start']['path']).parent.parent == tmp_path / 'run'
+
+    # a warm start continued by a branch with more of it ends where that branch does
+    config = dict(batch_size=4, snapshot_every=1, ema_decay=0.5, l1_warm_start_iterations=1,
+                  variety_samples=2)
+    Trainer(Dataset.load(tmp_path / 'data.npz'),
+            TrainConfig(variant='cgan', iterations=5, pretrain_iterations=5, **config),
+            tmp_path / 'longer', progress=False
+            ).run(branch=tmp_path / 'run' / 'checkpoints' / 'iteration-00003.pt', keep=(5,))
+    Trainer(Dataset.load(tmp_path / 'data.npz'),
+            TrainConfig(variant='cgan', iterations=6, pretrain_iterations=5, **config),
+            tmp_path / 'after', progress=False
+            ).run(branch=tmp_path / 'longer' / 'checkpoints' / 'iteration-00005.pt')
+    select_main([str(tmp_path / 'after'), '--dataset', str(tmp_path / 'data.npz'), '--corpus',
+                 str(synth), '-o', str(tmp_path / 'after' / 'chosen.safetensors'), '--runs',
+                 '1', '--warm-start'])
+    evidence = json.loads((tmp_path / 'after' / 'selection.json').read_text())
+    longer = {r['label']: Path(r['path']) for r in evidence['references']}
+    assert set(longer) == {'warm start 1', 'warm start 2', 'warm start 3', 'warm start 4',
+                           'end of the warm start', 'last iterate 6, no EMA'}
+    assert longer['end of the warm start'] == (tmp_path / 'longer' / 'snapshots'
+                                               / 'iteration-00005.safetensors')
+    assert longer['warm start 3'].parent.parent == tmp_path / 'run'

@@ -19,7 +19,7 @@ from cospeech_ros_training.data.prepare import (
     read_manifest,
     split_of,
 )
-from cospeech_ros_training.model.train import TrainConfig, Trainer
+from cospeech_ros_training.model.train import TrainConfig, Trainer, closest_draw_l1
 from cospeech_ros_training.motion.bvh import read_bvh, write_bvh
 from cospeech_ros_training.motion.joint_maps import bvh_to_poses
 from inputs import espeak, shared_path
@@ -31,7 +31,7 @@ from cospeech_ros.features.prosody import extract_prosody
 from cospeech_ros.model.bundle import load_bundle
 from cospeech_ros.model.generate import generate_from_audio
 from cospeech_ros.model.noise import chunk_index
-from cospeech_ros.motion.skeleton import bone_lengths
+from cospeech_ros.motion.skeleton import JOINT_NAMES, bone_lengths
 
 ALL_TRAIN = {'dev_fraction': 0.0, 'test_fraction': 0.0}
 
@@ -295,6 +295,74 @@ def test_relaxed_variety_loss_weighs_the_closest_draw_1_minus_eps_and_the_others
     for eps in (-0.1, 1.0):
         with pytest.raises(ValueError, match='variety_relaxation'):
             TrainConfig(variety_relaxation=eps)
+
+
+def test_winners_by_raised_hands_are_the_draws_that_raise_the_real_motions_hands():
+    """Per chunk, the draws whose raised-hand states mismatch the real one's on the fewest frames
+    (+ tolerance x frames) share the loss, whatever their L1: a closer draw that raises the
+    other hand does not count."""
+    real = torch.zeros(4, 1, 2)
+    fake = torch.stack([torch.full((4, 2), 0.1), torch.full((4, 2), 0.5),
+                        torch.full((4, 2), 0.3)], 1)                          # (T, K*B, D), K = 3
+    real_state = torch.tensor([[1., 0.]] * 4).unsqueeze(1)                   # the right hand up
+    fake_state = torch.stack([torch.tensor([[0., 1.]] * 4), torch.tensor([[1., 0.]] * 4),
+                              torch.tensor([[1., 0.]] * 3 + [[0., 0.]])], 1)
+    lengths = torch.tensor([4])
+    states = (fake_state, real_state)
+    # one chunk: draw 1 agrees on every frame, draw 2 misses one hand-frame, draw 0 all eight
+    assert closest_draw_l1(fake, real, lengths, 3, states=states).item() == pytest.approx(0.5)
+    assert closest_draw_l1(fake, real, lengths, 3, states=states,
+                           state_tolerance=0.25).item() == pytest.approx(0.4)
+    assert closest_draw_l1(fake, real, lengths, 3).item() == pytest.approx(0.1)
+    # chunks of two frames: in the second, draws 1 and 2 (one miss, within 0.5 x 2 frames) win
+    both = closest_draw_l1(fake, real, lengths, 3, chunk_frames=2, states=states,
+                           state_tolerance=0.5).item()
+    assert both == pytest.approx((2 * 0.4 + 2 * 0.4) / 4)
+    # velocity: draw 0 steps by 0.4 from frame 1 to 2, so that frame's error grows by w x 0.4
+    stepping = fake.clone()
+    stepping[2:, 0] += 0.4
+    assert closest_draw_l1(stepping[:, :1], real, lengths, 1, velocity_weight=2.0).item() == \
+        pytest.approx((0.1 + 0.1 + 1.3 + 0.5) / 4)
+    with pytest.raises(ValueError, match='variety_velocity_weight'):
+        TrainConfig(variant='cgan', variety_samples=3, variety_velocity_weight=-1.0)
+    with pytest.raises(ValueError, match='variety_raised_cm'):
+        TrainConfig(variant='cgan', variety_samples=3, variety_raised_cm=-1.0)
+    with pytest.raises(ValueError, match='variety_raised_cm'):
+        TrainConfig(variant='cgan', variety_samples=3, variety_raised_cm=8.0, variety_relaxation=0.1)
+
+
+def test_the_raised_hands_loss_in_training_is_its_numpy_recomputation(dataset, tmp_path):
+    """G's loss without D with variety_raised_cm: per 7-frame chunk the mean L1 of the draws
+    whose hands (scaled height columns above rest + 8 cm, rest = the training heights' 5th
+    percentile) are raised on the fewest frames other than the real motion's (+ 0.1 x frames)."""
+    loss, variety, _, real, lengths, fake = _warm_start_step(dataset, tmp_path,
+                                                             variety_raised_cm=8.0)
+    data = Dataset.load(dataset)
+    _, pose_scaler = fit_scalers(data)
+    columns = [3 * JOINT_NAMES.index(h) + 1 for h in ('RightHand', 'LeftHand')]
+    heights = np.concatenate([data.poses[i] for i in data.indices('train')])[:, columns]
+    above = np.percentile(heights, 5, axis=0) + 8.0
+    threshold = np.array(pose_scaler.data_min, dtype=np.float64)
+    threshold[columns] = above
+    threshold = pose_scaler.transform(threshold[None])[0, columns]
+    assert (real[..., columns] > threshold).any(), 'no hand is raised in the batch: nothing tested'
+    chosen, hard = [], []
+    for b in range(4):
+        n, total, total_hard = lengths[b], 0.0, 0.0
+        for s in range(0, n, 7):
+            e = min(s + 7, n)
+            l1 = np.array([np.abs(fake[s:e, j * 4 + b] - real[s:e, b]).mean(-1).sum()
+                           for j in range(3)])
+            miss = np.array([((fake[s:e, j * 4 + b, columns] > threshold)
+                              != (real[s:e, b, columns] > threshold)).sum() for j in range(3)])
+            winners = miss <= miss.min() + 0.1 * (e - s)
+            total += l1[winners].mean()
+            total_hard += l1.min()
+        chosen.append(total / n)
+        hard.append(total_hard / n)
+    assert variety == pytest.approx(np.mean(chosen), rel=1e-5)
+    assert loss == pytest.approx(0.5 * variety, rel=1e-5)
+    assert variety != pytest.approx(np.mean(hard), rel=1e-3)
 
 
 def test_draw_mean_loss_is_the_l1_of_the_mean_of_the_draws(dataset, tmp_path):

@@ -54,12 +54,15 @@ def references(run: Path, snapshots: list[tuple[Path, dict]],
     from cospeech_ros_training.model.networks import Generator
 
     out = {}
+    # the warm start's end is the last snapshot at its run's pretrain_iterations: a warm start
+    # continued by a branch with more of them ends where the branch does, not where it began
+    ends = [p for p, t in snapshots if t.get('iterations_done') == t.get('pretrain_iterations')]
+    end = ends[-1] if ends else None
     if warm_start:
         out |= {f'warm start {t["iterations_done"]}': p for p, t in snapshots
-                if t.get('iterations_done', 0) < t.get('pretrain_iterations', 0)}
-    warm = [p for p, t in snapshots if t.get('iterations_done') == t.get('pretrain_iterations')]
-    if warm:
-        out['end of the warm start'] = warm[0]
+                if t.get('iterations_done', 0) <= t.get('pretrain_iterations', 0) and p != end}
+    if end is not None:
+        out['end of the warm start'] = end
     checkpoint = run / 'checkpoint.pt'
     if snapshots and checkpoint.is_file():
         state = torch.load(checkpoint, map_location='cpu', weights_only=True)

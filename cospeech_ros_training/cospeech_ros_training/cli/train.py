@@ -50,6 +50,14 @@ def build_parser():
     p.add_argument('--variety-relaxation', type=float, default=defaults.variety_relaxation,
                    help='relaxed winner-takes-all: the other draws\' L1 counts with eps / (K - 1) '
                         'and the closest with 1 - eps (not in the paper; 0 = the hard minimum)')
+    p.add_argument('--variety-raised-cm', type=float, default=defaults.variety_raised_cm,
+                   help='winners of the variety loss: the draws that raise the same hands as '
+                        'the real motion (more than this many cm above rest), their mean L1 '
+                        '(not in the paper; 0 = the closest draw)')
+    p.add_argument('--variety-velocity-weight', type=float,
+                   default=defaults.variety_velocity_weight,
+                   help="weight of the L1 of the frame-to-frame motion beside the pose's in the "
+                        'variety loss (not in the paper; 0 = off)')
     p.add_argument('--draw-mean-weight', type=float, default=defaults.draw_mean_weight,
                    help='weight of the L1 of the draws\' mean in G\'s loss (not in the paper; '
                         'needs --variety-samples >= 2)')
@@ -123,6 +131,8 @@ def train(args):
                              variety_samples=args.variety_samples,
                              variety_weight=args.variety_weight,
                              variety_relaxation=args.variety_relaxation,
+                             variety_raised_cm=args.variety_raised_cm,
+                             variety_velocity_weight=args.variety_velocity_weight,
                              draw_mean_weight=args.draw_mean_weight,
                              cross_covariance_weight=args.cross_covariance_weight,
                              noise_chunk_frames=args.noise_chunk_frames,

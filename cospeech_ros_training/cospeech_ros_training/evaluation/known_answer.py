@@ -81,7 +81,10 @@ def mode_shares(modes: list[str]) -> dict[str, float]:
 
 
 def _phrase_rows(poses: np.ndarray, take: TruthTake) -> tuple[list, list]:
-    """(semitones above 150 Hz, raised-hand height) per phrase and (dB, stroke size) per peak."""
+    """(semitones, raised-hand height, mode) per phrase and (dB, stroke size) per peak.
+
+    Semitones above 150 Hz; the mode as detect_modes finds it.
+    """
     joints = as_joints(poses)
     heights, strokes = [], []
     for phrase, mode in zip(take.phrases, detect_modes(poses, take.phrases)):
@@ -91,7 +94,7 @@ def _phrase_rows(poses: np.ndarray, take: TruthTake) -> tuple[list, list]:
         first = int((phrase['start'] + 0.2) / FRAME_PERIOD)
         last = max(first + 1, int(phrase['end'] / FRAME_PERIOD))
         heights.append((12 * np.log2(phrase['f0'] / 150.0),
-                        float(np.median(joints[first:last][:, hands, 1]))))
+                        float(np.median(joints[first:last][:, hands, 1])), mode))
         p = gestures.Phrase(phrase['start'], phrase['end'], phrase['f0'])
         for t, db in gestures.find_peaks(take.prosody, p):
             k = int(t / FRAME_PERIOD)
@@ -109,6 +112,24 @@ def slope(rows: list[tuple[float, float]]) -> float:
     return float(np.polyfit(x, y, 1)[0])
 
 
+def within_mode_slope(rows: list[tuple[float, float, str]]) -> float:
+    """The slope of y on x fitted within each mode (one intercept per mode, one common slope).
+
+    The truth's hold height follows f0 in every mode alike, and its mode does not depend on f0.
+    A model that picks its mode by f0 (both hands for low phrases, the right hand higher for
+    high ones) has a pooled slope without its raised hands following f0 at all; within each
+    mode it has none.
+    """
+    by_mode: dict[str, list[tuple[float, float]]] = {}
+    for x, y, mode in rows:
+        by_mode.setdefault(mode, []).append((x, y))
+    centred = [np.array(r) - np.mean(r, axis=0) for r in by_mode.values() if len(r) >= 2]
+    if sum(len(c) for c in centred) < 3:
+        return float('nan')
+    x, y = np.concatenate(centred).T
+    return float(np.sum(x * y) / np.sum(x * x)) if np.any(x) else float('nan')
+
+
 def sample_metrics(takes: list[TruthTake], samples: dict[str, np.ndarray]) -> dict:
     """Mode shares, APD, slopes and beat consistency of K samples per take ({name: (K, T, 33)})."""
     modes, apd, heights, strokes, bc = [], [], [], [], []
@@ -124,11 +145,15 @@ def sample_metrics(takes: list[TruthTake], samples: dict[str, np.ndarray]) -> di
             bc.append(beat_consistency(beats, motion_beats(s)))
         apd.append(average_pairwise_distance(samples[take.name][:, :n]))
     return {'mode_shares': mode_shares(modes), 'apd_cm': float(np.mean(apd)),
-            'height_slope_cm_per_semitone': slope(heights),
+            'height_slope_cm_per_semitone': within_mode_slope(heights),
+            # the same pooled over the modes, reported beside it: what a mode chosen by f0 adds
+            'pooled_height_slope_cm_per_semitone': slope([(x, y) for x, y, _ in heights]),
             # the spread of those heights over phrases and samples: a model whose raised hands
             # all hold at one height has a low slope because its heights do not vary
-            'raised_height_sd_cm': float(np.std([h for _, h in heights])) if heights else float('nan'),
+            'raised_height_sd_cm': float(np.std([h for _, h, _ in heights])) if heights else float('nan'),
             'stroke_slope_cm_per_db': slope(strokes),
+            # beside it, the strokes' mean size: a model with no strokes at all has no slope
+            'stroke_size_cm': float(np.mean([size for _, size in strokes])) if strokes else float('nan'),
             'beat_consistency': float(np.nanmean(bc)) if bc else float('nan')}
 
 

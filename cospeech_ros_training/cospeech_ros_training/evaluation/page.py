@@ -40,7 +40,8 @@ TARGETS = (
            'speech, per frame (0: always the same motion)', "within ±20 % of the truth's",
            lambda model, truth, baseline: abs(model - truth) <= 0.2 * truth, 1),
     Target('height_slope_cm_per_semitone', 'hand height on f0 (cm per semitone)',
-           "how much higher the raised hands hold when the phrase's pitch is one semitone higher",
+           "how much higher the raised hands hold when the phrase's pitch is one semitone "
+           'higher, within the same mode (a mode chosen by pitch does not count)',
            "≥ 0.6 × the truth's", lambda model, truth, baseline: model >= 0.6 * truth),
     Target('stroke_slope_cm_per_db', 'stroke size on intensity (cm per dB)',
            'how much larger a beat stroke is when its syllable is one dB louder',
@@ -171,7 +172,8 @@ def write_markdown(result: dict, path: str | Path, command: str, method: str = '
     if 'known_answer' in result:
         lines += ['## Known-answer metrics', '',
                   '| model | right | left | both | none | TV to truth | APD cm | height slope cm/st | '
-                  'stroke slope cm/dB | beat consistency |', '| --- |' + ' --- |' * 9]
+                  'pooled over modes | stroke slope cm/dB | beat consistency |',
+                  '| --- |' + ' --- |' * 10]
         first = next(iter(result['known_answer'].values()))
         rows = [(TRUTH, first['truth'], 0.0)]
         rows += [(label, k['model'], k['mode_total_variation'])
@@ -181,10 +183,13 @@ def write_markdown(result: dict, path: str | Path, command: str, method: str = '
             lines.append(f'| {label} | {s["right"]:.2f} | {s["left"]:.2f} | {s["both"]:.2f} | '
                          f'{s["none"]:.2f} | {tv:.2f} | {m["apd_cm"]:.1f} | '
                          f'{m["height_slope_cm_per_semitone"]:.2f} | '
+                         f'{m.get("pooled_height_slope_cm_per_semitone", float("nan")):.2f} | '
                          f'{m["stroke_slope_cm_per_db"]:.2f} | '
                          f'{m["beat_consistency"]:.2f} |')
         lines += ['', 'Mode shares: the share of the test phrases in which the right, the left, both '
-                  'or no hands gesture (5 draws per utterance). '
+                  'or no hands gesture (5 draws per utterance). The height slope is fitted '
+                  'within each mode (one intercept per mode); pooled over the modes it also '
+                  'counts a mode chosen by pitch, which the truth never does. '
                   f'Mode detector accuracy on the annotated truth: '
                   f'{first["detector_accuracy_on_truth"]:.1%}.', '']
     if 'score_by_mode' in result:

@@ -42,6 +42,19 @@ class TrainConfig:
     # of following f0 (docs/notes.md); eps gives every draw a small pull toward every
     # target. 0 = the hard minimum (Social GAN).
     variety_relaxation: float = 0.0
+    # Winners by raised hands (ours, not in the paper): > 0 = per chunk the winners are the draws
+    # whose hands are raised (more than this many cm above their rest) on the same frames as
+    # the real motion's, or on the fewest others, and their mean L1 counts. With the plain
+    # minimum, draws that raise the same hands split the hold heights between them, so the
+    # noise picks a height the speech's f0 sets (docs/notes.md); here every draw that raises
+    # the real motion's hands is pulled onto its height, and the noise picks only which hands
+    # rise. 0 = the closest draw by the whole pose (Social GAN).
+    variety_raised_cm: float = 0.0
+    # Velocity in the variety loss (ours, not in the paper): each frame's L1 gets this many times
+    # the L1 of its frame-to-frame motion added, for choosing the closest draw and in its loss.
+    # The strokes on the intensity peaks are dips of a few frames that the pose L1 hardly sees
+    # (no model learned them, docs/notes.md); their velocity is large. 0 = off.
+    variety_velocity_weight: float = 0.0
     # Draw-mean loss (ours, not in the paper): the L1 error of the mean of those draws, with
     # this weight. The closest-draw term lets the noise choose a draw's hand height, so G can
     # ignore f0 (docs/notes.md: no GAN follows it); the draws' mean is pulled onto the
@@ -115,6 +128,13 @@ class TrainConfig:
             raise ValueError(f'noise_pause_frames must be >= 0, got {self.noise_pause_frames}')
         if not 0 <= self.variety_relaxation < 1:
             raise ValueError(f'variety_relaxation must be in [0, 1), got {self.variety_relaxation}')
+        if self.variety_raised_cm < 0 or (self.variety_raised_cm and self.variety_relaxation):
+            raise ValueError(f'variety_raised_cm must be >= 0 and cannot go with '
+                             f'variety_relaxation, got {self.variety_raised_cm} with '
+                             f'{self.variety_relaxation}')
+        if self.variety_velocity_weight < 0:
+            raise ValueError(f'variety_velocity_weight must be >= 0, got '
+                             f'{self.variety_velocity_weight}')
         if self.draw_mean_weight < 0 or (self.draw_mean_weight and self.variety_samples < 2):
             raise ValueError(f'draw_mean_weight must be >= 0 and needs variety_samples >= 2, '
                              f'got {self.draw_mean_weight} with {self.variety_samples}')

@@ -33,6 +33,7 @@ from tqdm import tqdm
 
 from cospeech_ros.model.bundle import build_meta, save_bundle
 from cospeech_ros.model.noise import chunk_index
+from cospeech_ros.motion.skeleton import JOINT_NAMES
 from cospeech_ros_training.data.dataset import Dataset, fit_scalers
 from cospeech_ros_training.model.networks import Discriminator, Generator
 from cospeech_ros_training.model.settings import TrainConfig
@@ -217,6 +218,28 @@ class SequenceBatcher:
         return torch.as_tensor(self._local_ids(), device=self.device)
 
 
+# training settings added after bundles were shipped: in a bundle's header only when set
+WRITTEN_ONLY_WHEN_SET = ('noise_pause_frames', 'variety_raised_cm', 'variety_velocity_weight')
+HANDS = ('RightHand', 'LeftHand')
+REST_PERCENTILE = 5.0
+# how many more frames x hands than the closest a draw's raised hands may differ on (per frame
+# of the chunk) and still be a winner: a hand that rises a frame or two later agrees
+RAISED_STATE_TOLERANCE = 0.1
+
+
+def raised_hand_thresholds(poses: list[np.ndarray], scaler, raised_cm: float
+                           ) -> tuple[list[int], np.ndarray]:
+    """The hands' height columns of a pose, and `raised_cm` above each hand's rest in scaled units.
+
+    A hand's rest is its REST_PERCENTILE-th height over `poses` (unscaled (T, 33) takes).
+    """
+    columns = [3 * JOINT_NAMES.index(hand) + 1 for hand in HANDS]
+    heights = np.concatenate(poses)[:, columns]
+    threshold = np.asarray(scaler.data_min, dtype=np.float64).copy()
+    threshold[columns] = np.percentile(heights, REST_PERCENTILE, axis=0) + raised_cm
+    return columns, scaler.transform(threshold[None])[0, columns].astype(np.float32)
+
+
 def frame_mask(steps: int, lengths: torch.Tensor) -> torch.Tensor:
     """(T, B) True on each take's real frames, False on the padding."""
     return torch.arange(steps, device=lengths.device).unsqueeze(1) < lengths.unsqueeze(0)
@@ -230,32 +253,64 @@ def masked_mean(per_frame: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
     return ((per_frame * mask).sum(0) / lengths.to(per_frame.dtype)).mean()
 
 
+def _chunk_sums(per_frame: torch.Tensor, chunk_frames: int,
+                chunk_ids: torch.Tensor | None) -> torch.Tensor:
+    """(T, K, B) per-frame values -> (C, K, B) sums per noise chunk (numbered, or fixed)."""
+    steps, draws, batch = per_frame.shape
+    if chunk_ids is not None:
+        index = chunk_ids.unsqueeze(1).expand(steps, draws, batch)
+        return per_frame.new_zeros((int(chunk_ids.max()) + 1, draws, batch)).scatter_add(
+            0, index, per_frame)
+    chunk = chunk_frames or steps
+    chunks = -(-steps // chunk)
+    per_frame = F.pad(per_frame, (0, 0, 0, 0, 0, chunks * chunk - steps))
+    return per_frame.view(chunks, chunk, draws, batch).sum(1)
+
+
 def closest_draw_l1(fake: torch.Tensor, real: torch.Tensor, lengths: torch.Tensor, draws: int,
                     chunk_frames: int = 0, relaxation: float = 0.0,
-                    chunk_ids: torch.Tensor | None = None) -> torch.Tensor:
+                    chunk_ids: torch.Tensor | None = None,
+                    states: tuple[torch.Tensor, torch.Tensor] | None = None,
+                    state_tolerance: float = 0.0, velocity_weight: float = 0.0) -> torch.Tensor:
     """Best-of-K L1: fake (T, K*B, D) with draw j of take b at column j * B + b, real (T, B, D).
 
     Per chunk of `chunk_frames` (0 = the whole take), or per numbered chunk of `chunk_ids`
     (T, B), the draw nearest the real motion counts (with 1 - `relaxation`, the others with
     `relaxation` / (K - 1)); the result is the mean over each take's real frames, then over the
     batch.
+
+    With `states` (the draws' and the real motion's discrete per-frame states, (T, K*B, S) and
+    (T, B, S) of 0/1) the winners of a chunk are instead the draws whose states differ from the
+    real one's on the fewest frames (within `state_tolerance` x the chunk's frames of the
+    fewest), and their mean L1 counts: draws that agree on the state all learn the real motion
+    given the speech, so the noise cannot pick what the speech determines.
+
+    `velocity_weight` adds that many times the L1 of the frame-to-frame motion (frame t - 1
+    to t, from the second frame on) to each frame's: a stroke is a few frames' dip that moves
+    the pose little but its velocity much.
     """
     steps, batch = real.shape[0], real.shape[1]
-    per_frame = (fake - real.repeat(1, draws, 1)).abs().mean(-1)                  # (T, K*B)
-    per_frame = per_frame.view(steps, draws, batch) * frame_mask(steps, lengths).unsqueeze(1)
-    if chunk_ids is not None:
-        index = chunk_ids.unsqueeze(1).expand(steps, draws, batch)
-        per_chunk = per_frame.new_zeros((int(chunk_ids.max()) + 1, draws, batch)).scatter_add(
-            0, index, per_frame)                                                  # (C, K, B)
+    mask = frame_mask(steps, lengths).unsqueeze(1)                                # (T, 1, B)
+    target = real.repeat(1, draws, 1)
+    per_frame = (fake - target).abs().mean(-1)                                    # (T, K*B)
+    if velocity_weight:
+        motion = ((fake[1:] - fake[:-1]) - (target[1:] - target[:-1])).abs().mean(-1)
+        per_frame = per_frame + velocity_weight * F.pad(motion, (0, 0, 1, 0))
+    per_chunk = _chunk_sums(per_frame.view(steps, draws, batch) * mask, chunk_frames,
+                            chunk_ids)                                            # (C, K, B)
+    if states is not None:
+        fake_state, real_state = states
+        mismatch = (fake_state - real_state.repeat(1, draws, 1)).abs().sum(-1)
+        mismatch = _chunk_sums(mismatch.view(steps, draws, batch) * mask, chunk_frames, chunk_ids)
+        frames = _chunk_sums(mask.to(per_frame.dtype), chunk_frames, chunk_ids)   # (C, 1, B)
+        winners = (mismatch <= mismatch.min(1, keepdim=True).values
+                   + state_tolerance * frames).to(per_chunk.dtype)
+        best = (per_chunk * winners).sum(1) / winners.sum(1)
     else:
-        chunk = chunk_frames or steps
-        chunks = -(-steps // chunk)
-        per_frame = F.pad(per_frame, (0, 0, 0, 0, 0, chunks * chunk - steps))
-        per_chunk = per_frame.view(chunks, chunk, draws, batch).sum(1)            # (C, K, B)
-    best = per_chunk.min(1).values
-    if relaxation and draws > 1:
-        others = (per_chunk.sum(1) - best) / (draws - 1)
-        best = (1 - relaxation) * best + relaxation * others
+        best = per_chunk.min(1).values
+        if relaxation and draws > 1:
+            others = (per_chunk.sum(1) - best) / (draws - 1)
+            best = (1 - relaxation) * best + relaxation * others
     best = best.sum(0)                                                            # (B,)
     return (best / lengths.to(best.dtype)).mean()
 
@@ -340,6 +395,9 @@ class Trainer:
                          config.noise_pause_frames) for i in train]
             if config.noise_pause_frames else None)
         self.batcher.local_size(config.batch_size)      # fails early when it does not split
+        if config.variety_raised_cm:
+            self.raised_columns, self.raised_thresholds = raised_hand_thresholds(
+                [dataset.poses[i] for i in train], self.pose_scaler, config.variety_raised_cm)
         noise = 0 if config.variant == 'deterministic' else config.noise_size
         self.G = Generator(noise_size=noise, hidden_size=config.hidden_size).to(self.device)
         betas = (config.beta1, config.beta2)
@@ -421,9 +479,13 @@ class Trainer:
         if cfg.variant != 'deterministic':
             loss = masked_bce(logits, 1.0, lengths) if adversarial else 0.0
             if draws:
+                states = None
+                if cfg.variety_raised_cm:
+                    states = (self._raised(fake.detach().float()), self._raised(real))
                 variety = closest_draw_l1(fake.float(), real, lengths[:real.shape[1]], draws,
                                           cfg.noise_chunk_frames, cfg.variety_relaxation,
-                                          self.batcher.local_chunk_ids())
+                                          self.batcher.local_chunk_ids(), states,
+                                          RAISED_STATE_TOLERANCE, cfg.variety_velocity_weight)
                 loss = loss + cfg.variety_weight * variety
                 if cfg.draw_mean_weight and draws > 1:
                     loss = loss + cfg.draw_mean_weight * draw_mean_l1(
@@ -442,6 +504,11 @@ class Trainer:
         if variety is None:
             return self._mean_over_processes(loss.item())[0], None
         return self._mean_over_processes(loss.item(), variety.item())
+
+    def _raised(self, poses: torch.Tensor) -> torch.Tensor:
+        """(T, B, 33) scaled poses -> (T, B, 2): 1 where a hand is raised (variety_raised_cm)."""
+        thresholds = torch.as_tensor(self.raised_thresholds, dtype=poses.dtype, device=poses.device)
+        return (poses[..., self.raised_columns] > thresholds).to(poses.dtype)
 
     @property
     def shipped_generator(self) -> Generator:
@@ -597,10 +664,11 @@ class Trainer:
         kind = 'deterministic' if self.config.variant == 'deterministic' else 'cgan'
         training = dataclasses.asdict(self.config) | {'iterations_done': self.iteration,
                                                       'weights': 'ema' if self.G_ema else 'last'}
-        if not self.config.noise_pause_frames:
-            # written only when set: a bundle trained with fixed chunks stays the very file it was
-            # before the option existed (the shipped bundles are make model's, byte for byte)
-            del training['noise_pause_frames']
+        for option in WRITTEN_ONLY_WHEN_SET:
+            # a bundle trained without the option stays the very file it was before the option
+            # existed (the shipped bundles are make model's, byte for byte)
+            if not training[option]:
+                del training[option]
         if self.branched_from:
             training['branched_from'] = self.branched_from
         provenance = {'dataset': self.dataset.provenance.get('settings', {}),
