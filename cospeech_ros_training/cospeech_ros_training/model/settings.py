@@ -48,12 +48,14 @@ class TrainConfig:
     # minimum, draws that raise the same hands split the hold heights between them, so the
     # noise picks a height the speech's f0 sets (docs/notes.md); here every draw that raises
     # the real motion's hands is pulled onto its height, and the noise picks only which hands
-    # rise. 0 = the closest draw by the whole pose (Social GAN).
+    # rise. On the benchmark it did not make the heights follow f0 (docs/notes.md). 0 = the
+    # closest draw by the whole pose (Social GAN).
     variety_raised_cm: float = 0.0
     # Velocity in the variety loss (ours, not in the paper): each frame's L1 gets this many times
     # the L1 of its frame-to-frame motion added, for choosing the closest draw and in its loss.
     # The strokes on the intensity peaks are dips of a few frames that the pose L1 hardly sees
-    # (no model learned them, docs/notes.md); their velocity is large. 0 = off.
+    # (no model makes them, docs/notes.md); their velocity is large. On the benchmark it did not
+    # make strokes either. 0 = off.
     variety_velocity_weight: float = 0.0
     # Draw-mean loss (ours, not in the paper): the L1 error of the mean of those draws, with
     # this weight. The closest-draw term lets the noise choose a draw's hand height, so G can
