@@ -1,11 +1,12 @@
-"""ROS graphs of their own for the tests and benchmarks: a domain no other run on this machine
-uses, localhost discovery, temp logs, and the installed nodes as child processes (as a robot or
-`ros2 launch` runs them, on machines without `ros2 launch`)."""
+"""ROS graphs of their own for the tests and benchmarks: a domain no other run holds and no
+node answers on, localhost discovery, temp logs, and the installed nodes as child processes (as
+a robot or `ros2 launch` runs them, on machines without `ros2 launch`)."""
 
 from __future__ import annotations
 
 import fcntl
 import os
+import secrets
 import signal
 import subprocess
 import sys
@@ -18,28 +19,52 @@ from cospeech_ros.launch_description import default_params_file
 
 # 1..101 are the domains whose DDS ports do not overlap the Linux ephemeral range
 DOMAINS = range(1, 102)
+PROBE_S = 1.5        # a new participant hears every existing one within its first announcements
 _held_domain: tuple | None = None
 
 
 def run_domain_id() -> int:
-    """This process's ROS domain: the first that no other test or benchmark run on this machine
-    holds (an flock on a file per domain, held until the process exits), so two runs at once
-    never see each other's nodes, as a random pick from 1-100 sometimes did."""
+    """This process's ROS domain: one that no other test or benchmark run holds and no ROS node
+    answers on, held until the process exits.
+
+    The lock file per domain keeps two runs on this machine apart (as a random pick from 1-100
+    sometimes did not); the probe keeps apart runs whose lock files this one cannot see, such as
+    containers sharing the host's network and shared memory. The search starts at a random
+    domain, so two such runs starting together rarely probe the same one.
+    """
     global _held_domain
     if _held_domain is None:
-        for domain in DOMAINS:
+        start = secrets.randbelow(len(DOMAINS))
+        for domain in [*DOMAINS[start:], *DOMAINS[:start]]:
             lock = open(Path(tempfile.gettempdir()) / f'cospeech_ros-domain-{domain}.lock', 'w')
             try:
                 fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
                 lock.close()
                 continue
+            if nodes_answering(domain):
+                lock.close()
+                continue
             _held_domain = (lock, domain)
             break
         else:
             raise RuntimeError(f'every ROS domain in {DOMAINS.start}-{DOMAINS.stop - 1} is held by '
-                               f'another test or benchmark run on this machine: wait for them')
+                               f'another test or benchmark run, or has ROS nodes on it: wait for them')
     return _held_domain[1]
+
+
+def nodes_answering(domain: int) -> list[str]:
+    """The ROS nodes a probe node on `domain` (localhost discovery) sees within PROBE_S."""
+    probe = 'cospeech_ros_domain_probe'
+    code = (f'import time, rclpy\nrclpy.init()\nnode = rclpy.create_node({probe!r})\n'
+            f'time.sleep({PROBE_S})\n'
+            f'print(*(n for n, _ in node.get_node_names_and_namespaces() if n != {probe!r}))\n')
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    result = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True, text=True,
+                            timeout=60)
+    if result.returncode:
+        raise RuntimeError(f'the probe of ROS domain {domain} failed: {result.stderr[-2000:]}')
+    return result.stdout.split()
 
 
 def isolated_ros_env(log_dir) -> dict:

@@ -18,15 +18,16 @@ T = TypeVar('T')
 POLL_S = 0.02
 
 
-def wait_until(condition: Callable[[], T], timeout: float, what: str) -> T:
-    """condition()'s first truthy value; AssertionError naming `what` after `timeout` s."""
+def wait_until(condition: Callable[[], T], timeout: float, what: str | Callable[[], str]) -> T:
+    """condition()'s first truthy value; AssertionError naming `what` after `timeout` s (a
+    callable `what` is asked then, so the message can say what was missing at the deadline)."""
     deadline = time.monotonic() + timeout
     while True:
         value = condition()
         if value:
             return value
         if time.monotonic() > deadline:
-            raise AssertionError(f'{what}: not within {timeout:g} s')
+            raise AssertionError(f'{what() if callable(what) else what}: not within {timeout:g} s')
         time.sleep(POLL_S)
 
 

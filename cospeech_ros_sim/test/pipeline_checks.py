@@ -118,27 +118,41 @@ def wait_for_arm_status(log: TopicLog, timeout: float = 20.0) -> dict:
     return wait_until(log.arm_status, timeout, 'a status from sim_arm_node (is it running?)')
 
 
-def settled_after_speech(log: TopicLog, finished: float) -> bool:
-    """The outputs of an utterance whose last chunk went out at `finished` are complete: the
-    stream's last Prosody frames came (prosody_node flushes once the audio stops), the last
-    trajectory brings the arm to rest and nothing new came for a second after both, and a
-    status message came after that motion ended, so its counters include all of it."""
+def unsettled_after_speech(log: TopicLog, finished: float) -> str:
+    """What the outputs of an utterance whose last chunk went out at `finished` still lack, or
+    '' once they are complete: the stream's last Prosody frames came (prosody_node flushes once
+    the audio stops), the last trajectory brings the arm to rest and nothing new came for a
+    second after both, and a status message came after that motion ended, so its counters
+    include all of it."""
     got = log.snapshot()
+    now = time.monotonic()
     # prosody_node flushes a stream IDLE_FLUSH_S after its last chunk (by its own rule)
-    if time.monotonic() < finished + IDLE_FLUSH_S + 0.5 or not got['trajectory'] or not got['status']:
-        return False
+    if now < finished + IDLE_FLUSH_S + 0.5:
+        return 'the flush of the last Prosody frames'
+    if not got['trajectory']:
+        return f'a trajectory (none came; {len(got["prosody"])} Prosody frames did)'
+    if not got['status']:
+        return 'a status from sim_arm_node'
     last_frame = got['prosody'][-1][0] if got['prosody'] else finished
     arrived, last = got['trajectory'][-1]
     ends = arrived + to_seconds(last.points[-1].time_from_start)
-    at_rest = np.abs(np.array(last.points[-1].positions) - ROBOT.rest).max() <= MOVED
+    off_rest = np.abs(np.array(last.points[-1].positions) - ROBOT.rest).max()
+    if off_rest > MOVED:
+        return (f'the arm back at rest (the last of {len(got["trajectory"])} trajectories, '
+                f'{now - arrived:.1f} s ago, ends {off_rest:.3f} rad from it)')
     # quiet for a second after the flush (an arm already at rest gets no new trajectory)
-    quiet = time.monotonic() - max(arrived, last_frame) > 1.0
-    return quiet and at_rest and got['status'][-1][0] > ends
+    if now - max(arrived, last_frame) <= 1.0:
+        return (f'a quiet second (the last trajectory came {now - arrived:.1f} s ago, the last '
+                f'Prosody frame {now - last_frame:.1f} s ago)')
+    if got['status'][-1][0] <= ends:
+        return (f'a status after the motion ended (the last came {now - got["status"][-1][0]:.1f} '
+                f's ago, the motion ended {now - ends:.1f} s ago)')
+    return ''
 
 
 def play_and_collect(node, log: TopicLog, bag, settle: float = 3.5, rate: float = 1.0) -> Run:
     """Replay `bag` from `node` (its executor must be spinning) and collect the outputs until
-    the utterance has settled (`settled_after_speech`), which must happen within `settle` s
+    the utterance has settled (`unsettled_after_speech`), which must happen within `settle` s
     after the last chunk plus a margin for a loaded machine (the time bounds themselves are
     checked on the arrival times, by the check_* functions)."""
     before = wait_for_arm_status(log)
@@ -153,9 +167,18 @@ def play_and_collect(node, log: TopicLog, bag, settle: float = 3.5, rate: float 
     finally:
         player.close()
     finished = time.monotonic()
-    wait_until(lambda: settled_after_speech(log, finished), settle + 20,
-               'the last Prosody frames, the arm back at rest and a status after it')
+    wait_until(lambda: not unsettled_after_speech(log, finished), settle + 20,
+               lambda: f'the utterance settled: still missing {unsettled_after_speech(log, finished)}'
+                       f' ({graph(node)})')
     return Run(log.snapshot(), before, log.arm_status(), played, started, log.delivered_trajectories())
+
+
+def graph(node) -> str:
+    """Who is on the test's ROS graph: its nodes and each output topic's publishers (more than
+    the pipeline's own means another run shares the domain)."""
+    names = sorted(n for n, _ in node.get_node_names_and_namespaces())
+    counts = {topic: node.count_publishers(topic) for _, topic in TopicLog.TOPICS.values()}
+    return f'nodes {names}, publishers {counts}'
 
 
 def wait_for_status(node, name: str, condition, what: str, timeout: float = 30.0) -> dict:

@@ -66,7 +66,12 @@ def replay(pipeline, name: str, audio: Audio, chunk_s: float = CHUNK_S):
     bag = tmp / f'{name}_bag'
     if not bag.exists():
         write_audio_bag(audio, bag, chunk_s=chunk_s, start_ns=START_NS)
-    run = play_and_collect(node, log, bag)
+    try:
+        run = play_and_collect(node, log, bag)
+    except AssertionError as missing:
+        raise AssertionError(f'{missing}\n' + '\n'.join(
+            f'--- {p.name} ({"running" if p.alive else "exited"}), the end of its log:\n'
+            f'{p.output()[-1500:]}' for p in nodes.values())) from None
     for process in nodes.values():
         assert process.alive, f'{process.name} exited:\n{process.output()}'
     return run
