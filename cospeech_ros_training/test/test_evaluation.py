@@ -429,7 +429,13 @@ def test_selection_reads_dev_only_and_writes_the_choice_with_its_chunk_length(sy
     heights = [h for t in truth for k in range(len(t.samples))
                for _, h, _ in _phrase_rows(t.samples[k, :len(t.prosody)], t)[0]]
     assert chosen['truth_raised_height_sd_cm'] == pytest.approx(np.std(heights)) and heights
+    # the strokes' mean size beside them: the truth's beats are centimetres deep
+    strokes = [size for t in truth for k in range(len(t.samples))
+               for _, size in _phrase_rows(t.samples[k, :len(t.prosody)], t)[1]]
+    assert chosen['truth_stroke_size_cm'] == pytest.approx(np.mean(strokes))
+    assert np.mean(strokes) > 1.0
     for c in chosen['candidates']:
+        assert c['stroke_size_cm'] is not None
         assert sum(c['mode_shares'].values()) == pytest.approx(1.0)
         truth_shares = chosen['truth_mode_shares']
         assert c['mode_tv'] == pytest.approx(0.5 * sum(abs(v - truth_shares[m])
@@ -460,6 +466,7 @@ def test_selection_reads_dev_only_and_writes_the_choice_with_its_chunk_length(sy
     printed = capsys.readouterr().out
     assert '/'.join(f'{v:.2f}' for v in evidence['truth_mode_shares'].values()) in printed
     assert '/'.join(f'{v:.2f}' for v in evidence['chosen']['mode_shares'].values()) in printed
+    assert f'stroke size {evidence["truth_stroke_size_cm"]:.2f} cm' in printed
     bundle = load_bundle(tmp_path / 'chosen.safetensors')
     assert bundle.chunk_frames == (evidence['chosen']['chunk_frames'] or 0)
     assert bundle.pause_frames == (evidence['chosen']['pause_frames'] or 0)

@@ -97,7 +97,8 @@ def print_table(result) -> None:
 
     hs = selection.REPORTED_BANDWIDTHS_CM
     print(f'{"candidate":<34} {"F":>6} ' + ' '.join(f'{f"KDE {h:g} cm":>11}' for h in hs)
-          + f' {"mode TV":>8} {"r/l/b/none":>19} {"APD cm":>7} {"f0 slope":>8} {"height sd":>9}')
+          + f' {"mode TV":>8} {"r/l/b/none":>19} {"APD cm":>7} {"f0 slope":>8} {"height sd":>9}'
+          + f' {"stroke cm":>9}')
     rows = result.candidates + ([result.baseline] if result.baseline else []) + result.references
     for c in rows:
         mark = ' <- chosen' if c is result.chosen else ''
@@ -105,13 +106,15 @@ def print_table(result) -> None:
         apd = '' if c.apd_cm is None else f'{c.apd_cm:.1f}'
         f0 = '' if c.f0_slope is None else f'{c.f0_slope:.2f}'
         sd = '' if c.raised_height_sd_cm is None else f'{c.raised_height_sd_cm:.1f}'
+        stroke = '' if c.stroke_size_cm is None else f'{c.stroke_size_cm:.2f}'
         print(f'{c.label:<34} {c.schedule:>6} ' + ' '.join(f'{c.kde[h]:11.1f}' for h in hs)
-              + f' {tv:>8} {shares_text(c.mode_shares):>19} {apd:>7} {f0:>8} {sd:>9}{mark}')
+              + f' {tv:>8} {shares_text(c.mode_shares):>19} {apd:>7} {f0:>8} {sd:>9} {stroke:>9}{mark}')
     truth = result.truth_metrics
     if truth:
         print(f'the truth on dev: mode shares {shares_text(truth["mode_shares"])}, f0 slope '
               f'{truth["height_slope_cm_per_semitone"]:.2f} cm/semitone, raised-hand height sd '
-              f'{truth["raised_height_sd_cm"]:.1f} cm (reported, not criteria)')
+              f'{truth["raised_height_sd_cm"]:.1f} cm, stroke size {truth["stroke_size_cm"]:.2f} cm '
+              f'(reported, not criteria)')
 
 
 def build_parser():

@@ -11,10 +11,10 @@ the dev split, never on test (docs/evaluation.md states it):
   variation `MAX_MODE_TV` of the truth's qualify, or, when none is, those within
   `MODE_TV_TOLERANCE` of the lowest TV (the sampling noise of a TV on a few dev takes).
 
-The highest KDE among the qualified wins. The other common bandwidths, the APD and the hand
-height's slope on f0 are reported beside it (not criteria), and a baseline given is measured
-the same way, so "does it beat the baseline on dev" is a row
-of the same table.
+The highest KDE among the qualified wins. The other common bandwidths, the APD, the hand
+height's slope on f0 and the beat strokes' mean size are reported beside it (not criteria), and
+a baseline given is measured the same way, so "does it beat the baseline on dev" is a row of
+the same table.
 """
 
 from __future__ import annotations
@@ -59,6 +59,7 @@ class Candidate:
     f0_slope: float | None = None  # hand height on f0, cm/semitone: reported, not a criterion
     mode_shares: dict[str, float] | None = None     # reported beside the TV they make
     raised_height_sd_cm: float | None = None         # reported beside the f0 slope
+    stroke_size_cm: float | None = None   # the strokes' mean size at intensity peaks: reported
     pause_frames: int | None = None   # chunks start at phrase onsets (None: fixed chunks)
 
     @property
@@ -95,7 +96,8 @@ class Selection:
                     'pause_frames': c.pause_frames,
                     'kde': {f'{h:g}': v for h, v in c.kde.items()}, 'mode_tv': c.mode_tv,
                     'apd_cm': c.apd_cm, 'f0_slope': c.f0_slope, 'mode_shares': c.mode_shares,
-                    'raised_height_sd_cm': c.raised_height_sd_cm}
+                    'raised_height_sd_cm': c.raised_height_sd_cm,
+                    'stroke_size_cm': c.stroke_size_cm}
         return {'criterion': f'max dev KDE log-likelihood at {BANDWIDTH_CM:g} cm among '
                              f'candidates with dev mode TV <= max({MAX_MODE_TV}, lowest TV + '
                              f'{MODE_TV_TOLERANCE})',
@@ -105,6 +107,7 @@ class Selection:
                 'truth_f0_slope': self.truth_metrics.get('height_slope_cm_per_semitone'),
                 'truth_mode_shares': self.truth_metrics.get('mode_shares'),
                 'truth_raised_height_sd_cm': self.truth_metrics.get('raised_height_sd_cm'),
+                'truth_stroke_size_cm': self.truth_metrics.get('stroke_size_cm'),
                 'candidates': [row(c) for c in self.candidates],
                 'references': [row(c) for c in self.references]}
 
@@ -152,6 +155,7 @@ class DevJudge:
             candidate.f0_slope = known['model']['height_slope_cm_per_semitone']
             candidate.mode_shares = known['model']['mode_shares']
             candidate.raised_height_sd_cm = known['model']['raised_height_sd_cm']
+            candidate.stroke_size_cm = known['model']['stroke_size_cm']
         return candidate
 
 
