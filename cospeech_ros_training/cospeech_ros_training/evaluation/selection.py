@@ -60,6 +60,7 @@ class Candidate:
     mode_shares: dict[str, float] | None = None     # reported beside the TV they make
     raised_height_sd_cm: float | None = None         # reported beside the f0 slope
     stroke_size_cm: float | None = None   # the strokes' mean size at intensity peaks: reported
+    stroke_slope: float | None = None     # and its slope on the peak's intensity, cm/dB
     pause_frames: int | None = None   # chunks start at phrase onsets (None: fixed chunks)
 
     @property
@@ -97,7 +98,7 @@ class Selection:
                     'kde': {f'{h:g}': v for h, v in c.kde.items()}, 'mode_tv': c.mode_tv,
                     'apd_cm': c.apd_cm, 'f0_slope': c.f0_slope, 'mode_shares': c.mode_shares,
                     'raised_height_sd_cm': c.raised_height_sd_cm,
-                    'stroke_size_cm': c.stroke_size_cm}
+                    'stroke_size_cm': c.stroke_size_cm, 'stroke_slope': c.stroke_slope}
         return {'criterion': f'max dev KDE log-likelihood at {BANDWIDTH_CM:g} cm among '
                              f'candidates with dev mode TV <= max({MAX_MODE_TV}, lowest TV + '
                              f'{MODE_TV_TOLERANCE})',
@@ -156,6 +157,7 @@ class DevJudge:
             candidate.mode_shares = known['model']['mode_shares']
             candidate.raised_height_sd_cm = known['model']['raised_height_sd_cm']
             candidate.stroke_size_cm = known['model']['stroke_size_cm']
+            candidate.stroke_slope = known['model']['stroke_slope_cm_per_db']
         return candidate
 
 
