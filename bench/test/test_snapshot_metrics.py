@@ -47,11 +47,15 @@ def test_a_row_per_snapshot_with_the_known_answer_figures_of_its_draws(tmp_path,
                                                               nan_ok=True)
         assert row['f0_slope'] == pytest.approx(known['model']['height_slope_cm_per_semitone'], nan_ok=True)
         assert row['mode_tv'] == pytest.approx(known['mode_total_variation'])
-    saved = json.loads((tmp_path / 'rows.json').read_text())
+    saved = json.loads((tmp_path / 'rows.json').read_text())['references']
     assert saved['truth']['stroke_size_cm'] == pytest.approx(known['truth']['stroke_size_cm'])
     assert saved['truth']['stroke_size_cm'] > 0
-    printed = capsys.readouterr().out
-    assert f'{saved["truth"]["stroke_size_cm"]:9.2f}' in printed.splitlines()[-2]
+    # the L1 optimum's: one motion per take, each frame the median of the truth's draws
+    median = known_answer_metrics(truth, {t.name: np.median(t.samples, axis=0)[None] for t in truth})
+    assert saved['truth median']['stroke_size_cm'] == pytest.approx(median['model']['stroke_size_cm'])
+    printed = capsys.readouterr().out.splitlines()
+    assert f'{saved["truth"]["stroke_size_cm"]:9.2f}' in printed[-3]
+    assert f'{saved["truth median"]["stroke_size_cm"]:9.2f}' in printed[-2]
     assert (tmp_path / 'plot.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
 
 
