@@ -114,7 +114,7 @@ def main(argv=None) -> list[dict]:
     p.add_argument('--no-progress', action='store_true')
     args = p.parse_args(argv)
     rows, references = measure(args.run, args.dataset, args.corpus, args.chunk_frames or None,
-                          args.phrase_pauses or None, args.kde_runs, not args.no_progress)
+                               args.phrase_pauses or None, args.kde_runs, not args.no_progress)
     print_rows(rows, references)
     if args.plot:
         plot(rows, references, args.plot)

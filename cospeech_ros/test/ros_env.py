@@ -36,11 +36,8 @@ def run_domain_id() -> int:
     if _held_domain is None:
         start = secrets.randbelow(len(DOMAINS))
         for domain in [*DOMAINS[start:], *DOMAINS[:start]]:
-            lock = open(Path(tempfile.gettempdir()) / f'cospeech_ros-domain-{domain}.lock', 'w')
-            try:
-                fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                lock.close()
+            lock = domain_lock(domain)
+            if lock is None:
                 continue
             if nodes_answering(domain):
                 lock.close()
@@ -51,6 +48,17 @@ def run_domain_id() -> int:
             raise RuntimeError(f'every ROS domain in {DOMAINS.start}-{DOMAINS.stop - 1} is held by '
                                f'another test or benchmark run, or has ROS nodes on it: wait for them')
     return _held_domain[1]
+
+
+def domain_lock(domain: int):
+    """The lock file of `domain`, locked for this process, or None when another run holds it."""
+    lock = open(Path(tempfile.gettempdir()) / f'cospeech_ros-domain-{domain}.lock', 'w')
+    try:
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        lock.close()
+        return None
+    return lock
 
 
 def nodes_answering(domain: int) -> list[str]:
