@@ -19,6 +19,15 @@ SEED=${SEED:-0}
 # CORPUS_SEED=0 SEED=1 OUT=out/seed1 MODELS=out/seed1/models make model, then
 # OUT=out/seed1 DOCS=out/seed1/eval make eval; the shipped bundles and docs/ stay as they are.
 CORPUS_SEED=${CORPUS_SEED:-$SEED}
+# The benchmark's size: UTTERANCES sentences, DEV_FRACTION and TEST_FRACTION of them in the dev
+# and test splits (hashed by take name: at the same fractions a larger corpus keeps the smaller
+# one's takes in their splits). A larger corpus leaves G less to learn take by take
+# (docs/notes.md, "Beat strokes"); the dev selection's and make eval's time grow with their
+# splits' frames squared (the KDE), so keep those splits near today's size
+# (UTTERANCES=850 DEV_FRACTION=0.01 TEST_FRACTION=0.02: 9 dev and 21 test takes).
+UTTERANCES=${UTTERANCES:-170}
+DEV_FRACTION=${DEV_FRACTION:-0.05}
+TEST_FRACTION=${TEST_FRACTION:-0.1}
 MODELS=${MODELS:-cospeech_ros/cospeech_ros/models}
 DET_ITERATIONS=${DET_ITERATIONS:-2000}
 L1_WARM=${L1_WARM:-800}
@@ -43,6 +52,8 @@ VARIETY_WEIGHT=${VARIETY_WEIGHT:-10}
 NOISE_CHUNK_FRAMES=${NOISE_CHUNK_FRAMES:-0}
 NOISE_PAUSE_FRAMES=${NOISE_PAUSE_FRAMES:-5}
 LR_G=${LR_G:-3e-4}
+# G's learning rate in the L1_WARM one-draw iterations (0 = LR_G).
+L1_LR_G=${L1_LR_G:-0}
 EMA=${EMA:-0.99}
 SNAPSHOT_EVERY=${SNAPSHOT_EVERY:-50}
 # bfloat16 autocast where the CPU (or GPU) has bf16 units: 1.8x faster than fp32 on an AMX CPU,
@@ -57,15 +68,17 @@ GAN_FLAGS=(--variety-samples "$VARIETY" --variety-weight "$VARIETY_WEIGHT"
            --noise-chunk-frames "$NOISE_CHUNK_FRAMES" --noise-pause-frames "$NOISE_PAUSE_FRAMES"
            --lr-g "$LR_G"
            --pretrain-iterations $((PRETRAIN + L1_WARM)) --l1-warm-start "$L1_WARM"
+           --l1-lr-g "$L1_LR_G"
            --ema-decay "$EMA" --snapshot-every "$SNAPSHOT_EVERY" --resume
            --keep-checkpoint "$L1_WARM" --keep-checkpoint $((PRETRAIN + L1_WARM)))
 if [[ "$BF16" == 1 ]]; then GAN_FLAGS+=(--bf16); fi
 echo "[model] bfloat16 autocast: $([[ "$BF16" == 1 ]] && echo yes || echo "no (fp32)")"
 mkdir -p "$OUT"
 if [[ ! -f "$OUT/corpus/truth/meta.json" ]]; then
-  cospeech-synth-corpus "$OUT/corpus" --seed "$CORPUS_SEED"
+  cospeech-synth-corpus "$OUT/corpus" --seed "$CORPUS_SEED" --utterances "$UTTERANCES"
 fi
-[[ -f "$OUT/data.npz" ]] || cospeech-prepare "$OUT/corpus" -o "$OUT/data.npz"
+[[ -f "$OUT/data.npz" ]] || cospeech-prepare "$OUT/corpus" -o "$OUT/data.npz" \
+  --dev-fraction "$DEV_FRACTION" --test-fraction "$TEST_FRACTION"
 # One thread per training, two at a time: on a 2-core machine that is how docs/evaluation.md's
 # runs were made (another thread count can change the float rounding, so the same count
 # reproduces them). The runs in the background write their progress to their logs.

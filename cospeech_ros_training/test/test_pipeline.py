@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import csv
+import dataclasses
 import os
 import subprocess
 import sys
@@ -533,6 +534,36 @@ def test_the_l1_warm_start_draws_one_noise_vector_per_take(dataset, tmp_path):
     with pytest.raises(ValueError, match='l1_warm_start_iterations'):
         TrainConfig(variant='cgan', variety_samples=3, pretrain_iterations=2,
                     l1_warm_start_iterations=3)
+
+
+def test_the_l1_warm_start_trains_at_its_own_learning_rate(dataset, tmp_path):
+    """l1_lr_g is G's rate in the one-draw iterations (Adam's first step moves every weight by
+    about its rate) and lr_g from the first iteration with several draws on, also in a run
+    resumed there; a bundle's header records it only when it is set."""
+    config = TrainConfig(variant='cgan', iterations=4, batch_size=4, variety_samples=2,
+                         noise_chunk_frames=7, pretrain_iterations=3, l1_warm_start_iterations=2,
+                         lr_g=1e-4, l1_lr_g=1e-3, checkpoint_every=1)
+    trainer = Trainer(Dataset.load(dataset), config, tmp_path / 'run', progress=False)
+    before = copy.deepcopy(trainer.G.state_dict())
+    trainer.step()
+    moved = max(float((trainer.G.state_dict()[k] - v).abs().max()) for k, v in before.items())
+    assert moved == pytest.approx(1e-3, rel=1e-2)
+    rates = [trainer.opt_g.param_groups[0]['lr']]
+    for _ in range(2):
+        trainer.step()
+        rates.append(trainer.opt_g.param_groups[0]['lr'])
+    assert rates == [1e-3, 1e-3, 1e-4]
+    trainer.save_checkpoint()
+    resumed = Trainer(Dataset.load(dataset), config, tmp_path / 'run', progress=False)
+    assert resumed.load_checkpoint() and resumed.iteration == 3
+    resumed.step()
+    assert resumed.opt_g.param_groups[0]['lr'] == 1e-4
+    assert load_bundle(resumed.export_bundle()).meta['training']['l1_lr_g'] == 1e-3
+    plain = Trainer(Dataset.load(dataset), dataclasses.replace(config, l1_lr_g=0.0, iterations=1),
+                    tmp_path / 'plain', progress=False)
+    assert 'l1_lr_g' not in load_bundle(plain.run()).meta['training']
+    with pytest.raises(ValueError, match='l1_lr_g'):
+        dataclasses.replace(config, l1_warm_start_iterations=0)
 
 
 def test_ema_is_the_stated_average_and_is_what_ships_and_resumes(dataset, tmp_path):

@@ -79,6 +79,9 @@ def build_parser():
     p.add_argument('--l1-warm-start', type=int, default=defaults.l1_warm_start_iterations,
                    help='the first N warm-start iterations with one draw per take (the L1 '
                         'objective): the speech learns to explain the motion first')
+    p.add_argument('--l1-lr-g', type=float, default=defaults.l1_lr_g,
+                   help="G's learning rate in those one-draw iterations (not in the paper; "
+                        '0 = --lr-g)')
     p.add_argument('--ema-decay', type=float, default=defaults.ema_decay,
                    help="ship an exponential moving average of G's weights (e.g. 0.99; 0 = the "
                         'last iterate, the paper)')
@@ -139,6 +142,7 @@ def train(args):
                              noise_pause_frames=args.noise_pause_frames,
                              pretrain_iterations=args.pretrain_iterations,
                              l1_warm_start_iterations=args.l1_warm_start,
+                             l1_lr_g=args.l1_lr_g,
                              ema_decay=args.ema_decay, snapshot_every=args.snapshot_every,
                              restore_discriminator=not args.no_restore, seed=args.seed,
                              device=args.device, bf16=args.bf16,

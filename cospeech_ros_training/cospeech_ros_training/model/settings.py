@@ -93,6 +93,12 @@ class TrainConfig:
     # noise picks the hand heights and no GAN follows f0, and the L1 baseline itself needs
     # about 800 iterations to (docs/notes.md). 0 = off.
     l1_warm_start_iterations: int = 0
+    # G's learning rate in those one-draw iterations (ours, not in the paper): 0 = lr_g. That
+    # phase is plain regression on the L1 objective; on a corpus large enough that G cannot
+    # learn each take's motion by heart, a rate above the GAN's fits the strokes and the f0
+    # relation within its iterations (docs/notes.md). The rate is lr_g from the first
+    # iteration with several draws on.
+    l1_lr_g: float = 0.0
     # G's weights averaged over iterations (Yazici et al. 2019): ema = decay * ema + (1 - decay)
     # * G after every G step; the average is what snapshots and model.safetensors hold. A GAN's
     # last iterate oscillates around the game's solution; the average sits nearer it. 0 = off.
@@ -158,5 +164,9 @@ class TrainConfig:
             raise ValueError(f'l1_warm_start_iterations must be in [0, pretrain_iterations = '
                              f'{self.pretrain_iterations}] (they are the first of the warm start), '
                              f'got {self.l1_warm_start_iterations}')
+        if self.l1_lr_g < 0 or (self.l1_lr_g and not self.l1_warm_start_iterations):
+            raise ValueError(f'l1_lr_g must be >= 0 and needs l1_warm_start_iterations (the '
+                             f'iterations it is the rate of), got {self.l1_lr_g} with '
+                             f'{self.l1_warm_start_iterations}')
         if not 0.0 <= self.ema_decay < 1.0:
             raise ValueError(f'ema_decay must be in [0, 1), got {self.ema_decay}')

@@ -219,7 +219,8 @@ class SequenceBatcher:
 
 
 # training settings added after bundles were shipped: in a bundle's header only when set
-WRITTEN_ONLY_WHEN_SET = ('noise_pause_frames', 'variety_raised_cm', 'variety_velocity_weight')
+WRITTEN_ONLY_WHEN_SET = ('noise_pause_frames', 'variety_raised_cm', 'variety_velocity_weight',
+                         'l1_lr_g')
 HANDS = ('RightHand', 'LeftHand')
 REST_PERCENTILE = 5.0
 # how many more frames x hands than the closest a draw's raised hands may differ on (per frame
@@ -515,10 +516,20 @@ class Trainer:
         """What snapshots and the bundle hold: G's average when there is one, else G."""
         return self.G_ema.module if self.G_ema is not None else self.G
 
+    @property
+    def lr_g(self) -> float:
+        """G's learning rate at this iteration: l1_lr_g in the one-draw warm start, else lr_g."""
+        cfg = self.config
+        if cfg.l1_lr_g and self.iteration < cfg.l1_warm_start_iterations:
+            return cfg.l1_lr_g
+        return cfg.lr_g
+
     def step(self) -> dict:
         cfg = self.config
         start = time.perf_counter()
         row = {'iteration': self.iteration + 1}
+        for group in self.opt_g.param_groups:
+            group['lr'] = self.lr_g
         if cfg.variant == 'deterministic':
             row['g_loss'] = self._g_step()[0]
         elif self.iteration < cfg.pretrain_iterations:
@@ -604,7 +615,7 @@ class Trainer:
             raise ValueError(f'{path} is at iteration {state["iteration"]}, past --iterations '
                              f'{self.config.iterations}')
         self._load_state(state)
-        for opt, lr in ((self.opt_g, self.config.lr_g), (self.opt_d, self.config.lr_d)):
+        for opt, lr in ((self.opt_g, self.lr_g), (self.opt_d, self.config.lr_d)):
             for group in (opt.param_groups if opt is not None else []):
                 group['lr'] = lr
         self.branched_from = {'checkpoint': str(path), 'iteration': state['iteration'],
