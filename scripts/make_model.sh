@@ -23,7 +23,7 @@ CORPUS_SEED=${CORPUS_SEED:-$SEED}
 # and test splits (hashed by take name: at the same fractions a larger corpus keeps the smaller
 # one's takes in their splits). A larger corpus leaves G less to learn take by take
 # (docs/notes.md, "Beat strokes"); the dev selection's and make eval's time grow with their
-# splits' frames squared (the KDE), so keep those splits near today's size
+# splits' frames squared (the KDE), so keep those splits near the default corpus's
 # (UTTERANCES=850 DEV_FRACTION=0.01 TEST_FRACTION=0.02: 9 dev and 21 test takes).
 UTTERANCES=${UTTERANCES:-170}
 DEV_FRACTION=${DEV_FRACTION:-0.05}
