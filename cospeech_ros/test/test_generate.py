@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from untrained import UntrainedGenerator
 
 from cospeech_ros.model.bundle import build_meta, save_bundle
@@ -38,3 +39,17 @@ def test_a_bundle_without_an_f_draws_with_the_default_one(tmp_path):
     f = features()
     np.testing.assert_array_equal(generate_poses(bundle, f, seed=1),
                                   generate_poses(bundle, f, 1, DEFAULT_CHUNK_FRAMES))
+
+
+def test_zero_means_off_as_in_a_bundles_header():
+    bundle = load_model()
+    f = features()
+    np.testing.assert_array_equal(generate_poses(bundle, f, 3, 40, pause_frames=0),
+                                  generate_poses(bundle, f, 3, 40, pause_frames=None))
+    np.testing.assert_array_equal(generate_poses(bundle, f, 3, 0, pause_frames=0),
+                                  generate_poses(bundle, f, 3, None, pause_frames=None))
+    assert not np.allclose(generate_poses(bundle, f, 3, 40, pause_frames=0),
+                           generate_poses(bundle, f, 3, None, pause_frames=None))
+    for wrong in ({'chunk_frames': -2}, {'pause_frames': -5}):
+        with pytest.raises(ValueError, match='must be -1'):
+            generate_poses(bundle, f, 3, **wrong)

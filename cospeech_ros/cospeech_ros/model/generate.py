@@ -71,17 +71,19 @@ def generate_poses(bundle: ModelBundle, features: np.ndarray, seed: int | None =
     """(T, 6) unscaled features -> (T, 33) poses in cm.
 
     `chunk_frames`: Algorithm 1's F; MODEL_CHUNK_FRAMES (the default) = the model's own, as the
-    nodes and cospeech-generate use it (40 for a bundle that has none); None = one noise vector.
+    nodes and cospeech-generate use it (40 for a bundle that has none); None or 0 = one noise
+    vector.
     `pause_frames`: chunks also start at phrase onsets after pauses this long (model/noise.py);
-    MODEL_CHUNK_FRAMES = the model's own choice, None = Algorithm 1's fixed chunks.
+    MODEL_CHUNK_FRAMES = the model's own choice, None or 0 = Algorithm 1's fixed chunks.
+    0 means off as in a bundle's header and on the command line, so a header's value passes as is.
     `silence_gate_db`: frames this far under the voiced median intensity read as silence
     (features/silence_gate.py); None = the features as they are.
     """
     features = silence_gated(features, silence_gate_db)
-    if chunk_frames == MODEL_CHUNK_FRAMES:
-        chunk_frames = chunk_frames_for(bundle)
-    if pause_frames == MODEL_CHUNK_FRAMES:
-        pause_frames = pause_frames_for(bundle)
+    if chunk_frames is not None:
+        chunk_frames = chunk_frames_for(bundle, chunk_frames)
+    if pause_frames is not None:
+        pause_frames = pause_frames_for(bundle, pause_frames)
     noise = None
     if bundle.noise_size:
         features = np.asarray(features)
