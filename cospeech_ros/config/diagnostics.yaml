@@ -19,4 +19,4 @@ analyzers:
     arm:
       type: diagnostic_aggregator/GenericAnalyzer
       path: Arm
-      contains: [sim_arm_node]
+      contains: [sim_arm_node, naoqi_bridge_node]

@@ -7,7 +7,7 @@ import yaml
 
 from cospeech_ros.launch_description import default_params_file
 
-REPORTING = ('prosody_node', 'gesture_node', 'speech_node', 'sim_arm_node')
+REPORTING = ('prosody_node', 'gesture_node', 'speech_node', 'sim_arm_node', 'naoqi_bridge_node')
 
 
 def analyzers() -> dict:

@@ -1,6 +1,7 @@
 """naoqi_bridge_node against the real naoqi_bridge_msgs/JointAnglesWithSpeed (built at test time
 from its definition): a gesture reaches /joint_angles as naoqi_driver2 consumes it, within the
-NAO's limits, arm joints only with head:=false, and SIGINT mid-gesture glides the arm to rest."""
+NAO's limits, arm joints only with head:=false, SIGINT mid-gesture glides the arm to rest, and
+its status on /diagnostics counts what it took, refused and sent."""
 
 from __future__ import annotations
 
@@ -20,12 +21,15 @@ from cospeech_ros.retarget.robot import RobotConfig
 NAO_ARMS = RobotConfig.load('nao').without_head()
 
 # Publishes a 2 s gesture (at the enforced velocity limit on one joint) as gesture_node would,
-# records /joint_angles, stops the bridge with SIGINT and prints what came, as JSON.
+# after a trajectory the bridge must refuse, records /joint_angles and the bridge's statuses on
+# /diagnostics, stops the bridge with SIGINT and prints what came, as JSON.
 CLIENT = r'''
 import json, os, signal, sys, time
 import numpy as np, rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from naoqi_bridge_msgs.msg import JointAnglesWithSpeed
 from trajectory_msgs.msg import JointTrajectory
+from cospeech_ros.ros.diagnostics import status_values
 from cospeech_ros.retarget.robot import RobotConfig
 from cospeech_ros.ros.trajectory import make_trajectory
 rclpy.init()
@@ -34,6 +38,13 @@ got = []
 node.create_subscription(JointAnglesWithSpeed, '/joint_angles', lambda m: got.append(
     (node.get_clock().now().nanoseconds / 1e9, list(m.joint_names), list(m.joint_angles), m.speed,
      m.relative)), 100)
+statuses = []
+def on_status(msg):
+    for status in msg.status:
+        if status.name == 'naoqi_bridge_node':
+            statuses.append((int.from_bytes(status.level, 'little') if isinstance(status.level, bytes)
+                             else int(status.level), status.message, status_values(msg, status.name)))
+node.create_subscription(DiagnosticArray, '/diagnostics', on_status, 50)
 pub = node.create_publisher(JointTrajectory, '/joint_trajectory_controller/joint_trajectory', 10)
 robot = RobotConfig.load('nao')
 deadline = time.monotonic() + 30
@@ -41,6 +52,10 @@ while not pub.get_subscription_count() or not node.count_publishers('/joint_angl
     rclpy.spin_once(node, timeout_sec=0.1)
     assert time.monotonic() < deadline, 'no bridge'
 time.sleep(0.5)
+pub.publish(make_trajectory(['NoSuchJoint'], np.zeros((2, 1)), 0.05))          # refused
+while not any(s[2]['trajectories rejected'] == '1' for s in statuses):
+    rclpy.spin_once(node, timeout_sec=0.1)
+    assert time.monotonic() < deadline, 'no status counting the refused trajectory'
 t = np.arange(1, 41) * 0.05
 positions = np.tile(robot.rest, (len(t), 1))
 i = robot.joint_names.index('LShoulderPitch')
@@ -50,13 +65,14 @@ head = robot.joint_names.index('HeadYaw')
 positions[:, head] = 0.3                                                   # must not reach NAOqi
 pub.publish(make_trajectory(robot.joint_names, positions, 0.05))
 end = time.monotonic() + 1.0          # stop it mid-gesture, the shoulder near its peak
-while time.monotonic() < end:
+while time.monotonic() < end or not any(s[2]['trajectories accepted'] == '1' for s in statuses):
     rclpy.spin_once(node, timeout_sec=0.05)
+    assert time.monotonic() < deadline, 'no status counting the gesture'
 os.kill(int(sys.argv[1]), signal.SIGINT)
 end = time.monotonic() + 3.0
 while time.monotonic() < end:
     rclpy.spin_once(node, timeout_sec=0.05)
-print(json.dumps({'got': got}))
+print(json.dumps({'got': got, 'statuses': statuses}))
 '''
 
 
@@ -100,6 +116,15 @@ def test_the_bridge_streams_joint_angles_within_the_limits_and_rests_on_sigint(n
     # message) and its last message is the rest pose
     assert np.abs(angles[:, shoulder] - NAO_ARMS.rest[shoulder]).max() > 0.2
     np.testing.assert_allclose(got[-1][2], NAO_ARMS.rest, atol=1e-6)
+    # /diagnostics: WARN while the refused trajectory's cause is fresh, with its reason; then the
+    # gesture counted, the messages sent counted
+    levels = {level for level, _, _ in result['statuses']}
+    refused = next(s for s in result['statuses'] if s[2]['trajectories rejected'] == '1')
+    assert refused[0] == 1 and 'NoSuchJoint' in refused[1] and 'NoSuchJoint' in refused[2]['last rejection']
+    last = result['statuses'][-1][2]
+    assert last['trajectories accepted'] == '1' and last['trajectories rejected'] == '1'
+    assert int(last['joint_angles sent']) > 0 and last['non-finite targets held'] == '0'
+    assert levels <= {0, 1}
 
 
 def test_the_bridge_says_how_to_install_naoqi_bridge_msgs_when_it_is_missing(tmp_path):

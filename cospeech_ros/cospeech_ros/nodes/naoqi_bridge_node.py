@@ -11,6 +11,10 @@ the speed fraction that reaches it in one period: the largest |step| / (period x
 maximum) over the joints, capped so that no joint is commanded beyond its enforced velocity.
 Unchanged samples are not repeated. On shutdown (SIGINT, SIGTERM) it glides to rest itself,
 under the same limits, one message per period, since no trajectory can reach it any more.
+Its status is on /diagnostics once a second (name naoqi_bridge_node, hardware_id the robot):
+trajectories accepted and rejected, the last rejection's reason, joint_angles messages sent and
+non-finite targets held; WARN after a rejected trajectory until one is accepted and 5 s pass
+without another rejection, else OK.
 
 naoqi_bridge_msgs is not among the ROS 2 wheels: the node imports it when it starts and says
 how to install it when it is missing.
@@ -21,6 +25,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from trajectory_msgs.msg import JointTrajectory
@@ -29,6 +34,7 @@ from cospeech_ros.nodes import parameters
 from cospeech_ros.retarget.limits import RateLimiter
 from cospeech_ros.retarget.playback import TrajectoryPlayback
 from cospeech_ros.retarget.robot import RobotConfig
+from cospeech_ros.ros.diagnostics import PERIOD_S, diagnostic_array, status_name
 from cospeech_ros.ros.node_tools import OncePerCause, spin_node
 from cospeech_ros.ros.stamps import to_seconds
 from cospeech_ros.ros.trajectory import rejection_reason
@@ -73,10 +79,14 @@ class NaoqiBridgeNode(Node):
         self.once = OncePerCause(self.get_logger())
         self.sent_angles: np.ndarray | None = None
         self.messages = 0
+        self.accepted = 0
+        self.last_rejection = ''
         self.publisher = self.create_publisher(JointAnglesWithSpeed, 'joint_angles', RELIABLE)
         self.create_subscription(JointTrajectory, f'{controller}/joint_trajectory',
                                  self.on_trajectory, RELIABLE)
         self.create_timer(self.period, self.on_tick)
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_timer(PERIOD_S, self.publish_diagnostics)
         self.get_logger().info(f'{self.robot.name}: {self.robot.joint_names} from '
                                f'{controller}/joint_trajectory to {self.publisher.topic_name} '
                                f'at {p("rate"):g} Hz')
@@ -90,8 +100,10 @@ class NaoqiBridgeNode(Node):
         reason = rejection_reason(msg, self.full_robot.joint_names, now, allow_partial=True)
         if reason is not None:
             self.once.warn(reason, f'ignoring a trajectory: {reason}')
+            self.last_rejection = reason
             return
         self.once.clear(*list(self.once.active))
+        self.accepted += 1
         columns = [i for i, n in enumerate(msg.joint_names) if n in self.index]
         positions = np.tile(self.playback.sample(now), (len(msg.points), 1))
         positions[:, [self.index[msg.joint_names[i]] for i in columns]] = \
@@ -115,6 +127,16 @@ class NaoqiBridgeNode(Node):
         self.publisher.publish(msg)
         self.sent_angles = angles.copy()
         self.messages += 1
+
+    def publish_diagnostics(self) -> None:
+        values = {'trajectories accepted': self.accepted,
+                  'trajectories rejected': sum(self.once.counts.values()),
+                  'last rejection': self.last_rejection or 'none',
+                  'joint_angles sent': self.messages,
+                  'non-finite targets held': self.limiter.nonfinite_targets}
+        self.diagnostics_pub.publish(diagnostic_array(
+            status_name(self), self.robot.name, self.once, frozenset(), values,
+            self.get_clock().now().to_msg()))
 
     def shutdown(self) -> None:
         """Glide to rest under the same limits, a message per period, before the node goes.
