@@ -99,10 +99,34 @@ def without_packages(env: dict, folder, names=TRAINING_ONLY) -> dict:
     return dict(env, PYTHONPATH=os.pathsep.join(filter(None, [str(folder), env.get('PYTHONPATH')])))
 
 
+# Run in the child before the command: the kernel sends it SIGTERM (a node's clean shutdown)
+# when the process that started it dies, a killed pytest or a CI timeout included, so no node
+# outlives its test in the session of its own that keeps SIGINT apart. subprocess has no such
+# option and its preexec_fn is unsafe beside the tests' executor threads, so this wrapper sets
+# it (prctl PR_SET_PDEATHSIG, kept across exec) and becomes the command.
+_DIE_WITH_PARENT = """
+import ctypes, os, signal, sys
+ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)    # 1 = PR_SET_PDEATHSIG
+if os.getppid() != int(sys.argv[1]):
+    sys.exit('the process that started this one has gone')
+os.execvp(sys.argv[2], sys.argv[2:])
+"""
+
+
+def dying_with_this_process(command: list[str]) -> list[str]:
+    """`command`, ended by SIGTERM when this process dies (Linux; elsewhere as it is)."""
+    if not sys.platform.startswith('linux'):
+        return command
+    return [sys.executable, '-c', _DIE_WITH_PARENT, str(os.getpid()), *command]
+
+
 def start_python(code: str, env: dict) -> subprocess.Popen:
-    """A child Python in its own process group (so SIGINT reaches it and only it)."""
-    return subprocess.Popen([sys.executable, '-c', code], env=env, start_new_session=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    """A child Python in its own process group (so SIGINT reaches it and only it).
+
+    It ends with this process."""
+    return subprocess.Popen(dying_with_this_process([sys.executable, '-c', code]), env=env,
+                            start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
 
 
 def stop(proc: subprocess.Popen, timeout: float = 10.0) -> tuple[str, str]:
@@ -148,7 +172,7 @@ class NodeProcess:
 
     A lifecycle node activates itself (`autostart`) unless `managed` (a lifecycle_manager or the
     test drives it). stdout and stderr go to `<log_dir>/<name>.log`, so a test can read what the
-    node logged.
+    node logged. It ends with the test process.
     """
 
     def __init__(self, name: str, env: dict, log_dir: Path, args: tuple[str, ...] = (),
@@ -166,8 +190,8 @@ class NodeProcess:
         command = [str(executable(self.name)), '--ros-args', '--params-file',
                    str(default_params_file()), *self.args]
         with self.log_path.open('a') as out:
-            self.proc = subprocess.Popen(command, env=self.env, stdout=out, stderr=subprocess.STDOUT,
-                                         start_new_session=True)
+            self.proc = subprocess.Popen(dying_with_this_process(command), env=self.env, stdout=out,
+                                         stderr=subprocess.STDOUT, start_new_session=True)
 
     @property
     def alive(self) -> bool:

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 from inputs import copy_of_repository
+from ros_env import dying_with_this_process
 
 REPO = Path(__file__).resolve().parents[2]
 TRAJECTORIES = '/upper_body_controller/joint_trajectory'
@@ -66,8 +67,9 @@ def in_checkout(checkout: Path, env: dict, *command: str, **kwargs) -> subproces
 
 def start(checkout: Path, env: dict, log: Path, *command: str) -> subprocess.Popen:
     with log.open('w') as out:
-        return subprocess.Popen([str(checkout / 'scripts' / 'env.sh'), *command], env=env, cwd=checkout,
-                                stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
+        command = dying_with_this_process([str(checkout / 'scripts' / 'env.sh'), *command])
+        return subprocess.Popen(command, env=env, cwd=checkout, stdout=out, stderr=subprocess.STDOUT,
+                                start_new_session=True)
 
 
 def stop(process: subprocess.Popen) -> None:
@@ -125,8 +127,9 @@ def test_prosody_and_gesture_node_turn_a_bag_into_trajectories_there(runtime_che
     # the two lifecycle nodes and lifecycle_manager, which brings them to active, as the launch does
     nodes = [start(checkout, env, tmp_path / f'{name}.log', name, '--ros-args', '--params-file', str(params))
              for name in ('prosody_node', 'gesture_node', 'lifecycle_manager')]
-    probe = subprocess.Popen([str(checkout / 'scripts' / 'env.sh'), 'python', '-c', PROBE], env=env,
-                             cwd=checkout, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    probe_command = [str(checkout / 'scripts' / 'env.sh'), 'python', '-c', PROBE]
+    probe = subprocess.Popen(dying_with_this_process(probe_command), env=env, cwd=checkout,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                              start_new_session=True)
     player = None
     try:

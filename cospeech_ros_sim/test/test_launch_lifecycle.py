@@ -20,7 +20,7 @@ import pytest
 pytest.importorskip('ros2launch', reason='ros2launch is not installed (it comes with a ROS 2 install, '
                     'not with the PyPI wheels); test_lifecycle.py covers the nodes without it')
 
-from ros_env import isolated_ros_env
+from ros_env import dying_with_this_process, isolated_ros_env
 from waiting import wait_until
 
 NODES = ('prosody_node', 'gesture_node', 'speech_node')
@@ -33,9 +33,9 @@ def ros2(*args: str, env: dict, timeout: float = 30.0) -> subprocess.CompletedPr
 def test_the_launch_brings_the_three_nodes_to_active(tmp_path):
     env = isolated_ros_env(tmp_path)
     log = (tmp_path / 'launch.log').open('w')
-    launch = subprocess.Popen(['ros2', 'launch', 'cospeech_ros', 'gesture.launch.py', 'speech:=true',
-                               'use_sim_arm:=true'], env=env, stdout=log, stderr=subprocess.STDOUT,
-                              start_new_session=True)
+    command = ['ros2', 'launch', 'cospeech_ros', 'gesture.launch.py', 'speech:=true', 'use_sim_arm:=true']
+    launch = subprocess.Popen(dying_with_this_process(command), env=env, stdout=log,
+                              stderr=subprocess.STDOUT, start_new_session=True)
     try:
         def states():
             return [ros2('lifecycle', 'get', f'/{n}', env=env).stdout.split(' ')[0] for n in NODES]
