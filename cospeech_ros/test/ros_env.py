@@ -103,7 +103,8 @@ def without_packages(env: dict, folder, names=TRAINING_ONLY) -> dict:
 # when the process that started it dies, a killed pytest or a CI timeout included, so no node
 # outlives its test in the session of its own that keeps SIGINT apart. subprocess has no such
 # option and its preexec_fn is unsafe beside the tests' executor threads, so this wrapper sets
-# it (prctl PR_SET_PDEATHSIG, kept across exec) and becomes the command.
+# it (prctl PR_SET_PDEATHSIG, kept across exec) and becomes the command; it skips the site
+# packages (-S), so a node's start-up stays what the benchmarks measure within a Python start.
 _DIE_WITH_PARENT = """
 import ctypes, os, signal, sys
 ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)    # 1 = PR_SET_PDEATHSIG
@@ -117,7 +118,7 @@ def dying_with_this_process(command: list[str]) -> list[str]:
     """`command`, ended by SIGTERM when this process dies (Linux; elsewhere as it is)."""
     if not sys.platform.startswith('linux'):
         return command
-    return [sys.executable, '-c', _DIE_WITH_PARENT, str(os.getpid()), *command]
+    return [sys.executable, '-S', '-E', '-c', _DIE_WITH_PARENT, str(os.getpid()), *command]
 
 
 def start_python(code: str, env: dict) -> subprocess.Popen:
