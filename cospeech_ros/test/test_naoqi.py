@@ -13,6 +13,7 @@ import pytest
 
 pytest.importorskip('rclpy', reason='rclpy is not importable')
 
+from diagnostic_msgs.msg import DiagnosticStatus
 from interface_packages import build_interfaces
 from ros_env import NodeProcess, isolated_ros_env, start_python, stop
 
@@ -42,8 +43,7 @@ statuses = []
 def on_status(msg):
     for status in msg.status:
         if status.name == 'naoqi_bridge_node':
-            statuses.append((int.from_bytes(status.level, 'little') if isinstance(status.level, bytes)
-                             else int(status.level), status.message, status_values(msg, status.name)))
+            statuses.append((ord(status.level), status.message, status_values(msg, status.name)))
 node.create_subscription(DiagnosticArray, '/diagnostics', on_status, 50)
 pub = node.create_publisher(JointTrajectory, '/joint_trajectory_controller/joint_trajectory', 10)
 robot = RobotConfig.load('nao')
@@ -120,11 +120,12 @@ def test_the_bridge_streams_joint_angles_within_the_limits_and_rests_on_sigint(n
     # gesture counted, the messages sent counted
     levels = {level for level, _, _ in result['statuses']}
     refused = next(s for s in result['statuses'] if s[2]['trajectories rejected'] == '1')
-    assert refused[0] == 1 and 'NoSuchJoint' in refused[1] and 'NoSuchJoint' in refused[2]['last rejection']
+    assert refused[0] == ord(DiagnosticStatus.WARN)
+    assert 'NoSuchJoint' in refused[1] and 'NoSuchJoint' in refused[2]['last rejection']
     last = result['statuses'][-1][2]
     assert last['trajectories accepted'] == '1' and last['trajectories rejected'] == '1'
     assert int(last['joint_angles sent']) > 0 and last['non-finite targets held'] == '0'
-    assert levels <= {0, 1}
+    assert levels <= {ord(DiagnosticStatus.OK), ord(DiagnosticStatus.WARN)}
 
 
 def test_the_bridge_says_how_to_install_naoqi_bridge_msgs_when_it_is_missing(tmp_path):
