@@ -1,5 +1,6 @@
 """The nodes together in one process: prosody rate and stamps, trajectories the controller
-accepts, markers, mute/unmute, rest after speech, and the GenerateGesture service."""
+accepts, markers, mute/unmute, rest after speech, the silence gate on a live stream, and the
+GenerateGesture service."""
 
 from __future__ import annotations
 
@@ -311,6 +312,57 @@ def test_generate_gesture_service(pipeline, speech):
     bad.audio = AudioChunk(sample_rate=16000, channels=1, encoding='MP3', data=b'\x00' * 10)
     refused = client.call(bad, timeout_sec=30)
     assert not refused.success and 'unknown encoding' in refused.message
+
+
+def test_a_gated_noisy_recording_streams_what_offline_gating_of_its_prosody_gives(pipeline, speech,
+                                                                                  tmp_path):
+    """A microphone's noise floor under the speech, streamed with silence_gate_db set.
+
+    Each SkeletonFrame (the stream's own pose, matched to its Prosody frame by audio stamp) is
+    what a fresh gated GestureStreamer makes of the Prosody frames gesture_node received; the
+    same frames ungated give other poses, so the gate acted on the live stream.
+    """
+    import dataclasses
+
+    from rclpy.parameter import Parameter
+
+    from cospeech_ros.features.audio import Audio, write_wav
+    from cospeech_ros.motion.skeleton import to_rep103_metres
+    from cospeech_ros.streaming.gesture_stream import GestureStreamer
+
+    audio = read_wav(speech)
+    noisy = tmp_path / 'noisy.wav'
+    floor = np.random.default_rng(0).normal(0.0, 1e-3, len(audio.samples))
+    write_wav(noisy, Audio((audio.samples + floor).astype(np.float32), audio.sample_rate))
+    gesture = pipeline.nodes[1]
+    gesture.set_parameters([Parameter('silence_gate_db', value=10.0)])
+    # the tail only on the marked last frame, as the replay flushes it (not on a stall's timeout)
+    gesture.session.configure(dataclasses.replace(gesture.session.settings, flush_after=1e6))
+    settings = gesture.session.settings.stream
+    assert settings.silence_gate_db == 10.0
+    pipeline.stream(noisy, end_of_stream=True)
+    wait_until(pipeline.back_at_rest, 20, 'the arm back at rest after the speech')
+    got = pipeline.snapshot()
+    frames = [m for _, m in got['prosody']]
+    assert [f.seq for f in frames] == list(range(frames[0].seq, frames[0].seq + len(frames))), \
+        'a Prosody frame was lost inside the stream: the replay would not be the same stream'
+    features = np.array([f.features for f in frames], dtype=np.float64)
+
+    def replay(stream_settings):
+        streamer = GestureStreamer(gesture.bundle, stream_settings)
+        out = [pose for row in features for _, pose in streamer.push(row)]
+        out += [pose for _, pose in streamer.flush()]
+        return to_rep103_metres(gesture.bundle.rigid(np.array(out)))
+
+    gated, ungated = replay(settings), replay(dataclasses.replace(settings, silence_gate_db=None))
+    index = {to_ns(f.header.stamp): k for k, f in enumerate(frames)}
+    shown = [(index[to_ns(s.audio_stamp)], [[p.x, p.y, p.z] for p in s.positions])
+             for _, s in got['skeleton'] if to_ns(s.audio_stamp) in index]
+    assert len(shown) >= 0.8 * len(frames), f'{len(shown)} of {len(frames)} frames shown'
+    k, published = np.array([i for i, _ in shown]), np.array([p for _, p in shown])
+    np.testing.assert_allclose(published, gated[k], atol=1e-9)
+    assert np.abs(published - ungated[k]).max() > 1e-3, 'the gate changed nothing (the noise ' \
+        'floor did not reach the features, or the pauses were not gated)'
 
 
 def test_a_missing_or_broken_model_fails_configure_with_its_reason(tmp_path):
