@@ -88,22 +88,29 @@ def start_pipeline(tmp_path_factory, gestures: str):
 
 
 def warm_up(pipeline) -> None:
-    """One short utterance through the whole graph, until its motion reaches this node.
+    """Short utterances through the whole graph, until one's motion reaches this node.
 
-    The first goal is sent again if it is not answered: wait_for_server sees the server from
-    the client's side, and a goal response sent before the server's side has matched the
-    client is lost (a full test run saw it once). Once one is answered, both sides know each
-    other for the tests."""
+    A goal is sent again if it is not answered: wait_for_server sees the server from the
+    client's side, and a goal response sent before the server's side has matched the client is
+    lost (a full test run saw it once). An utterance is spoken again if no motion came of it:
+    speech_node may not have discovered gesture_node's service yet (it then speaks without
+    gestures and says so; a full run under load saw it). Once one utterance moved the arm,
+    every side knows the others for the tests."""
     for attempt in range(3):
         try:
             handle, _ = send(pipeline, text='Hello there.')
+        except AssertionError:
+            if attempt == 2:
+                raise
+            continue
+        assert handle.accepted and result_of(handle).error_code == pipeline['Say'].Result.ROS_ENOERR
+        try:
+            wait_until(lambda: any(audio for _, audio in pipeline['got']['skeleton']), 10,
+                       "the warm-up utterance's motion on /skeleton")
             break
         except AssertionError:
             if attempt == 2:
                 raise
-    assert handle.accepted and result_of(handle).error_code == pipeline['Say'].Result.ROS_ENOERR
-    wait_until(lambda: any(audio for _, audio in pipeline['got']['skeleton']), 10,
-               "the warm-up utterance's motion on /skeleton")
     at_rest(pipeline, 10)
 
 
