@@ -367,7 +367,11 @@ def test_the_arm_rejecting_trajectories(rig, speech, tmp_path):
     # gesture_node gestures while the controller refuses everything: the arm stays at rest
     rig.send_audio(speech.samples, rate=speech.sample_rate)
     invalid = JointTrajectory(joint_names=['not_a_joint'])
-    publisher = rig.node.create_publisher(JointTrajectory, f'/{ROBOT.controller}/joint_trajectory', 10)
+    publisher = rig.node.create_publisher(JointTrajectory, f'/{ROBOT.controller}/joint_trajectory',
+                                          2 * REPEAT)
+    # (a new publisher's first messages are lost until it has matched the arm's subscription,
+    # besides this node's own log)
+    wait_until(lambda: publisher.get_subscription_count() >= 2, 10, "the arm's subscription matched")
     for _ in range(REPEAT):
         publisher.publish(invalid)
         time.sleep(0.02)
